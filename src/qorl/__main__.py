@@ -1,0 +1,3 @@
+from qorl.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,79 @@
+"""The agent interface: the one small contract that every learner in qorl keeps.
+
+An agent learns online from a stream of experiences ``(s, a, r, s', terminated)``.
+The training loop (simulated or real-time) drives it in the order of the paper's
+Algorithm 1:
+
+    a = agent.act(s)                     # exploration policy; PS promotes (s, a)
+    ... execute a on the robot / env ...
+    agent.plan(deadline=...)             # anytime planning while the robot moves
+    agent.observe(s, a, r, s2, terminated)   # learn from the experience
+    agent.plan(max_updates=budget)       # (simulation) the per-step planning budget
+
+Everything here is a *stateful shell*; numeric work happens in numba kernels.
+"""
+
+from __future__ import annotations
+
+import abc
+from pathlib import Path
+
+from qorl._types import FloatArray
+
+
+class Agent(abc.ABC):
+    """Abstract base of all qorl agents.
+
+    Contract
+    --------
+    * ``n_states`` / ``n_actions``: sizes of the discrete spaces (fixed).
+    * ``act(s)`` returns the action to execute in state ``s`` under the agent's
+      exploration policy, and counts one real time step (used by directed
+      exploration's recency term m(s, a)). It does not change Q.
+    * ``greedy_action(s)`` returns argmax_a Q(s, a) (ties broken by lowest index);
+      no side effects. Used for evaluation.
+    * ``observe(s, a, r, s_next, terminated)`` learns from one real experience.
+      ``terminated`` means s_next is terminal (no future value); a time-limit
+      truncation is *not* termination.
+    * ``plan(max_updates=None, deadline=None)`` does background value updates and
+      returns how many it did; anytime: it may stop after any backup and the next
+      call continues. ``deadline`` is a ``time.perf_counter()`` value. Agents
+      without a model return 0.
+    * ``q``: the current ``(n_states, n_actions)`` float64 value table (a view; do
+      not modify).
+    * ``updates``: cumulative number of value updates (Q-learning: one per
+      ``observe``; model-based: one per full expected backup).
+    * ``steps``: number of ``act`` calls so far.
+    * ``save(path)`` stores everything needed to continue exactly as this agent
+      would have; :func:`qorl.load_agent` restores it.
+    """
+
+    n_states: int
+    n_actions: int
+
+    @abc.abstractmethod
+    def act(self, state: int) -> int: ...
+
+    @abc.abstractmethod
+    def greedy_action(self, state: int) -> int: ...
+
+    @abc.abstractmethod
+    def observe(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> None: ...
+
+    @abc.abstractmethod
+    def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int: ...
+
+    @property
+    @abc.abstractmethod
+    def q(self) -> FloatArray: ...
+
+    @property
+    @abc.abstractmethod
+    def updates(self) -> int: ...
+
+    @property
+    @abc.abstractmethod
+    def steps(self) -> int: ...
+
+    @abc.abstractmethod
+    def save(self, path: str | Path) -> None: ...

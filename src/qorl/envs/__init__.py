@@ -1,0 +1,16 @@
+"""Environments shipped with qorl, registered with Gymnasium on ``import qorl``."""
+
+from __future__ import annotations
+
+
+def register_envs() -> None:
+    """Register ``qorl/CupFinder-v0`` (idempotent; the env module loads lazily)."""
+    import gymnasium
+
+    if "qorl/CupFinder-v0" in gymnasium.registry:
+        return
+    gymnasium.register(
+        id="qorl/CupFinder-v0",
+        entry_point="qorl.envs.cupfinder.env:CupFinderEnv",
+        max_episode_steps=500,
+    )
