@@ -2,8 +2,8 @@
 
 An implementation of "Quasi-online reinforcement learning for robots" (ICRA 2006):
 a maximum-likelihood tabular model learned online, parallel anytime Prioritized
-Sweeping and value iteration on it, Q-learning, Boltzmann and directed exploration, potential-based transformed rewards, and the
-paper's CupFinder robot task.
+Sweeping and value iteration on it, Q-learning, Boltzmann and directed exploration,
+potential-based transformed rewards, and the paper's CupFinder robot task.
 
 Public names are imported lazily (``qorl.PrioritizedSweeping`` loads the planner
 module on first use), so ``import qorl`` stays cheap; it does register the
