@@ -1,9 +1,213 @@
-"""`qorl learn`: placeholder until its issue lands (registers nothing yet)."""
+"""`qorl learn --robot ADDRESS`: quasi-online learning on a robot, in real time.
+
+    qorl robot serve-sim --bind tcp://127.0.0.1:5555 &          # or a real robot
+    qorl learn --robot tcp://127.0.0.1:5555 --method ps+de+tr --interactions 4000 --log runs/rt1
+    qorl learn --robot tcp://127.0.0.1:5555 --log runs/rt1 --resume --interactions 6000
+
+Every interaction is committed to ``LOG/experience.sqlite`` before the next action is
+chosen; ``--resume`` rebuilds the agent from the newest checkpoint plus the log and
+continues (see ``docs/protocol.md`` and the "Real time" section of
+``docs/architecture.md``).
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qorl.cli import CliError
+
+_METHODS = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Add this sub-command's parser to ``sub`` (nothing yet)."""
+    """Add ``qorl learn`` to ``sub``."""
+    p = sub.add_parser(
+        "learn", help="learn on a robot in real time (planning in its idle time)",
+        description="Quasi-online real-time learning against a robot speaking the qorl "
+                    "wire protocol; every interaction is logged durably.",
+    )
+    p.add_argument("--robot", required=True, metavar="ADDRESS",
+                   help="robot endpoint, e.g. tcp://127.0.0.1:5555")
+    p.add_argument("--method", default=None, choices=_METHODS,
+                   help="learning method (default ps+de+tr; on --resume: the logged one)")
+    p.add_argument("--interactions", type=int, default=4000,
+                   help="stop when the log holds this many interactions (default %(default)s)")
+    p.add_argument("--log", required=True, type=Path, metavar="DIR", help="run directory")
+    p.add_argument("--resume", action="store_true", help="continue the run in --log")
+    p.add_argument("--seed", type=int, default=0, help="agent seed of a new run (default %(default)s)")
+    p.add_argument("--timeout", type=float, default=2.0,
+                   help="seconds to wait for the robot beyond the action time, per attempt "
+                        "(default %(default)s)")
+    p.add_argument("--retries", type=int, default=5,
+                   help="re-sends of an unanswered request before giving up (default %(default)s)")
+    p.add_argument("--checkpoint-every", type=int, default=100,
+                   help="save the agent every N interactions (default %(default)s)")
+    p.add_argument("--plan-slice", type=float, default=0.0005,
+                   help="seconds per planner call between polls of the robot (default %(default)s)")
+    p.add_argument("--max-backups", type=int, default=None,
+                   help="cap on backups while one action runs (default: all idle time)")
+    p.add_argument("--sync", choices=("normal", "full"), default="normal",
+                   help="SQLite synchronous mode: normal survives kill -9, full also power loss")
+    p.add_argument("--progress", choices=("auto", "bar", "lines", "none"), default="auto",
+                   help="live display: tqdm bar, a line every 100 steps, or none (default: bar on a tty)")
+    p.set_defaults(func=run)
+
+
+def _make_agent(method: str, n_states: int, n_actions: int, seed: int) -> Any:
+    import qorl
+
+    kwargs: dict[str, Any] = {"seed": seed}
+    if method.endswith("+tr"):
+        if n_states != 189:
+            raise CliError(f"--method {method} needs CupFinder's 189 observations (robot has {n_states})")
+        kwargs["potential"] = _potential_table()
+    return qorl.make_agent(method, n_states, n_actions, **kwargs)
+
+
+def _potential_table() -> Any:
+    """CupFinder's Phi per observation (``qorl.envs.cupfinder.potential_table``)."""
+    import importlib
+
+    package = importlib.import_module("qorl.envs.cupfinder")
+    table = getattr(package, "potential_table", None)
+    if table is None:
+        table = importlib.import_module("qorl.envs.cupfinder.observation").potential_table
+    return table()
+
+
+class _Display:
+    """Live progress: latency p50/p99, backups per action, idle-time utilisation."""
+
+    def __init__(self, mode: str, total: int, initial: int) -> None:
+        if mode == "auto":
+            mode = "bar" if sys.stderr.isatty() else "lines"
+        self.mode = mode
+        self.latencies: list[float] = []
+        self.backups: list[int] = []
+        self.util: list[float] = []
+        self.count = initial
+        self.bar: Any = None
+        self._last = 0.0
+        if mode == "bar":
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="act", file=sys.stderr, dynamic_ncols=True)
+
+    def text(self) -> str:
+        lat = np.asarray(self.latencies[-500:]) * 1e3
+        lat_s = f"lat p50 {np.percentile(lat, 50):.2f} p99 {np.percentile(lat, 99):.2f} ms" if lat.size else "lat -"
+        bpa = float(np.mean(self.backups[-100:])) if self.backups else 0.0
+        util = float(np.mean(self.util[-100:])) if self.util else 0.0
+        return f"{lat_s} | {bpa:.0f} backups/act | idle used {util:.0%}"
+
+    def __call__(self, m: Any) -> None:
+        self.count += 1
+        if m.latency is not None:
+            self.latencies.append(m.latency)
+        self.backups.append(m.backups)
+        self.util.append(m.utilisation)
+        now = time.monotonic()
+        if self.bar is not None:
+            self.bar.update(1)
+            if now - self._last > 0.25:
+                self.bar.set_postfix_str(f"ep {m.episode} | {self.text()} | {m.updates} updates", refresh=False)
+                self._last = now
+        elif self.mode == "lines" and self.count % 100 == 0:
+            print(f"[learn] step {m.step + 1} ep {m.episode} | {self.text()} | {m.updates} updates",
+                  file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``qorl learn``."""
+    from qorl.realtime.experience_log import ExperienceLog
+    from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, open_metrics, resume_agent
+    from qorl.realtime.protocol import PROTOCOL_VERSION
+    from qorl.realtime.robot import RobotError
+    from qorl.realtime.zmq_robot import RemoteRobot, validate_address
+
+    validate_address(args.robot)
+    if args.interactions < 0:
+        raise CliError(f"--interactions must be >= 0, got {args.interactions}")
+    if args.seed < 0:
+        raise CliError(f"--seed must be >= 0, got {args.seed}")
+    config = RealTimeConfig(interactions=args.interactions, plan_slice=args.plan_slice,
+                            checkpoint_every=args.checkpoint_every,
+                            max_backups_per_action=args.max_backups)
+    exists = (args.log / "experience.sqlite").exists()
+    if args.resume and not exists:
+        raise CliError(f"--resume: {str(args.log)!r} holds no experience log to resume")
+    log = ExperienceLog(args.log, synchronous=args.sync)
+
+    def say(text: str) -> None:
+        print(f"[learn] {text}", file=sys.stderr, flush=True)
+
+    robot: RemoteRobot | None = None
+    display: _Display | None = None
+    try:
+        meta = log.meta()
+        if not args.resume and (log.count() > 0 or log.intent() is not None or meta):
+            raise CliError(f"{str(args.log)!r} already holds a run ({log.count()} interactions); "
+                           "pass --resume to continue it or choose another --log")
+        method = args.method or meta.get("method", "ps+de+tr")
+        if args.resume and method != meta.get("method", method):
+            raise CliError(f"--method {method} differs from the logged run's {meta['method']}")
+        try:
+            robot = RemoteRobot(args.robot, timeout=args.timeout, retries=args.retries)
+        except RobotError as exc:
+            raise CliError(str(exc)) from None
+        if meta and (robot.n_observations, robot.n_actions) != (meta["n_observations"], meta["n_actions"]):
+            raise CliError(f"robot at {args.robot} has {robot.n_observations} observations and "
+                           f"{robot.n_actions} actions; the logged run had {meta['n_observations']} "
+                           f"and {meta['n_actions']}")
+        seed = int(meta.get("seed", args.seed))
+        if not meta:
+            log.set_meta({"method": method, "seed": seed, "n_observations": robot.n_observations,
+                          "n_actions": robot.n_actions, "robot": args.robot,
+                          "robot_name": robot.robot_name, "protocol": PROTOCOL_VERSION,
+                          "created": time.time()})
+
+        import qorl
+
+        agent, replayed, ckpt = resume_agent(
+            log, lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
+            qorl.load_agent,
+        )
+        if args.resume:
+            if replayed:
+                agent.plan(max_updates=config.resume_plan_budget * replayed,
+                           deadline=time.perf_counter() + config.resume_plan_seconds)
+            where = "a fresh agent" if ckpt is None else f"the checkpoint at step {ckpt.step}"
+            say(f"resuming {method} from {where} + {replayed} logged interactions "
+                f"({log.count()} in the log)")
+            log.event("resume", log.next_step(), f"checkpoint {None if ckpt is None else ckpt.step}, replayed {replayed}")
+        display = _Display(args.progress, args.interactions, log.count())
+        with open_metrics(args.log) as metrics:
+            learner = RealTimeLearner(robot, agent, log, config, on_step=display,
+                                      metrics_file=metrics, say=say)
+            try:
+                summary = learner.run()
+            except RobotError as exc:
+                intent = log.intent()
+                pending = "" if intent is None else f"; step {intent.step} is pending and is re-sent on --resume"
+                log.event("error", None if intent is None else intent.step, str(exc))
+                raise CliError(f"{exc} (the log holds {log.count()} interactions{pending})") from None
+        display.close()
+        display = None
+        print(summary.describe(), file=sys.stderr)
+        return 0
+    finally:
+        if display is not None:
+            display.close()
+        if robot is not None:
+            robot.close()
+        log.close()

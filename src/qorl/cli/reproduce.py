@@ -1,9 +1,214 @@
-"""`qorl reproduce`: placeholder until its issue lands (registers nothing yet)."""
+"""`qorl reproduce`: the paper's simulation experiment (Fig. 2b, 2c) on CupFinder.
+
+Runs the five methods (Q-learning, Dyna, PS, PS+DE, PS+DE+TR) with the paper's
+parameters, ``--runs`` runs each, on local worker processes or Ray, and writes the
+figures, every episode as CSV, ``config.json`` and ``summary.json`` into ``--out``;
+prints the summary table. Rerunning with the same settings resumes: finished runs are
+skipped. See docs/experiments.md.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+from typing import Any
+
+from qorl.cli import CliError
+
+#: Options shared by `qorl reproduce` and `qorl sweep` (name -> help).
+_BACKEND_HELP = "where runs execute: local worker processes (default) or Ray tasks"
+
+
+def positive_int(text: str, option: str) -> int:
+    """``text`` as an integer > 0, else a :class:`CliError` naming ``option``."""
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        raise CliError(f"{option} must be a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise CliError(f"{option} must be a positive integer, got {value}")
+    return value
+
+
+def non_negative_int(text: str, option: str) -> int:
+    """``text`` as an integer >= 0, else a :class:`CliError` naming ``option``."""
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        raise CliError(f"{option} must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise CliError(f"{option} must be a non-negative integer, got {value}")
+    return value
+
+
+def positive_float(text: str, option: str) -> float:
+    """``text`` as a finite float > 0, else a :class:`CliError` naming ``option``."""
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise CliError(f"{option} must be a positive number, got {text!r}") from None
+    if not (value > 0 and value != float("inf")):
+        raise CliError(f"{option} must be a positive number, got {text!r}")
+    return value
+
+
+def parse_methods(text: str | None) -> list[str] | None:
+    """``q,dyna`` -> ``["q", "dyna"]`` (None = all); unknown names -> CliError."""
+    from qorl.experiments.config import METHOD_ORDER
+
+    if text is None:
+        return None
+    names = [n.strip().lower() for n in text.split(",") if n.strip()]
+    if not names:
+        raise CliError("--methods must name at least one method")
+    for name in names:
+        if name not in METHOD_ORDER:
+            raise CliError(f"unknown method {name!r} (known: {', '.join(METHOD_ORDER)})")
+    if len(set(names)) != len(names):
+        raise CliError(f"--methods lists a method twice: {text!r}")
+    return names
+
+
+def add_common_options(parser: argparse.ArgumentParser, *, runs: int, out: str) -> None:
+    """Options shared by `reproduce` and `sweep` (numbers are validated in ``run``)."""
+    parser.add_argument("--runs", default=str(runs), help=f"runs per method (default {runs})")
+    parser.add_argument(
+        "--interactions",
+        default=None,
+        help="real interactions per run (default: qorl.experiments.config.DEFAULT_INTERACTIONS)",
+    )
+    parser.add_argument(
+        "--methods",
+        default=None,
+        help="comma-separated subset of q,dyna,ps,ps+de,ps+de+tr (default: all five)",
+    )
+    parser.add_argument(
+        "--workers",
+        default=None,
+        help="parallel runs: worker processes, or Ray CPUs for a local Ray (default: CPU count)",
+    )
+    parser.add_argument("--backend", default="local", help=_BACKEND_HELP + " (local|ray)")
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: address of an existing Ray cluster (host:port or 'auto')",
+    )
+    parser.add_argument("--out", default=out, help=f"output folder (default {out!r})")
+    parser.add_argument(
+        "--tau",
+        default=None,
+        help="Boltzmann temperature for all methods (default: qorl.agents.registry.DEFAULT_TAU)",
+    )
+    parser.add_argument("--seed", default="0", help="master seed (default 0)")
+    parser.add_argument(
+        "--eval-every",
+        default="1000",
+        help="held-out greedy evaluation every N interactions; 0 = only at the end (default 1000)",
+    )
+    parser.add_argument(
+        "--eval-layouts", default="50", help="held-out layouts per evaluation (default 50)"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def base_config(args: argparse.Namespace) -> Any:
+    """The :class:`ExperimentConfig` described by the common options."""
+    from qorl.experiments.config import DEFAULT_INTERACTIONS, ExperimentConfig, select_methods
+
+    runs = positive_int(args.runs, "--runs")
+    interactions = (
+        DEFAULT_INTERACTIONS
+        if args.interactions is None
+        else positive_int(args.interactions, "--interactions")
+    )
+    methods = select_methods(parse_methods(args.methods))
+    seed = non_negative_int(args.seed, "--seed")
+    eval_every = non_negative_int(args.eval_every, "--eval-every")
+    eval_layouts = positive_int(args.eval_layouts, "--eval-layouts")
+    kwargs: dict[str, Any] = {
+        "methods": methods,
+        "runs": runs,
+        "interactions": interactions,
+        "master_seed": seed,
+        "eval_every": eval_every,
+        "eval_layouts": eval_layouts,
+    }
+    if args.tau is not None:
+        kwargs["tau"] = positive_float(args.tau, "--tau")
+    return ExperimentConfig(**kwargs)
+
+
+def backend_options(args: argparse.Namespace, jobs: int) -> dict[str, Any]:
+    """``backend``, ``workers``, ``address`` for :func:`run_jobs`, validated."""
+    from qorl.experiments.backends import BACKENDS, check_ray_address
+
+    backend = str(args.backend).lower()
+    if backend not in BACKENDS:
+        raise CliError(f"unknown backend {args.backend!r} (known: {', '.join(BACKENDS)})")
+    if args.address is not None and backend != "ray":
+        raise CliError("--address needs --backend ray")
+    if args.workers is None:
+        workers = max(1, min(os.cpu_count() or 1, jobs))
+    else:
+        workers = positive_int(args.workers, "--workers")
+    if backend == "ray" and args.address is not None:
+        try:
+            check_ray_address(args.address)
+        except (ConnectionError, ValueError) as exc:
+            raise CliError(str(exc)) from None
+    return {"backend": backend, "workers": workers, "address": args.address}
+
+
+def progress_bar(total: int, enabled: bool, desc: str = "runs") -> Any:
+    """A tqdm bar over runs on stderr (a no-op object when disabled)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="run", disable=not enabled, file=sys.stderr)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Add this sub-command's parser to ``sub`` (nothing yet)."""
+    """Add `qorl reproduce` to ``sub``."""
+    parser = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's simulation experiment (Fig. 2b, 2c) on CupFinder",
+        description=(
+            "Train Q-learning, Dyna, PS, PS+DE and PS+DE+TR on CupFinder (10 runs each by "
+            "default), write fig2b.png, fig2c.png, heldout.png, episodes.csv, "
+            "evaluations.csv, config.json and summary.json into --out, and print the "
+            "summary table. Rerunning resumes: finished runs are skipped."
+        ),
+    )
+    add_common_options(parser, runs=10, out="results")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute `qorl reproduce`."""
+    from qorl.experiments.backends import run_jobs
+    from qorl.experiments.reproduction import finish, prepare
+
+    config = base_config(args)
+    options = backend_options(args, config.runs * len(config.methods))
+    out, jobs = prepare(config, args.out)
+    bar = progress_bar(len(jobs), not args.no_progress)
+    resumed = [0]
+
+    def on_result(job: Any, result: Any, loaded: bool) -> None:
+        resumed[0] += int(loaded)
+        bar.set_postfix_str(f"{job.method} run {job.run_index}" + (" (resumed)" if loaded else ""))
+        bar.update(1)
+
+    try:
+        results = run_jobs(jobs, on_result=on_result, **options)
+    except ConnectionError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        bar.close()
+    output = finish(config, out, results, resumed=resumed[0])
+    print(output.table)
+    print(
+        f"\n{len(results)} runs ({resumed[0]} resumed from disk); results in {out}/ "
+        "(fig2b.png, fig2c.png, heldout.png, summary.json, episodes.csv, config.json)"
+    )
+    return 0

@@ -1,9 +1,203 @@
-"""`qorl sweep`: placeholder until its issue lands (registers nothing yet)."""
+"""`qorl sweep`: a grid of settings x seeds on the reproduction's runner and backends.
+
+Each ``--grid KEY=V1,V2,...`` adds one axis; the sweep runs every combination (a
+"point") for the selected methods and ``--runs`` seeds. Keys:
+
+* ``tau``, ``gamma``: experiment-wide (the same for all methods);
+* ``planning_budget``: value updates per real step, for the model-based methods;
+* any other key (``alpha``, ``theta``, ``epsilon``, ``nu``, ...): an agent keyword of
+  :func:`qorl.make_agent`, applied to the selected methods whose paper spec sets it.
+
+Every point is a complete experiment in ``--out/<point>/`` (config.json,
+summary.json, runs/...; resumable), all runs of all points share one worker pool, and
+the sweep writes ``sweep.csv``, ``sweep.json`` and ``sweep.md`` and prints the table.
+Runs at different points use the same seeds (common random numbers).
+"""
 
 from __future__ import annotations
 
 import argparse
+import csv
+import itertools
+import json
+from typing import Any
+
+from qorl.cli import CliError
+from qorl.cli.reproduce import (
+    add_common_options,
+    backend_options,
+    base_config,
+    progress_bar,
+)
+
+_EXPERIMENT_KEYS: tuple[str, ...] = ("tau", "gamma")
+
+
+def parse_grid(items: list[str]) -> list[tuple[str, list[float | int]]]:
+    """``["tau=0.02,0.05"]`` -> ``[("tau", [0.02, 0.05])]`` (CliError if malformed)."""
+    axes: list[tuple[str, list[float | int]]] = []
+    for item in items:
+        key, sep, values_text = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not values_text.strip():
+            raise CliError(f"--grid expects KEY=V1,V2,..., got {item!r}")
+        if key in (k for k, _ in axes):
+            raise CliError(f"--grid key {key!r} given twice")
+        values: list[float | int] = []
+        for text in values_text.split(","):
+            text = text.strip()
+            try:
+                values.append(int(text))
+            except ValueError:
+                try:
+                    values.append(float(text))
+                except ValueError:
+                    raise CliError(f"--grid {key}: {text!r} is not a number") from None
+        axes.append((key, values))
+    if not axes:
+        raise CliError("give at least one --grid KEY=V1,V2,...")
+    return axes
+
+
+def point_name(params: dict[str, float | int]) -> str:
+    """Folder name of a grid point, e.g. ``tau=0.05_epsilon=0.02``."""
+    return "_".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in params.items())
+
+
+def point_config(base: Any, params: dict[str, float | int]) -> Any:
+    """``base`` with the grid point's values applied (ValueError if a key fits no method)."""
+    config = base
+    experiment = {k: v for k, v in params.items() if k in _EXPERIMENT_KEYS}
+    if experiment:
+        config = config.replace(**{k: float(v) for k, v in experiment.items()})
+    methods = list(config.methods)
+    for key, value in params.items():
+        if key in _EXPERIMENT_KEYS:
+            continue
+        touched = False
+        for i, spec in enumerate(methods):
+            applies = spec.planning_budget > 0 if key == "planning_budget" else key in spec.kwargs
+            if applies:
+                methods[i] = spec.with_overrides(**{key: value})
+                touched = True
+        if not touched:
+            names = ", ".join(m.name for m in methods)
+            raise ValueError(f"--grid key {key!r} applies to none of the methods ({names})")
+    return config.replace(methods=tuple(methods))
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Add this sub-command's parser to ``sub`` (nothing yet)."""
+    """Add `qorl sweep` to ``sub``."""
+    parser = sub.add_parser(
+        "sweep",
+        help="run a grid of settings x seeds (e.g. tau, epsilon, planning budget)",
+        description=(
+            "Run every combination of the --grid values for the selected methods and "
+            "--runs seeds, on the same backends as `qorl reproduce`; write one "
+            "experiment folder per point plus sweep.csv / sweep.json / sweep.md, and "
+            "print the summary table. Example: qorl sweep --grid tau=0.02,0.05,0.1 "
+            "--runs 3 --interactions 4000"
+        ),
+    )
+    parser.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="one axis of the grid (repeatable): tau, gamma, planning_budget or an agent keyword",
+    )
+    parser.add_argument("--figures", action="store_true", help="also draw figures per point")
+    add_common_options(parser, runs=3, out="sweep")
+    parser.set_defaults(func=run)
+
+
+def sweep_rows(points: list[tuple[dict[str, Any], Any]]) -> list[dict[str, Any]]:
+    """One row per (point, method) from each point's summary."""
+    rows = []
+    for params, output in points:
+        for name, m in output.summary["methods"].items():
+            tc, hc = m["interactions_to_criterion"], m["heldout_interactions_to_criterion"]
+            rows.append(
+                {
+                    **params,
+                    "method": name,
+                    "runs": m["runs"],
+                    "train_reached": tc["reached"],
+                    "train_to_criterion_mean": tc["mean"],
+                    "train_to_criterion_censored": tc["mean_censored"],
+                    "heldout_reached": hc["reached"],
+                    "heldout_to_criterion_mean": hc["mean"],
+                    "heldout_to_criterion_censored": hc["mean_censored"],
+                    "final_actions_mean": m["final_actions_to_target"]["mean"],
+                    "final_success_mean": m["final_success_rate"]["mean"],
+                    "value_updates_mean": m["total_value_updates"]["mean"],
+                }
+            )
+    return rows
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.3g}" if abs(value) < 100 else f"{value:,.0f}"
+    return str(value)
+
+
+def format_sweep(rows: list[dict[str, Any]]) -> str:
+    """Rows as a Markdown table."""
+    if not rows:
+        return "(no rows)"
+    columns = list(rows[0])
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(_cell(r[c]) for c in columns) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute `qorl sweep`."""
+    from pathlib import Path
+
+    from qorl.experiments.backends import run_jobs
+    from qorl.experiments.reproduction import ensure_writable, finish, prepare
+
+    axes = parse_grid(args.grid)
+    base = base_config(args)
+    keys = [k for k, _ in axes]
+    grid = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(v for _, v in axes))]
+    configs = [point_config(base, params) for params in grid]
+    options = backend_options(args, sum(c.runs * len(c.methods) for c in configs))
+    out = ensure_writable(args.out)
+    prepared = [prepare(c, out / point_name(p)) for c, p in zip(configs, grid, strict=True)]
+    jobs = [job for _, point_jobs in prepared for job in point_jobs]
+    bar = progress_bar(len(jobs), not args.no_progress)
+
+    def on_result(job: Any, result: Any, loaded: bool) -> None:
+        bar.set_postfix_str(f"{Path(job.out_dir).name} {job.method} run {job.run_index}")
+        bar.update(1)
+
+    try:
+        results = run_jobs(jobs, on_result=on_result, **options)
+    except ConnectionError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        bar.close()
+    outputs = []
+    start = 0
+    for config, (point_out, point_jobs), params in zip(configs, prepared, grid, strict=True):
+        point_results = results[start : start + len(point_jobs)]
+        start += len(point_jobs)
+        outputs.append((params, finish(config, point_out, point_results, figures=args.figures)))
+    rows = sweep_rows(outputs)
+    with (out / "sweep.csv").open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (out / "sweep.json").write_text(
+        json.dumps({"grid": dict(axes), "rows": rows}, indent=2) + "\n", encoding="utf-8"
+    )
+    table = format_sweep(rows)
+    (out / "sweep.md").write_text(table + "\n", encoding="utf-8")
+    print(table)
+    print(f"\n{len(grid)} points x {len(jobs) // max(len(grid), 1)} runs; results in {out}/")
+    return 0

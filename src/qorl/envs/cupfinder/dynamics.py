@@ -1,0 +1,222 @@
+"""CupFinder dynamics: one action of the robot, as a pure function of (state, action, noise).
+
+Action ``a`` turns the robot by ``turn_sign[a] * turn_angle`` and then moves it
+``move_sign[a] * step_distance`` along the new heading (paper, Sec. IV-A):
+
+    a:          0 fwd   1 back   2 left   3 right   4 left+fwd   5 right+fwd
+    turn_sign:    0       0       +1       -1          +1           -1
+    move_sign:   +1      -1        0        0          +1           +1
+
+Actuation noise: every action adds N(0, heading_noise^2) to the heading, and a move
+covers ``step_distance * (1 + distance_noise * N(0, 1))``. As on the paper's robot,
+the ultrasound sensor facing the motion stops it: a move ends where an object inside
+that sensor's cone comes within ``safety_margin`` of the robot's surface (paper,
+Sec. IV-C: bumping "automatically stops forward or backward motion"; footnote: a
+safety margin of 15 cm). The body itself never touches anything either: a move that
+would graze an object outside the cone stops at contact.
+
+* stopped by a wall or obstacle (margin or contact): reward -1, not terminal;
+* stopped by the cup inside the front cone while moving forward: reward +1, terminal
+  (the target is bumped);
+* stopped by the cup otherwise (reversing, or a side contact): an ordinary bump (-1);
+* otherwise: reward 0.
+
+After the motion both sonars and the camera are read (see :mod:`.sensors`).
+:func:`step_kernel` does all of this in one compiled call; :func:`transition` is the
+functional (Gymnasium ``phys2d``-style) wrapper around it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from qorl._types import FloatArray
+from qorl.envs.cupfinder.geometry import HIT_NONE, HIT_OBSTACLE, HIT_TARGET, cone_sweep, sweep
+from qorl.envs.cupfinder.params import CupFinderParams
+from qorl.envs.cupfinder.sensors import camera_cell, quantize_sonar, sonar_reading
+
+TURN_SIGN = np.array([0.0, 0.0, 1.0, -1.0, 1.0, -1.0])
+MOVE_SIGN = np.array([1.0, -1.0, 0.0, 0.0, 1.0, 1.0])
+
+#: Number of unit normal draws one step consumes: heading, distance, front sonar,
+#: back sonar, camera u, camera v.
+NOISE_PER_STEP = 6
+
+# indices into the parameter vector handed to the kernels
+(P_ARENA, P_ROBOT_R, P_TARGET_R, P_TARGET_H, P_STEP, P_TURN, P_DIST_NOISE, P_HEAD_NOISE,
+ P_MARGIN, P_NEAR, P_BUMP, P_RANGE, P_CONE, P_SONAR_NOISE, P_SONAR_TARGET, P_FOCAL,
+ P_HORIZON, P_CAM_H, P_CAM_NOISE, P_WIDTH, P_HEIGHT, P_OBST_H) = range(22)
+N_PARAMS = 22
+
+
+def param_vector(params: CupFinderParams) -> FloatArray:
+    """The parameters as the float64 vector the kernels read (angles in radians)."""
+    vec = np.zeros(N_PARAMS, dtype=np.float64)
+    vec[P_ARENA] = params.arena_size
+    vec[P_ROBOT_R] = params.robot_radius
+    vec[P_TARGET_R] = params.target_radius
+    vec[P_TARGET_H] = params.target_height
+    vec[P_STEP] = params.step_distance
+    vec[P_TURN] = math.radians(params.turn_angle)
+    vec[P_DIST_NOISE] = params.distance_noise
+    vec[P_HEAD_NOISE] = math.radians(params.heading_noise)
+    vec[P_MARGIN] = params.safety_margin
+    vec[P_NEAR] = params.sonar_near
+    vec[P_BUMP] = params.sonar_bump
+    vec[P_RANGE] = params.sonar_range
+    vec[P_CONE] = math.radians(params.sonar_cone)
+    vec[P_SONAR_NOISE] = params.sonar_noise
+    vec[P_SONAR_TARGET] = 1.0 if params.sonar_detects_target else 0.0
+    vec[P_FOCAL] = params.focal_length
+    vec[P_HORIZON] = params.camera_horizon_row
+    vec[P_CAM_H] = params.camera_height
+    vec[P_CAM_NOISE] = params.camera_noise
+    vec[P_WIDTH] = params.image_width
+    vec[P_HEIGHT] = params.image_height
+    vec[P_OBST_H] = params.obstacle_height
+    return vec
+
+
+@numba.njit(cache=True)
+def wrap_angle(a: float) -> float:
+    """Angle in [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=True)
+def sense(
+    pose: np.ndarray, obstacles: np.ndarray, target: np.ndarray, p: np.ndarray,
+    noise: np.ndarray, row: int, with_camera: bool, out: np.ndarray,
+) -> None:
+    """Read both sonars (and, if ``with_camera``, the geometric camera) into ``out[0:3]``.
+
+    ``noise[row, 2:6]`` are the unit normal draws; ``out = (front, back, cell)``;
+    without the camera ``out[2]`` is left unchanged.
+    """
+    x = pose[0]
+    y = pose[1]
+    h = pose[2]
+    include = p[P_SONAR_TARGET] > 0.5
+    front = sonar_reading(x, y, h, p[P_CONE], p[P_ROBOT_R], p[P_ARENA], obstacles,
+                          target[0], target[1], p[P_TARGET_R], include, p[P_SONAR_NOISE],
+                          noise[row, 2])
+    back = sonar_reading(x, y, h + math.pi, p[P_CONE], p[P_ROBOT_R], p[P_ARENA], obstacles,
+                         target[0], target[1], p[P_TARGET_R], include, p[P_SONAR_NOISE],
+                         noise[row, 3])
+    out[0] = quantize_sonar(front, p[P_BUMP], p[P_NEAR], p[P_RANGE])
+    out[1] = quantize_sonar(back, p[P_BUMP], p[P_NEAR], p[P_RANGE])
+    if with_camera:
+        out[2] = camera_cell(x, y, h, obstacles, target[0], target[1], p[P_TARGET_R],
+                             p[P_TARGET_H], p[P_CAM_H], p[P_FOCAL], p[P_HORIZON], p[P_WIDTH],
+                             p[P_HEIGHT], p[P_CAM_NOISE], noise[row, 4], noise[row, 5])
+
+
+@numba.njit(cache=True)
+def move(
+    pose: np.ndarray, action: int, obstacles: np.ndarray, target: np.ndarray,
+    p: np.ndarray, noise: np.ndarray, row: int,
+) -> tuple[float, bool, bool]:
+    """Apply ``action`` to ``pose`` in place; returns ``(reward, terminated, bumped)``."""
+    heading = wrap_angle(pose[2] + TURN_SIGN[action] * p[P_TURN] + p[P_HEAD_NOISE] * noise[row, 0])
+    pose[2] = heading
+    sign = MOVE_SIGN[action]
+    if sign == 0.0:
+        return 0.0, False, False
+    length = p[P_STEP] * (1.0 + p[P_DIST_NOISE] * noise[row, 1])
+    if length < 0.0:
+        length = 0.0
+    dx = sign * math.cos(heading)
+    dy = sign * math.sin(heading)
+    # 1. the body must not touch anything (side contacts, e.g. grazing a corner)
+    t, hit = sweep(pose[0], pose[1], dx, dy, length, p[P_ARENA], obstacles,
+                   target[0], target[1], p[P_TARGET_R], p[P_ROBOT_R])
+    # 2. the sonar facing the motion stops it at the safety margin
+    stop = p[P_ROBOT_R] + p[P_MARGIN]
+    t_scene = cone_sweep(pose[0], pose[1], dx, dy, length, p[P_CONE], p[P_ARENA], obstacles,
+                         target[0], target[1], p[P_TARGET_R], False, stop)
+    if t_scene <= t:
+        t, hit = t_scene, HIT_OBSTACLE
+    # 3. the cup inside the cone at the margin: bumped (forward) or an obstacle (reversing)
+    t_cup = cone_sweep(pose[0], pose[1], dx, dy, length, p[P_CONE], p[P_ARENA], obstacles,
+                       target[0], target[1], p[P_TARGET_R], True, stop)
+    cup_bumped = False
+    if t_cup <= t:
+        t = t_cup
+        hit = HIT_TARGET
+        cup_bumped = sign > 0.0
+    if hit != HIT_NONE:
+        t = max(t - 1e-7, 0.0)  # stop just before the contact / margin
+    pose[0] += t * dx
+    pose[1] += t * dy
+    if cup_bumped:
+        return 1.0, True, False
+    if hit != HIT_NONE:
+        return -1.0, False, True
+    return 0.0, False, False
+
+
+@numba.njit(cache=True)
+def step_kernel(
+    pose: np.ndarray, action: int, obstacles: np.ndarray, target: np.ndarray,
+    p: np.ndarray, noise: np.ndarray, row: int, with_camera: bool, out: np.ndarray,
+) -> tuple[float, bool, bool]:
+    """One full step: :func:`move`, then :func:`sense` into ``out``."""
+    reward, terminated, bumped = move(pose, action, obstacles, target, p, noise, row)
+    sense(pose, obstacles, target, p, noise, row, with_camera, out)
+    return reward, terminated, bumped
+
+
+@numba.njit(cache=True)
+def rollout_table_policy(
+    pose: np.ndarray, table: np.ndarray, obstacles: np.ndarray, target: np.ndarray,
+    p: np.ndarray, noise: np.ndarray, max_steps: int,
+) -> tuple[int, bool]:
+    """Run the memoryless policy ``action = table[obs]`` from ``pose`` (modified in place).
+
+    ``noise`` holds ``max_steps + 1`` rows (row 0 for the first observation). Returns
+    ``(actions taken, target reached)``.
+    """
+    out = np.zeros(3, dtype=np.int64)
+    sense(pose, obstacles, target, p, noise, 0, True, out)
+    for k in range(max_steps):
+        obs = (out[0] * 3 + out[1]) * 21 + out[2]
+        _, terminated, _ = step_kernel(pose, table[obs], obstacles, target, p, noise, k + 1,
+                                       True, out)
+        if terminated:
+            return k + 1, True
+    return max_steps, False
+
+
+@dataclass(frozen=True)
+class CupFinderState:
+    """The full (hidden) state: robot pose and the layout of the episode."""
+
+    pose: FloatArray
+    """``(x, y, heading)``: centre in metres, heading in radians (counter-clockwise from +x)."""
+    obstacles: FloatArray
+    """``(n, 4)`` boxes ``(xmin, ymin, xmax, ymax)``."""
+    target: FloatArray
+    """``(2,)`` cup centre."""
+
+
+def transition(
+    state: CupFinderState, action: int, rng: np.random.Generator, params: CupFinderParams
+) -> tuple[CupFinderState, tuple[int, int, int], float, bool]:
+    """Pure transition: ``(next_state, (front, back, cell), reward, terminated)``.
+
+    Geometry perception; ``state`` is not modified. The environment class calls the same
+    kernels with a pre-drawn noise buffer (see :class:`qorl.envs.cupfinder.CupFinderEnv`).
+    """
+    if isinstance(action, bool) or not isinstance(action, (int, np.integer)) or not 0 <= action < 6:
+        raise ValueError(f"action must be an int in [0, 6), got {action!r}")
+    pose = np.array(state.pose, dtype=np.float64)
+    noise = rng.standard_normal((1, NOISE_PER_STEP))
+    out = np.zeros(3, dtype=np.int64)
+    reward, terminated, _ = step_kernel(pose, int(action), state.obstacles, state.target,
+                                        param_vector(params), noise, 0, True, out)
+    nxt = CupFinderState(pose=pose, obstacles=state.obstacles, target=state.target)
+    return nxt, (int(out[0]), int(out[1]), int(out[2])), float(reward), bool(terminated)

@@ -1,0 +1,297 @@
+"""The paper's simulation experiments as data (Fig. 2b, 2c of the ICRA 2006 paper).
+
+An experiment is a frozen :class:`ExperimentConfig`: which methods (each a frozen
+:class:`MethodSpec`), how many runs, how many real interactions per run, the shared
+Boltzmann temperature, the held-out evaluation and the "learned" criteria. Nothing
+here runs anything; :mod:`qorl.experiments.runner` executes one run of one method,
+:mod:`qorl.experiments.backends` many of them in parallel.
+
+Seeding (so that run ``i`` of method ``m`` is reproducible on its own)
+-------------------------------------------------------------------------
+Run ``i`` of method ``m`` draws all of its randomness from ::
+
+    SeedSequence(entropy=master_seed, spawn_key=(crc32(m), i))
+
+(:func:`run_seed_sequence`), whose two children (``.spawn(2)``) seed the agent's
+exploration and the training environment. The key depends only on the master seed,
+the method's *name* and the run index, never on which other methods or runs are in
+the same experiment, on the backend or on the worker that executes it. Runs of
+different sweep points share seeds (common random numbers), so they differ only in
+the swept parameter.
+
+Held-out evaluation layouts
+---------------------------
+Every ``eval_every`` interactions the greedy policy is evaluated (no learning) on the
+layouts ``env.reset(seed=eval_seed_base + k)`` for ``k < eval_layouts``. Training
+episodes start from ``env.reset(seed=t)`` with ``t = generate_state(1)[0] < 2**32`` of
+the run's environment seed sequence, and later layouts continue that episode's
+generator; with ``eval_seed_base = 2**32`` no evaluation seed equals a training
+seed, and a continued training stream coinciding with a freshly seeded evaluation
+layout has negligible probability (continuous random positions).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+#: The methods of the paper's Fig. 2, in its order (each adds one technique).
+METHOD_ORDER: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
+
+
+def _default_tau() -> float:
+    """The project-wide Boltzmann temperature, ``qorl.agents.registry.DEFAULT_TAU``."""
+    from qorl.agents.registry import DEFAULT_TAU
+
+    return float(DEFAULT_TAU)
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One learner of the paper's Fig. 2 and how it is trained."""
+
+    name: str
+    """Registry name passed to :func:`qorl.make_agent` and key in ``summary.json``
+    (one of ``q``, ``dyna``, ``ps``, ``ps+de``, ``ps+de+tr``)."""
+    label: str
+    """Human-readable name used in figures and tables."""
+    planning_budget: int
+    """At most this many value updates after each real interaction (paper: 2000 for
+    Dyna and the PS variants; 0 for Q-learning, which has no model)."""
+    agent_kwargs: tuple[tuple[str, float | int | str | bool], ...] = ()
+    """Extra keyword arguments for :func:`qorl.make_agent` (e.g. ``alpha`` for
+    Q-learning, ``theta`` for PS, ``epsilon``/``nu`` for directed exploration), as
+    sorted ``(key, value)`` pairs so that the spec stays hashable."""
+    transformed_reward: bool = False
+    """Pass the CupFinder potential ``Phi`` (:func:`qorl.envs.cupfinder.potential_table`)
+    so that the agent learns from r + gamma*Phi(s') - Phi(s)."""
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ValueError("MethodSpec.name must be non-empty")
+        if self.planning_budget < 0:
+            raise ValueError(f"planning_budget must be >= 0, got {self.planning_budget!r}")
+
+    @property
+    def kwargs(self) -> dict[str, Any]:
+        """``agent_kwargs`` as a dict."""
+        return dict(self.agent_kwargs)
+
+    def with_overrides(self, **overrides: Any) -> MethodSpec:
+        """A copy with ``planning_budget`` and/or agent keyword arguments replaced."""
+        budget = int(overrides.pop("planning_budget", self.planning_budget))
+        merged = {**self.kwargs, **overrides}
+        return dataclasses.replace(
+            self, planning_budget=budget, agent_kwargs=tuple(sorted(merged.items()))
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (inverse: :meth:`from_dict`)."""
+        return {
+            "name": self.name,
+            "label": self.label,
+            "planning_budget": self.planning_budget,
+            "agent_kwargs": self.kwargs,
+            "transformed_reward": self.transformed_reward,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> MethodSpec:
+        """Rebuild a spec written by :meth:`to_dict`."""
+        return cls(
+            name=str(data["name"]),
+            label=str(data["label"]),
+            planning_budget=int(data["planning_budget"]),
+            agent_kwargs=tuple(sorted(dict(data.get("agent_kwargs", {})).items())),
+            transformed_reward=bool(data.get("transformed_reward", False)),
+        )
+
+
+#: The five methods with the paper's parameters (SPEC section 5): Q-learning with
+#: alpha = 0.3 (the best in [0.1, 0.8]); Dyna = value iteration on the ML model with
+#: at most 2000 backups per real step; PS with at most 2000 backups per step and
+#: theta = 1e-4; PS+DE adds directed exploration (epsilon = 0.02, nu = 0.1); PS+DE+TR
+#: adds the transformed reward with the CupFinder potential.
+PAPER_METHODS: tuple[MethodSpec, ...] = (
+    MethodSpec("q", "Q-learning", 0, (("alpha", 0.3),)),
+    MethodSpec("dyna", "Dyna", 2000),
+    MethodSpec("ps", "PS", 2000, (("theta", 1e-4),)),
+    MethodSpec("ps+de", "PS+DE", 2000, (("epsilon", 0.02), ("nu", 0.1), ("theta", 1e-4))),
+    MethodSpec(
+        "ps+de+tr",
+        "PS+DE+TR",
+        2000,
+        (("epsilon", 0.02), ("nu", 0.1), ("theta", 1e-4)),
+        transformed_reward=True,
+    ),
+)
+
+#: Default number of real interactions per run (see docs/experiments.md for how it
+#: was chosen: enough for every method's curve to flatten).
+DEFAULT_INTERACTIONS: int = 10_000
+
+
+def paper_method(name: str) -> MethodSpec:
+    """The :data:`PAPER_METHODS` entry called ``name`` (``ValueError`` if unknown)."""
+    for spec in PAPER_METHODS:
+        if spec.name == name:
+            return spec
+    known = ", ".join(METHOD_ORDER)
+    raise ValueError(f"unknown method {name!r} (known: {known})")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A complete, resolved description of one experiment (stored as ``config.json``)."""
+
+    methods: tuple[MethodSpec, ...] = PAPER_METHODS
+    """The learners to compare, each trained ``runs`` times."""
+    runs: int = 10
+    """Independent runs per method (paper: 10)."""
+    interactions: int = DEFAULT_INTERACTIONS
+    """Real interactions (state-action-reward-next-state iterations) per run."""
+    tau: float = field(default_factory=_default_tau)
+    """Boltzmann temperature, one value for all methods (the paper does not give it;
+    the default ``qorl.agents.registry.DEFAULT_TAU`` was picked by a small sweep)."""
+    gamma: float = 0.95
+    """Discount factor (paper: 0.95)."""
+    eval_every: int = 1000
+    """Evaluate the greedy policy every this many interactions (0: only at the end)."""
+    eval_layouts: int = 50
+    """Number of held-out layouts per evaluation (SPEC: 50)."""
+    eval_seed_base: int = 2**32
+    """Held-out layout k is ``reset(seed=eval_seed_base + k)``; >= 2**32 keeps it
+    disjoint from the 32-bit training reset seeds."""
+    eval_max_steps: int = 500
+    """Cap of an evaluation episode; a truncated episode counts as this many actions."""
+    master_seed: int = 0
+    """Root entropy of every run's :class:`numpy.random.SeedSequence`."""
+    env_kwargs: tuple[tuple[str, Any], ...] = (("perception", "geometry"),)
+    """Keyword arguments of ``gymnasium.make("qorl/CupFinder-v0", ...)`` and of
+    :func:`qorl.envs.cupfinder.evaluate_policy`, as sorted pairs."""
+    criterion_window: int = 20
+    """K: training-episode criterion uses the moving average of the last K episodes."""
+    criterion_factor: float = 2.0
+    """F: "learned" when that moving average stays <= F x the scripted controller's mean."""
+    heldout_factor: float = 2.0
+    """Held-out criterion: mean actions <= this factor x the scripted controller's mean."""
+    heldout_success: float = 0.9
+    """Held-out criterion: success rate >= this value."""
+
+    def __post_init__(self) -> None:
+        if not self.methods:
+            raise ValueError("methods must not be empty")
+        names = [m.name for m in self.methods]
+        if len(set(names)) != len(names):
+            raise ValueError(f"methods must be distinct, got {names!r}")
+        for name, value in (("runs", self.runs), ("interactions", self.interactions)):
+            if int(value) != value or value <= 0:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if not (np.isfinite(self.tau) and self.tau > 0):
+            raise ValueError(f"tau must be a positive number, got {self.tau!r}")
+        if not (0.0 <= self.gamma < 1.0):
+            raise ValueError(f"gamma must be in [0, 1), got {self.gamma!r}")
+        if self.eval_every < 0:
+            raise ValueError(f"eval_every must be >= 0, got {self.eval_every!r}")
+        if self.eval_layouts <= 0:
+            raise ValueError(f"eval_layouts must be positive, got {self.eval_layouts!r}")
+        if self.eval_seed_base < 0:
+            raise ValueError(f"eval_seed_base must be >= 0, got {self.eval_seed_base!r}")
+        if self.master_seed < 0:
+            raise ValueError(f"master_seed must be >= 0, got {self.master_seed!r}")
+        if self.criterion_window <= 0:
+            raise ValueError(f"criterion_window must be positive, got {self.criterion_window!r}")
+        if self.criterion_factor <= 0 or self.heldout_factor <= 0:
+            raise ValueError("criterion_factor and heldout_factor must be positive")
+        if not (0.0 <= self.heldout_success <= 1.0):
+            raise ValueError(f"heldout_success must be in [0, 1], got {self.heldout_success!r}")
+
+    # ----------------------------------------------------------------- helpers
+    @property
+    def env_options(self) -> dict[str, Any]:
+        """``env_kwargs`` as a dict."""
+        return dict(self.env_kwargs)
+
+    def method(self, name: str) -> MethodSpec:
+        """The spec of method ``name`` in this experiment."""
+        for spec in self.methods:
+            if spec.name == name:
+                return spec
+        raise ValueError(f"method {name!r} is not part of this experiment")
+
+    def eval_seeds(self) -> list[int]:
+        """The held-out layout seeds, ``eval_seed_base + k`` for ``k < eval_layouts``."""
+        return [self.eval_seed_base + k for k in range(self.eval_layouts)]
+
+    def run_fingerprint(self, method: str) -> str:
+        """Hash of every setting that affects run results of ``method`` (not ``runs``,
+        not the other methods): a finished run is reused on resume only if it matches."""
+        data = self.to_dict()
+        data.pop("runs")
+        data["methods"] = [self.method(method).to_dict()]
+        for key in ("criterion_window", "criterion_factor", "heldout_factor", "heldout_success"):
+            data.pop(key)  # analysis-only settings
+        blob = json.dumps(data, sort_keys=True).encode("utf-8")
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    # ----------------------------------------------------------- (de)serialise
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (inverse: :meth:`from_dict`)."""
+        data: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name == "methods":
+                value = [m.to_dict() for m in value]
+            elif f.name == "env_kwargs":
+                value = dict(value)
+            data[f.name] = value
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ExperimentConfig:
+        """Rebuild a config written by :meth:`to_dict` (e.g. from ``config.json``)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown config keys: {sorted(unknown)!r}")
+        kwargs: dict[str, Any] = dict(data)
+        if "methods" in kwargs:
+            kwargs["methods"] = tuple(MethodSpec.from_dict(m) for m in kwargs["methods"])
+        if "env_kwargs" in kwargs:
+            kwargs["env_kwargs"] = tuple(sorted(dict(kwargs["env_kwargs"]).items()))
+        return cls(**kwargs)
+
+    def replace(self, **changes: Any) -> ExperimentConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def select_methods(names: Sequence[str] | None) -> tuple[MethodSpec, ...]:
+    """The :data:`PAPER_METHODS` specs for ``names`` in the given order (all if None)."""
+    if names is None:
+        return PAPER_METHODS
+    if not names:
+        raise ValueError("methods must not be empty")
+    return tuple(paper_method(n) for n in names)
+
+
+def method_key(name: str) -> int:
+    """Stable 32-bit key of a method name (CRC-32 of its UTF-8 bytes)."""
+    return zlib.crc32(name.encode("utf-8"))
+
+
+def run_seed_sequence(master_seed: int, method: str, run_index: int) -> np.random.SeedSequence:
+    """The root :class:`~numpy.random.SeedSequence` of run ``run_index`` of ``method``:
+    ``SeedSequence(entropy=master_seed, spawn_key=(crc32(method), run_index))``."""
+    if master_seed < 0:
+        raise ValueError(f"master_seed must be >= 0, got {master_seed!r}")
+    if run_index < 0:
+        raise ValueError(f"run_index must be >= 0, got {run_index!r}")
+    return np.random.SeedSequence(entropy=master_seed, spawn_key=(method_key(method), run_index))

@@ -1,0 +1,64 @@
+"""numba kernels for action selection (no input checking here)."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def boltzmann_into(values: np.ndarray, tau: float, out: np.ndarray) -> None:
+    """out[a] = exp((values[a] - max) / tau) / sum: the max is subtracted first, so the
+    largest weight is exactly 1 and nothing overflows for any tau > 0 or value scale."""
+    m = values[0]
+    for i in range(1, values.shape[0]):
+        if values[i] > m:
+            m = values[i]
+    total = 0.0
+    for i in range(values.shape[0]):
+        w = math.exp((values[i] - m) / tau)
+        out[i] = w
+        total += w
+    for i in range(values.shape[0]):
+        out[i] /= total
+
+
+@numba.njit(cache=True)
+def boltzmann_sample(values: np.ndarray, tau: float, u: float) -> int:
+    """Draw an index with probability proportional to exp(values / tau), u ~ U[0, 1)."""
+    m = values[0]
+    for i in range(1, values.shape[0]):
+        if values[i] > m:
+            m = values[i]
+    total = 0.0
+    for i in range(values.shape[0]):
+        total += math.exp((values[i] - m) / tau)
+    target = u * total
+    acc = 0.0
+    last = 0
+    for i in range(values.shape[0]):
+        w = math.exp((values[i] - m) / tau)
+        if w > 0.0:
+            last = i
+            acc += w
+            if target < acc:
+                return i
+    return last
+
+
+@numba.njit(cache=True)
+def directed_values(
+    q_row: np.ndarray, counts: np.ndarray, last_tried: np.ndarray, step: int,
+    epsilon: float, nu: float, out: np.ndarray,
+) -> None:
+    """out[a] = Q(s,a) + epsilon * sqrt(m(s,a) / n(s,a)), n = 0 replaced by nu.
+
+    ``last_tried[a]`` is the step at which a was last tried in s, or -1 if never; then
+    m = ``step`` (steps since the start of the run), else m = step - last_tried[a].
+    """
+    for a in range(q_row.shape[0]):
+        m = step if last_tried[a] < 0 else step - last_tried[a]
+        n = nu if counts[a] == 0 else float(counts[a])
+        out[a] = q_row[a] + epsilon * math.sqrt(m / n)

@@ -1,0 +1,62 @@
+"""Boltzmann (softmax) exploration, numerically stable for any tau > 0 (SPEC 3.3).
+
+Paper: "Quasi-online reinforcement learning for robots" (ICRA 2006), Sec. III-C:
+p(a | s) = exp(Q(s, a) / tau) / sum_b exp(Q(s, b) / tau).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qorl._types import FloatArray
+from qorl.exploration import _kernels as k
+from qorl.exploration.base import check_q_row, check_tau
+
+
+def boltzmann_probabilities(q_row: FloatArray, tau: float) -> FloatArray:
+    """p(a) = exp(Q(a) / tau) / sum_b exp(Q(b) / tau), computed as exp((Q - max Q) / tau).
+
+    Subtracting the max makes the largest weight exactly 1, so there is no overflow
+    for any value scale and no 0/0 for tiny tau (the greedy actions share all the
+    mass); tau = inf gives the uniform distribution.
+    """
+    values = check_q_row(q_row)
+    t = check_tau(tau)
+    out = np.empty_like(values)
+    k.boltzmann_into(values, t, out)
+    return out
+
+
+class BoltzmannExploration:
+    """Undirected Boltzmann exploration over Q (used by Q-learning, Dyna and PS).
+
+    Parameters
+    ----------
+    tau:
+        Temperature > 0. The paper does not give it; see
+        :data:`qorl.agents.registry.DEFAULT_TAU`.
+
+    Each :meth:`select` draws exactly one ``rng.random()``.
+    """
+
+    def __init__(self, tau: float) -> None:
+        self.tau = check_tau(tau)
+
+    def select(self, q_row: FloatArray, state: int, rng: np.random.Generator) -> int:
+        """Sample a ~ p(a | s) from the Boltzmann distribution over ``q_row``.
+
+        The hot path: ``q_row`` must be a finite float64 1-D array (not checked here).
+        """
+        return int(k.boltzmann_sample(q_row, self.tau, rng.random()))
+
+    def record(self, state: int, action: int) -> None:
+        """Nothing to count."""
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Nothing to restore."""
+
+    def __repr__(self) -> str:
+        return f"BoltzmannExploration(tau={self.tau})"

@@ -1,0 +1,124 @@
+"""Directed exploration: Boltzmann over Q plus a recency/frequency bonus (SPEC 3.3).
+
+Paper: "Quasi-online reinforcement learning for robots" (ICRA 2006), Sec. III-C:
+
+    Q_E(s, a) = Q(s, a) + epsilon * sqrt( m(s, a) / n(s, a) ),
+    p(a | s) proportional to exp( Q_E(s, a) / tau ),
+
+m(s, a) = time steps since a was last tried in s, n(s, a) = times a was tried in s;
+n(s, a) = 0 is replaced by the constant nu. Paper: epsilon = 0.02, nu = 0.1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qorl._types import FloatArray, IntArray
+from qorl.exploration import _kernels as k
+from qorl.exploration.base import check_tau
+from qorl.model.tabular import check_index
+
+
+class DirectedExploration:
+    """Directed exploration with the paper's bonus epsilon * sqrt(m / n).
+
+    Time steps are counted by :meth:`record` (one per executed action). At step t
+    (t actions executed so far):
+
+    * m(s, a) = t - t_last(s, a) if a was last tried in s at step t_last;
+    * before a was ever tried in s, m(s, a) = t, the steps since the start of the
+      run (SPEC 3.3, a chosen default);
+    * n(s, a) = number of times a was tried in s, replaced by nu when it is 0.
+
+    Example: n = [2, 0], t = 10, a=0 last tried at step 6: bonus = epsilon*sqrt(4/2)
+    for a=0 and epsilon*sqrt(10/nu) for a=1.
+
+    Parameters
+    ----------
+    n_states, n_actions:
+        Sizes of the discrete spaces.
+    epsilon:
+        Bonus scale >= 0 (paper: 0.02).
+    nu:
+        Stand-in for n = 0, in (0, 1) (paper: 0.1; 0 would make the bonus infinite).
+    tau:
+        Boltzmann temperature > 0; None means :data:`qorl.agents.registry.DEFAULT_TAU`
+        (provisional, the paper gives no value).
+
+    Each :meth:`select` draws exactly one ``rng.random()``.
+    """
+
+    def __init__(self, n_states: int, n_actions: int, epsilon: float = 0.02, nu: float = 0.1,
+                 tau: float | None = None) -> None:
+        for name, size in (("n_states", n_states), ("n_actions", n_actions)):
+            if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
+                raise ValueError(f"{name} must be a positive integer, got {size!r}")
+        if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float, np.integer, np.floating)) \
+                or not (0.0 <= float(epsilon) < np.inf):
+            raise ValueError(f"epsilon must be a finite number >= 0, got {epsilon!r}")
+        if isinstance(nu, bool) or not isinstance(nu, (int, float, np.integer, np.floating)) \
+                or not (0.0 < float(nu) < 1.0):
+            raise ValueError(f"nu must be a number in (0, 1), got {nu!r}")
+        self.n_states = int(n_states)
+        self.n_actions = int(n_actions)
+        self.epsilon = float(epsilon)
+        self.nu = float(nu)
+        if tau is None:
+            from qorl.agents.registry import DEFAULT_TAU
+
+            tau = DEFAULT_TAU
+        self.tau = check_tau(tau)
+        self.counts: IntArray = np.zeros((self.n_states, self.n_actions), dtype=np.int64)
+        self.last_tried: IntArray = np.full((self.n_states, self.n_actions), -1, dtype=np.int64)
+        self.step = 0
+        self._buf: FloatArray = np.empty(self.n_actions, dtype=np.float64)
+
+    def exploration_values(self, q_row: FloatArray, state: int) -> FloatArray:
+        """Q_E(s, .) = Q(s, .) + epsilon * sqrt(m(s, .) / n(s, .)) (a new array)."""
+        state = check_index("state", state, self.n_states)
+        q = np.asarray(q_row, dtype=np.float64)
+        if q.shape != (self.n_actions,):
+            raise ValueError(f"q_row must have shape ({self.n_actions},), got {q.shape}")
+        out = np.empty(self.n_actions, dtype=np.float64)
+        k.directed_values(q, self.counts[state], self.last_tried[state], self.step,
+                          self.epsilon, self.nu, out)
+        return out
+
+    def select(self, q_row: FloatArray, state: int, rng: np.random.Generator) -> int:
+        """Sample a from the Boltzmann distribution over Q_E(s, .).
+
+        The hot path: ``q_row`` (float64, length n_actions) and ``state`` are not
+        checked here; the agents check ``state``.
+        """
+        k.directed_values(q_row, self.counts[state], self.last_tried[state], self.step,
+                          self.epsilon, self.nu, self._buf)
+        return int(k.boltzmann_sample(self._buf, self.tau, rng.random()))
+
+    def record(self, state: int, action: int) -> None:
+        """Count one executed action: n(s, a) += 1, last tried now, one more time step."""
+        state = check_index("state", state, self.n_states)
+        action = check_index("action", action, self.n_actions)
+        self.counts[state, action] += 1
+        self.last_tried[state, action] = self.step
+        self.step += 1
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {"counts": self.counts.copy(), "last_tried": self.last_tried.copy(),
+                "step": np.array([self.step], dtype=np.int64)}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        counts = np.asarray(state["counts"])
+        last = np.asarray(state["last_tried"])
+        step = np.asarray(state["step"]).reshape(-1)
+        shape = (self.n_states, self.n_actions)
+        if counts.shape != shape or last.shape != shape or step.shape != (1,):
+            raise ValueError("exploration state has the wrong shapes")
+        if (counts < 0).any() or (last < -1).any() or (last >= step[0]).any():
+            raise ValueError("exploration state is inconsistent")
+        self.counts[:] = counts
+        self.last_tried[:] = last
+        self.step = int(step[0])
+
+    def __repr__(self) -> str:
+        return (f"DirectedExploration(epsilon={self.epsilon}, nu={self.nu}, tau={self.tau}, "
+                f"step={self.step})")

@@ -1,0 +1,45 @@
+"""epsilon-greedy exploration (not used by the paper; for comparison and tests)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qorl._types import FloatArray
+
+
+class EpsilonGreedy:
+    """With probability epsilon a uniformly random action, else argmax_a Q(s, a).
+
+    Ties in the argmax go to the lowest index. Each :meth:`select` draws one
+    ``rng.random()`` and, when exploring, one ``rng.integers``.
+
+    Parameters
+    ----------
+    epsilon:
+        Exploration probability in [0, 1].
+    """
+
+    def __init__(self, epsilon: float) -> None:
+        if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float, np.integer, np.floating)):
+            raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
+        if not 0.0 <= float(epsilon) <= 1.0:
+            raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
+        self.epsilon = float(epsilon)
+
+    def select(self, q_row: FloatArray, state: int, rng: np.random.Generator) -> int:
+        """Random action with probability epsilon, else the greedy one."""
+        if rng.random() < self.epsilon:
+            return int(rng.integers(q_row.shape[0]))
+        return int(np.argmax(q_row))
+
+    def record(self, state: int, action: int) -> None:
+        """Nothing to count."""
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Nothing to restore."""
+
+    def __repr__(self) -> str:
+        return f"EpsilonGreedy(epsilon={self.epsilon})"

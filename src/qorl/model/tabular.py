@@ -1,0 +1,323 @@
+"""The learned world model: maximum-likelihood transition counts and mean rewards.
+
+Paper: "Quasi-online reinforcement learning for robots" (ICRA 2006), Sec. II-B/III
+(Dyna, model learning): every real experience (s, a, r, s') updates
+
+    n(s, a)            += 1
+    n(s, a, s')        += 1
+    p(s' | s, a)        = n(s, a, s') / n(s, a)
+    r(s, a, s')         = mean of the rewards seen on (s, a, s')
+
+``terminal`` is part of the transition key: (s, a, s', True) and (s, a, s', False)
+are distinct records; a terminal record contributes its reward only (no future
+value after it).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from qorl._types import BoolArray, FloatArray, Int32Array, IntArray
+from qorl.model import _kernels as k
+
+#: Initial number of edge rows (grown by doubling).
+_INITIAL_CAPACITY = 64
+
+
+def _check_size(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _show(value: object) -> str:
+    """repr of a value, with numpy scalars shown as plain Python numbers."""
+    return repr(value.item()) if isinstance(value, np.generic) else repr(value)
+
+
+def check_index(name: str, value: object, size: int) -> int:
+    """Return ``value`` as an int if it is an integer in ``[0, size)``, else raise ValueError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer in [0, {size}), got {_show(value)}")
+    if not 0 <= value < size:
+        raise ValueError(f"{name} must be an integer in [0, {size}), got {_show(value)}")
+    return int(value)
+
+
+def check_reward(value: object) -> float:
+    """Return ``value`` as a float if it is a finite real number, else raise ValueError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"reward must be a finite real number, got {_show(value)}")
+    r = float(value)
+    if not math.isfinite(r):
+        raise ValueError(f"reward must be a finite real number, got {_show(value)}")
+    return r
+
+
+class TabularModel:
+    """Maximum-likelihood tabular model of a finite MDP, learned from experience.
+
+    Storage is sparse: one record ("edge") per distinct observed
+    ``(s, a, s', terminal)``, kept in growable arrays with two intrusive linked
+    lists, the successors of each (s, a) and the non-terminal predecessors of each
+    s'. Memory is ``O(n_states * n_actions + n_transitions)`` (about 32 bytes per
+    edge plus 20 bytes per state-action pair and 4 per state), never
+    ``n_states**2 * n_actions``.
+
+    Parameters
+    ----------
+    n_states, n_actions:
+        Sizes of the discrete state and action spaces.
+
+    Notes
+    -----
+    ``version`` increases by one with every experience; planners use it to notice
+    that the model changed. The arrays named ``edges`` etc. are exposed for the
+    planners' kernels; they are reallocated when the model grows, so never keep a
+    reference across updates.
+    """
+
+    def __init__(self, n_states: int, n_actions: int) -> None:
+        self.n_states = _check_size("n_states", n_states)
+        self.n_actions = _check_size("n_actions", n_actions)
+        n_sa = self.n_states * self.n_actions
+        if n_sa >= 2**31 or self.n_states >= 2**31:
+            raise ValueError(f"n_states * n_actions must be < 2**31, got {n_sa}")
+        self.edges: Int32Array = np.zeros((_INITIAL_CAPACITY, k.N_COLUMNS), dtype=np.int32)
+        self.edge_reward_sum: FloatArray = np.zeros(_INITIAL_CAPACITY, dtype=np.float64)
+        self.succ_head: Int32Array = np.full(n_sa, -1, dtype=np.int32)
+        self.pred_head: Int32Array = np.full(self.n_states, -1, dtype=np.int32)
+        self.sa_count: IntArray = np.zeros(n_sa, dtype=np.int64)
+        self.sa_reward_sum: FloatArray = np.zeros(n_sa, dtype=np.float64)
+        #: State-action indices in the order they were first observed.
+        self.observed: Int32Array = np.zeros(n_sa, dtype=np.int32)
+        self._sizes: IntArray = np.zeros(2, dtype=np.int64)  # [n_edges, n_observed]
+        self.version = 0
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_transitions(self) -> int:
+        """Number of distinct observed (s, a, s', terminal) records."""
+        return int(self._sizes[0])
+
+    @property
+    def n_observed(self) -> int:
+        """Number of state-action pairs observed at least once."""
+        return int(self._sizes[1])
+
+    @property
+    def n_experiences(self) -> int:
+        """Total number of experiences added (the sum of all n(s, a))."""
+        return int(self.sa_count.sum())
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the model's arrays (including unused edge capacity)."""
+        arrays = (self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
+                  self.sa_count, self.sa_reward_sum, self.observed, self._sizes)
+        return int(sum(a.nbytes for a in arrays))
+
+    # ---------------------------------------------------------------- updates
+    def _reserve(self, extra: int) -> None:
+        need = int(self._sizes[0]) + extra
+        cap = self.edges.shape[0]
+        if need <= cap:
+            return
+        new_cap = max(need, 2 * cap)
+        edges = np.zeros((new_cap, k.N_COLUMNS), dtype=np.int32)
+        edges[:cap] = self.edges
+        rsum = np.zeros(new_cap, dtype=np.float64)
+        rsum[:cap] = self.edge_reward_sum
+        self.edges, self.edge_reward_sum = edges, rsum
+
+    def reserve(self, n_transitions: int) -> None:
+        """Make room for ``n_transitions`` records in total (optional; avoids regrowth)."""
+        if isinstance(n_transitions, bool) or not isinstance(n_transitions, (int, np.integer)) or n_transitions < 0:
+            raise ValueError(f"n_transitions must be a non-negative integer, got {n_transitions!r}")
+        self._reserve(max(0, int(n_transitions) - self.n_transitions))
+
+    def update(self, s: int, a: int, r: float, s_next: int, terminal: bool) -> None:
+        """Add one experience ``(s, a, r, s', terminal)``.
+
+        Raises ValueError (and changes nothing) for a state or action out of range or
+        a NaN / infinite reward.
+        """
+        s = check_index("state", s, self.n_states)
+        a = check_index("action", a, self.n_actions)
+        s_next = check_index("next_state", s_next, self.n_states)
+        r = check_reward(r)
+        if not isinstance(terminal, (bool, np.bool_)):
+            raise ValueError(f"terminal must be a bool, got {terminal!r}")
+        self._reserve(1)
+        k.add_experiences(
+            self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
+            self.sa_count, self.sa_reward_sum, self.observed, self._sizes,
+            np.array([s], dtype=np.int64), np.array([a], dtype=np.int64),
+            np.array([r], dtype=np.float64), np.array([s_next], dtype=np.int64),
+            np.array([bool(terminal)]), self.n_actions,
+        )
+        self.version += 1
+
+    def update_batch(self, s: Any, a: Any, r: Any, s_next: Any, terminal: Any) -> None:
+        """Add many experiences at once (1-D arrays of equal length), in order.
+
+        All inputs are checked before anything is added; on a bad value a ValueError
+        names the array and the first offending entry.
+        """
+        names = ("state", "action", "reward", "next_state", "terminal")
+        arrays = [np.asarray(x) for x in (s, a, r, s_next, terminal)]
+        for name, arr in zip(names, arrays, strict=True):
+            if arr.ndim != 1:
+                raise ValueError(f"{name} must be a 1-D array, got shape {arr.shape}")
+        n = arrays[0].shape[0]
+        for name, arr in zip(names, arrays, strict=True):
+            if arr.shape[0] != n:
+                raise ValueError(f"{name} has length {arr.shape[0]}, expected {n} (length of state)")
+        states = self._check_int_array("state", arrays[0], self.n_states)
+        actions = self._check_int_array("action", arrays[1], self.n_actions)
+        nexts = self._check_int_array("next_state", arrays[3], self.n_states)
+        if n and arrays[2].dtype.kind not in "iuf":
+            raise ValueError(f"reward must be an array of real numbers, got dtype {arrays[2].dtype}")
+        rewards = arrays[2].astype(np.float64)
+        bad = ~np.isfinite(rewards)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"reward must be finite, got reward[{i}] = {rewards[i].item()!r}")
+        if n and arrays[4].dtype != np.bool_:
+            raise ValueError(f"terminal must be a bool array, got dtype {arrays[4].dtype}")
+        if n == 0:
+            return
+        self._reserve(n)
+        k.add_experiences(
+            self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
+            self.sa_count, self.sa_reward_sum, self.observed, self._sizes,
+            states, actions, rewards, nexts, arrays[4].astype(np.bool_), self.n_actions,
+        )
+        self.version += n
+
+    @staticmethod
+    def _check_int_array(name: str, arr: np.ndarray, size: int) -> IntArray:
+        if arr.shape[0] == 0:
+            return np.zeros(0, dtype=np.int64)
+        if arr.dtype.kind not in "iu":
+            raise ValueError(f"{name} must be an integer array, got dtype {arr.dtype}")
+        bad = (arr < 0) | (arr >= size)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"{name} must be in [0, {size}), got {name}[{i}] = {arr[i].item()!r}")
+        return arr.astype(np.int64)
+
+    # ------------------------------------------------------------- inspection
+    def visits(self, s: int, a: int) -> int:
+        """n(s, a): how often action ``a`` was observed in state ``s``."""
+        s = check_index("state", s, self.n_states)
+        a = check_index("action", a, self.n_actions)
+        return int(self.sa_count[s * self.n_actions + a])
+
+    def transitions(self, s: int, a: int) -> tuple[IntArray, FloatArray, FloatArray, BoolArray]:
+        """The learned model of (s, a): ``(next_states, probabilities, mean_rewards, terminal)``.
+
+        One entry per observed record, sorted by (next_state, terminal); empty arrays
+        if (s, a) was never observed.
+        """
+        s = check_index("state", s, self.n_states)
+        a = check_index("action", a, self.n_actions)
+        sa = s * self.n_actions + a
+        rows: list[tuple[int, int, int, float]] = []
+        e = int(self.succ_head[sa])
+        while e >= 0:
+            row = self.edges[e]
+            rows.append((int(row[k.NEXT]), int(row[k.TERM]), int(row[k.COUNT]), float(self.edge_reward_sum[e])))
+            e = int(row[k.SUCC])
+        rows.sort()
+        n = int(self.sa_count[sa])
+        nexts = np.array([r[0] for r in rows], dtype=np.int64)
+        terms = np.array([bool(r[1]) for r in rows], dtype=np.bool_)
+        counts = np.array([r[2] for r in rows], dtype=np.float64)
+        rsums = np.array([r[3] for r in rows], dtype=np.float64)
+        probs = counts / n if n else counts
+        means = rsums / counts if rows else rsums
+        return nexts, probs, means, terms
+
+    def predecessors(self, s_next: int) -> tuple[IntArray, IntArray, FloatArray]:
+        """Pairs whose value depends on V(s'): ``(states, actions, p(s'|s,a))``.
+
+        Only non-terminal records count (a terminal record carries no future value).
+        Sorted by (state, action).
+        """
+        s_next = check_index("next_state", s_next, self.n_states)
+        rows: list[tuple[int, float]] = []
+        e = int(self.pred_head[s_next])
+        while e >= 0:
+            row = self.edges[e]
+            sa = int(row[k.SA])
+            rows.append((sa, float(row[k.COUNT]) / float(self.sa_count[sa])))
+            e = int(row[k.PRED])
+        rows.sort()
+        sas = np.array([r[0] for r in rows], dtype=np.int64)
+        return sas // self.n_actions, sas % self.n_actions, np.array([r[1] for r in rows], dtype=np.float64)
+
+    # ------------------------------------------------------------ persistence
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """All arrays needed to rebuild this model exactly (edge arrays trimmed)."""
+        n_e = self.n_transitions
+        return {
+            "edges": self.edges[:n_e].copy(),
+            "edge_reward_sum": self.edge_reward_sum[:n_e].copy(),
+            "succ_head": self.succ_head.copy(),
+            "pred_head": self.pred_head.copy(),
+            "sa_count": self.sa_count.copy(),
+            "sa_reward_sum": self.sa_reward_sum.copy(),
+            "observed": self.observed[: self.n_observed].copy(),
+            "version": np.array([self.version], dtype=np.int64),
+        }
+
+    @classmethod
+    def from_state_dict(cls, n_states: int, n_actions: int, state: dict[str, np.ndarray]) -> TabularModel:
+        """Rebuild a model saved by :meth:`state_dict`; ValueError if inconsistent."""
+        model = cls(n_states, n_actions)
+        n_sa = model.n_states * model.n_actions
+        try:
+            edges = np.asarray(state["edges"])
+            rsum = np.asarray(state["edge_reward_sum"])
+            n_e = edges.shape[0]
+            ok = (
+                edges.dtype == np.int32 and edges.ndim == 2 and edges.shape[1] == k.N_COLUMNS
+                and rsum.shape == (n_e,)
+                and state["succ_head"].shape == (n_sa,) and state["pred_head"].shape == (model.n_states,)
+                and state["sa_count"].shape == (n_sa,) and state["sa_reward_sum"].shape == (n_sa,)
+                and state["observed"].ndim == 1 and state["version"].shape == (1,)
+            )
+            if ok and n_e:
+                ok = bool(
+                    (edges[:, k.NEXT] >= 0).all() and (edges[:, k.NEXT] < model.n_states).all()
+                    and (edges[:, k.SA] >= 0).all() and (edges[:, k.SA] < n_sa).all()
+                    and (edges[:, [k.SUCC, k.PRED]] >= -1).all() and (edges[:, [k.SUCC, k.PRED]] < n_e).all()
+                    and (edges[:, k.COUNT] >= 1).all()
+                )
+            ok = ok and bool((state["succ_head"] >= -1).all() and (state["succ_head"] < n_e).all())
+            ok = ok and bool((state["pred_head"] >= -1).all() and (state["pred_head"] < n_e).all())
+            ok = ok and int(state["observed"].shape[0]) == int((state["sa_count"] > 0).sum())
+        except (KeyError, AttributeError, IndexError) as exc:
+            raise ValueError(f"model state is incomplete or malformed: {exc!r}") from exc
+        if not ok:
+            raise ValueError("model state is inconsistent (shapes, dtypes or indices out of range)")
+        model._reserve(n_e)
+        model.edges[:n_e] = edges
+        model.edge_reward_sum[:n_e] = rsum
+        model.succ_head[:] = state["succ_head"]
+        model.pred_head[:] = state["pred_head"]
+        model.sa_count[:] = state["sa_count"]
+        model.sa_reward_sum[:] = state["sa_reward_sum"]
+        n_obs = int(state["observed"].shape[0])
+        model.observed[:n_obs] = state["observed"]
+        model._sizes[:] = (n_e, n_obs)
+        model.version = int(state["version"][0])
+        return model
+
+    def __repr__(self) -> str:
+        return (f"TabularModel(n_states={self.n_states}, n_actions={self.n_actions}, "
+                f"n_observed={self.n_observed}, n_transitions={self.n_transitions})")

@@ -1,0 +1,194 @@
+"""numba kernels of the planners: expected backups and an indexed max-priority queue.
+
+No input checking here; :mod:`qorl.planning.prioritized_sweeping` and
+:mod:`qorl.planning.value_iteration` validate everything first.
+
+The expected backup of a pair (s, a) on the learned model (SPEC 2) is
+
+    Q(s, a) = sum_e p_e [ r_e + gamma * V(s'_e) * (1 - terminal_e) ]
+            = ( R(s, a) + gamma * sum_{e non-terminal} n_e V(s'_e) ) / n(s, a)
+
+where e runs over the observed records of (s, a), n_e their counts, R(s, a) the sum
+of all rewards seen after (s, a), and V(s) = max_a Q(s, a) is cached per state.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from qorl.model._kernels import COUNT, NEXT, PRED, SA, SUCC, TERM
+
+
+@numba.njit(cache=True, inline="always")
+def expected_backup(
+    sa: int, v: np.ndarray, edges: np.ndarray, sa_count: np.ndarray,
+    sa_reward_sum: np.ndarray, succ_head: np.ndarray, gamma: float,
+) -> float:
+    """One full expected backup of pair ``sa`` (which must have n(s, a) > 0)."""
+    acc = 0.0
+    e = succ_head[sa]
+    while e >= 0:
+        if edges[e, TERM] == 0:
+            acc += edges[e, COUNT] * v[edges[e, NEXT]]
+        e = edges[e, SUCC]
+    return (sa_reward_sum[sa] + gamma * acc) / sa_count[sa]
+
+
+@numba.njit(cache=True)
+def row_max(q: np.ndarray, s: int) -> float:
+    """max_a q[s, a]."""
+    m = q[s, 0]
+    for j in range(1, q.shape[1]):
+        if q[s, j] > m:
+            m = q[s, j]
+    return m
+
+
+# ---------------------------------------------------------------- priority queue
+@numba.njit(cache=True, inline="always")
+def sift_up(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray,
+            i: int, sa: int, key: float, above_equal: bool) -> None:
+    """Place ``sa`` with ``key`` at hole ``i`` and move it up (past equal keys if asked)."""
+    while i > 0:
+        parent = (i - 1) >> 1
+        pk = heap_key[parent]
+        if pk > key or (pk == key and not above_equal):
+            break
+        psa = heap_sa[parent]
+        heap_sa[i] = psa
+        heap_key[i] = pk
+        pos[psa] = i
+        i = parent
+    heap_sa[i] = sa
+    heap_key[i] = key
+    pos[sa] = i
+
+
+@numba.njit(cache=True, inline="always")
+def sift_down(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray,
+              i: int, sa: int, key: float, size: int) -> None:
+    """Place ``sa`` with ``key`` at hole ``i`` and move it down in a heap of ``size``."""
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        ck = heap_key[child]
+        right = child + 1
+        if right < size and heap_key[right] > ck:
+            child = right
+            ck = heap_key[right]
+        if ck <= key:
+            break
+        csa = heap_sa[child]
+        heap_sa[i] = csa
+        heap_key[i] = ck
+        pos[csa] = i
+        i = child
+    heap_sa[i] = sa
+    heap_key[i] = key
+    pos[sa] = i
+
+
+@numba.njit(cache=True)
+def promote(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, size_arr: np.ndarray,
+            sa: int, key: float, above_equal: bool) -> None:
+    """Insert ``sa`` with priority ``key``, or raise its priority to ``key`` if higher."""
+    i = pos[sa]
+    if i < 0:
+        i = size_arr[0]
+        size_arr[0] += 1
+        sift_up(heap_sa, heap_key, pos, i, sa, key, above_equal)
+    elif key > heap_key[i] or (above_equal and key == heap_key[i]):
+        sift_up(heap_sa, heap_key, pos, i, sa, key, above_equal)
+
+
+# ---------------------------------------------------------- prioritized sweeping
+@numba.njit(cache=True)
+def prioritized_sweeping(
+    q: np.ndarray, v: np.ndarray, v_ref: np.ndarray,
+    heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, size_arr: np.ndarray,
+    edges: np.ndarray, sa_count: np.ndarray, sa_reward_sum: np.ndarray,
+    succ_head: np.ndarray, pred_head: np.ndarray,
+    gamma: float, theta: float, max_updates: int,
+) -> int:
+    """Run the inner loop of Algorithm 1 for at most ``max_updates`` backups.
+
+    Returns the number of backups done (fewer if the queue ran empty). Popped pairs
+    that were never observed (n = 0) are dropped without a backup and not counted.
+    See :class:`qorl.planning.prioritized_sweeping.PrioritizedSweeping` for the
+    propagation rule.
+    """
+    n_actions = q.shape[1]
+    size = size_arr[0]
+    done = 0
+    while done < max_updates and size > 0:
+        # pop the top pair
+        sa = heap_sa[0]
+        pos[sa] = -1
+        size -= 1
+        if size > 0:
+            sift_down(heap_sa, heap_key, pos, 0, heap_sa[size], heap_key[size], size)
+        size_arr[0] = size
+        n = sa_count[sa]
+        if n == 0:
+            continue
+        done += 1
+        sp = sa // n_actions
+        ap = sa - sp * n_actions
+        qp = expected_backup(sa, v, edges, sa_count, sa_reward_sum, succ_head, gamma)
+        q_old = q[sp, ap]
+        q[sp, ap] = qp
+        delta = abs(qp - q_old)
+        v_old = v[sp]
+        if qp >= v_old:
+            v_new = qp
+        elif q_old < v_old:
+            v_new = v_old  # another action holds the max, unchanged
+        else:
+            v_new = row_max(q, sp)
+        v[sp] = v_new
+        if qp == v_new and delta > theta:
+            change = delta  # the paper's max-condition
+        else:
+            change = abs(v_new - v_ref[sp])  # the fix: V(sp) drifted (see class docs)
+            if not change > theta:
+                continue
+        v_ref[sp] = v_new
+        e = pred_head[sp]
+        while e >= 0:
+            psa = edges[e, SA]
+            prio = edges[e, COUNT] / sa_count[psa] * change
+            if prio > 0.0:
+                promote(heap_sa, heap_key, pos, size_arr, psa, prio, False)
+                size = size_arr[0]
+            e = edges[e, PRED]
+    return done
+
+
+# ---------------------------------------------------------------- value iteration
+@numba.njit(cache=True)
+def value_iteration_chunk(
+    q: np.ndarray, v: np.ndarray, observed: np.ndarray, start: int, count: int,
+    edges: np.ndarray, sa_count: np.ndarray, sa_reward_sum: np.ndarray,
+    succ_head: np.ndarray, gamma: float,
+) -> float:
+    """Back up ``observed[start:start+count]`` in order (Gauss-Seidel); return max |change|."""
+    n_actions = q.shape[1]
+    max_change = 0.0
+    for i in range(start, start + count):
+        sa = observed[i]
+        sp = sa // n_actions
+        ap = sa - sp * n_actions
+        qp = expected_backup(sa, v, edges, sa_count, sa_reward_sum, succ_head, gamma)
+        q_old = q[sp, ap]
+        q[sp, ap] = qp
+        d = abs(qp - q_old)
+        if d > max_change:
+            max_change = d
+        v_old = v[sp]
+        if qp >= v_old:
+            v[sp] = qp
+        elif q_old >= v_old:
+            v[sp] = row_max(q, sp)
+    return max_change

@@ -1,0 +1,194 @@
+"""Parallel anytime Prioritized Sweeping: the paper's Algorithm 1 (SPEC 3.2).
+
+Paper: "Quasi-online reinforcement learning for robots" (ICRA 2006), Algorithm 1;
+Prioritized Sweeping after Moore & Atkeson (1993) and Peng & Williams (1993).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from qorl._types import FloatArray, Int32Array
+from qorl.model.tabular import TabularModel, check_index
+from qorl.planning import _kernels as k
+from qorl.planning._common import DEADLINE_CHUNK, check_budget, check_gamma, check_theta
+
+
+class PrioritizedSweeping:
+    r"""Anytime Prioritized Sweeping on a :class:`~qorl.model.tabular.TabularModel`.
+
+    Each step pops the pair (sp, ap) of highest priority from an indexed max-heap
+    and does one full expected backup
+
+        Q(sp, ap) <- sum_s' p(s'|sp,ap) [ r(sp,ap,s') + gamma max_a' Q(s',a') ],
+        delta = |Q_new(sp, ap) - Q_old(sp, ap)|.
+
+    If the value change must be propagated (below), every predecessor (s~, a~) of sp
+    (a pair with a non-terminal record leading to sp) is promoted to priority
+    P = p(sp|s~,a~) * change when P > 0 and it is not queued or P exceeds its
+    current priority (increase-key).
+
+    Propagation rule
+    ----------------
+    The paper propagates when ``Q(sp,ap) == max_a Q(sp,a) and delta > theta``, with
+    change = delta. That max-condition alone can skip a needed propagation: if ap
+    held the max before the backup and dropped below another action, V(sp) changed
+    but the condition is false, and the predecessors keep stale values forever.
+    Small sub-theta changes of V(sp) can also add up. The fix: the planner keeps
+    ``V_ref(sp)``, the value of V(sp) when it was last propagated (initially 0), and
+    when the paper's condition is false it still propagates if
+    ``|V(sp) - V_ref(sp)| > theta``, with change = |V(sp) - V_ref(sp)|. Whenever a
+    propagation happens V_ref(sp) is set to V(sp). Every propagation of the paper's
+    rule happens unchanged (with the paper's priority); the extra ones happen only
+    when V(sp) really moved by more than theta since its predecessors were last told.
+
+    Convergence bound
+    -----------------
+    After every backup |V(s) - V_ref(s)| <= theta for all s (else it propagates).
+    When the queue is empty, every observed pair (s, a) was backed up after the last
+    propagation of each of its successors s' (that propagation queued it), so since
+    its last backup each V(s') moved by at most 2 theta (both ends lie within theta
+    of the same V_ref(s')). Its Bellman residual is therefore
+    |T Q(s, a) - Q(s, a)| <= 2 gamma theta, and for gamma < 1
+
+        || Q - Q* ||_inf <= 2 gamma theta / (1 - gamma),
+
+    where Q* is the fixed point of the model's Bellman operator (unobserved pairs stay
+    at their initial 0). This needs every observed pair to have been backed up since
+    its model last changed: the constructor queues all pairs already in the model,
+    and whoever updates the model must call :meth:`promote` for the updated pair
+    (the agents do).
+
+    Parameters
+    ----------
+    model:
+        The learned model; the planner reads it at every :meth:`plan` call.
+    gamma:
+        Discount factor in [0, 1] (paper: 0.95).
+    theta:
+        Priority threshold >= 0 (paper: 1e-4). With theta = 0 or gamma = 1 an
+        unbudgeted ``plan()`` need not terminate; pass a budget or a deadline.
+
+    Attributes
+    ----------
+    q:
+        ``(n_states, n_actions)`` float64 Q table (read-only view), initially 0.
+    updates:
+        Cumulative number of full expected backups.
+    """
+
+    def __init__(self, model: TabularModel, gamma: float = 0.95, theta: float = 1e-4) -> None:
+        if not isinstance(model, TabularModel):
+            raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
+        self.model = model
+        self.gamma = check_gamma(gamma)
+        self.theta = check_theta(theta)
+        n_s, n_a = model.n_states, model.n_actions
+        self._q: FloatArray = np.zeros((n_s, n_a), dtype=np.float64)
+        self._v: FloatArray = np.zeros(n_s, dtype=np.float64)
+        self._v_ref: FloatArray = np.zeros(n_s, dtype=np.float64)
+        self._heap_sa: Int32Array = np.zeros(n_s * n_a, dtype=np.int32)
+        self._heap_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
+        self._pos: Int32Array = np.full(n_s * n_a, -1, dtype=np.int32)
+        self._size = np.zeros(1, dtype=np.int64)
+        self._updates = 0
+        for sa in model.observed[: model.n_observed]:
+            k.promote(self._heap_sa, self._heap_key, self._pos, self._size, int(sa), np.inf, False)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def q(self) -> FloatArray:
+        """The current Q table (read-only view)."""
+        view = self._q.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def updates(self) -> int:
+        """Cumulative number of value updates (full expected backups)."""
+        return self._updates
+
+    @property
+    def queue_length(self) -> int:
+        """Number of pairs waiting in the priority queue."""
+        return int(self._size[0])
+
+    def priority(self, s: int, a: int) -> float | None:
+        """The queued priority of (s, a) (``inf`` = promoted to the top), or None."""
+        s = check_index("state", s, self.model.n_states)
+        a = check_index("action", a, self.model.n_actions)
+        i = int(self._pos[s * self.model.n_actions + a])
+        return None if i < 0 else float(self._heap_key[i])
+
+    # --------------------------------------------------------------- planning
+    def promote(self, s: int, a: int) -> None:
+        """Put (s, a) at the very top of the queue (priority +inf, ahead of equals)."""
+        s = check_index("state", s, self.model.n_states)
+        a = check_index("action", a, self.model.n_actions)
+        k.promote(self._heap_sa, self._heap_key, self._pos, self._size,
+                  s * self.model.n_actions + a, np.inf, True)
+
+    def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
+        """Back up pairs in priority order until the budget, the deadline or an empty queue.
+
+        ``max_updates``: at most this many backups (None: no limit). ``deadline``: a
+        ``time.perf_counter()`` value; the clock is checked before every chunk of
+        :data:`~qorl.planning._common.DEADLINE_CHUNK` backups, so a deadline already
+        past gives 0 backups. Returns the number of backups done; the next call
+        continues with the remaining queue.
+        """
+        budget, stop_at = check_budget(max_updates, deadline)
+        m = self.model
+        args = (self._q, self._v, self._v_ref, self._heap_sa, self._heap_key, self._pos, self._size,
+                m.edges, m.sa_count, m.sa_reward_sum, m.succ_head, m.pred_head, self.gamma, self.theta)
+        done = 0
+        if stop_at is None:
+            done = k.prioritized_sweeping(*args, budget)
+        else:
+            while done < budget and self._size[0] > 0 and time.perf_counter() < stop_at:
+                done += k.prioritized_sweeping(*args, min(DEADLINE_CHUNK, budget - done))
+        self._updates += done
+        return done
+
+    # ------------------------------------------------------------ persistence
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Arrays that, with the model, let a planner continue exactly."""
+        size = self.queue_length
+        return {
+            "q": self._q.copy(), "v_ref": self._v_ref.copy(),
+            "heap_sa": self._heap_sa[:size].copy(), "heap_key": self._heap_key[:size].copy(),
+            "updates": np.array([self._updates], dtype=np.int64),
+        }
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Restore :meth:`state_dict` output (ValueError if it does not fit this planner)."""
+        n_s, n_a = self.model.n_states, self.model.n_actions
+        q = np.asarray(state["q"], dtype=np.float64)
+        v_ref = np.asarray(state["v_ref"], dtype=np.float64)
+        heap_sa = np.asarray(state["heap_sa"])
+        heap_key = np.asarray(state["heap_key"], dtype=np.float64)
+        if q.shape != (n_s, n_a) or v_ref.shape != (n_s,) or heap_sa.ndim != 1 or heap_key.shape != heap_sa.shape:
+            raise ValueError("planner state has the wrong shapes")
+        if heap_sa.size and (heap_sa.min() < 0 or heap_sa.max() >= n_s * n_a or np.unique(heap_sa).size != heap_sa.size):
+            raise ValueError("planner state has an invalid priority queue")
+        parents = (np.arange(1, heap_key.size) - 1) // 2
+        if not ((heap_key > 0).all() and (heap_key[parents] >= heap_key[1:]).all()):
+            raise ValueError("planner state has an invalid priority queue")
+        if not (np.isfinite(q).all() and np.isfinite(v_ref).all()):
+            raise ValueError("planner state holds non-finite values")
+        self._q[:] = q
+        self._v[:] = q.max(axis=1)
+        self._v_ref[:] = v_ref
+        size = heap_sa.size
+        self._heap_sa[:size] = heap_sa
+        self._heap_key[:size] = heap_key
+        self._pos[:] = -1
+        self._pos[heap_sa] = np.arange(size, dtype=np.int32)
+        self._size[0] = size
+        self._updates = int(np.asarray(state["updates"]).reshape(-1)[0])
+
+    def __repr__(self) -> str:
+        return (f"PrioritizedSweeping(gamma={self.gamma}, theta={self.theta}, "
+                f"queue_length={self.queue_length}, updates={self._updates})")

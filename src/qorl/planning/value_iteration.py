@@ -1,0 +1,150 @@
+"""Anytime value iteration on the learned model: the paper's "Dyna" baseline (SPEC 3.1).
+
+Paper: "Quasi-online reinforcement learning for robots" (ICRA 2006), Sec. III;
+Dyna after Sutton (1990), here with full expected backups as in the paper.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from qorl._types import FloatArray
+from qorl.model.tabular import TabularModel
+from qorl.planning import _kernels as k
+from qorl.planning._common import DEADLINE_CHUNK, check_budget, check_gamma, check_theta
+
+
+class ValueIteration:
+    r"""Sweeps of full expected backups over all observed pairs, resumable at any backup.
+
+    One sweep backs up every observed (s, a) once, in the order they were first
+    observed, in place (Gauss-Seidel):
+
+        Q(s, a) <- sum_s' p(s'|s,a) [ r(s,a,s') + gamma max_a' Q(s',a') ]
+
+    (terminal records contribute their reward only). ``plan`` may stop after any
+    backup and the next call resumes mid-sweep. The planner is *converged* after a
+    complete sweep, done entirely on one model version, whose largest change was
+    below ``theta``; then ``plan`` does nothing until the model changes (its
+    ``version`` increases).
+
+    Convergence bound
+    -----------------
+    In a converged sweep every Q entry changed at most once, by less than theta, so
+    each pair's residual after the sweep is |T Q(s, a) - Q(s, a)| < gamma theta, and
+    for gamma < 1
+
+        || Q - Q* ||_inf <= gamma theta / (1 - gamma),
+
+    with Q* the fixed point of the model's Bellman operator (unobserved pairs at 0).
+
+    Parameters
+    ----------
+    model:
+        The learned model; read at every :meth:`plan` call.
+    gamma:
+        Discount factor in [0, 1] (paper: 0.95).
+    theta:
+        Convergence threshold >= 0 on the largest change of a sweep (default 1e-4,
+        the paper's PS threshold). With theta = 0 or gamma = 1 an unbudgeted
+        ``plan()`` need not terminate.
+    """
+
+    def __init__(self, model: TabularModel, gamma: float = 0.95, theta: float = 1e-4) -> None:
+        if not isinstance(model, TabularModel):
+            raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
+        self.model = model
+        self.gamma = check_gamma(gamma)
+        self.theta = check_theta(theta)
+        self._q: FloatArray = np.zeros((model.n_states, model.n_actions), dtype=np.float64)
+        self._v: FloatArray = np.zeros(model.n_states, dtype=np.float64)
+        self._pos = 0  # next index into model.observed
+        self._sweep_max = 0.0  # largest change in the current sweep so far
+        self._sweep_version = -1  # model version the current sweep started on
+        self._converged_version = -1
+        self._updates = 0
+
+    @property
+    def q(self) -> FloatArray:
+        """The current Q table (read-only view)."""
+        view = self._q.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def updates(self) -> int:
+        """Cumulative number of value updates (full expected backups)."""
+        return self._updates
+
+    @property
+    def converged(self) -> bool:
+        """True if a clean sweep on the current model changed nothing by theta or more."""
+        return self._converged_version == self.model.version
+
+    def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
+        """Continue sweeping until the budget, the deadline or convergence; return backups done.
+
+        ``deadline`` is a ``time.perf_counter()`` value, checked before every chunk of
+        :data:`~qorl.planning._common.DEADLINE_CHUNK` backups.
+        """
+        budget, stop_at = check_budget(max_updates, deadline)
+        m = self.model
+        done = 0
+        while done < budget and not self.converged:
+            if stop_at is not None and time.perf_counter() >= stop_at:
+                break
+            n_obs = m.n_observed
+            if n_obs == 0:
+                self._converged_version = m.version
+                break
+            if self._pos == 0:
+                self._sweep_version = m.version
+                self._sweep_max = 0.0
+            count = min(budget - done, n_obs - self._pos)
+            if stop_at is not None:
+                count = min(count, DEADLINE_CHUNK)
+            change = k.value_iteration_chunk(
+                self._q, self._v, m.observed, self._pos, count,
+                m.edges, m.sa_count, m.sa_reward_sum, m.succ_head, self.gamma,
+            )
+            done += count
+            self._pos += count
+            self._sweep_max = max(self._sweep_max, change)
+            if self._pos >= n_obs:
+                self._pos = 0
+                if self._sweep_max < self.theta and self._sweep_version == m.version:
+                    self._converged_version = m.version
+        self._updates += done
+        return done
+
+    # ------------------------------------------------------------ persistence
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Arrays that, with the model, let a planner continue exactly."""
+        return {
+            "q": self._q.copy(),
+            "counters": np.array([self._pos, self._sweep_version, self._converged_version, self._updates],
+                                 dtype=np.int64),
+            "sweep_max": np.array([self._sweep_max], dtype=np.float64),
+        }
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Restore :meth:`state_dict` output (ValueError if it does not fit this planner)."""
+        q = np.asarray(state["q"], dtype=np.float64)
+        counters = np.asarray(state["counters"]).reshape(-1)
+        sweep_max = np.asarray(state["sweep_max"], dtype=np.float64).reshape(-1)
+        if q.shape != self._q.shape or counters.shape != (4,) or sweep_max.shape != (1,):
+            raise ValueError("planner state has the wrong shapes")
+        if not np.isfinite(q).all() or not 0 <= counters[0] <= self.model.n_observed:
+            raise ValueError("planner state is inconsistent with the model")
+        self._q[:] = q
+        self._v[:] = q.max(axis=1)
+        self._pos = int(counters[0])
+        self._sweep_version = int(counters[1])
+        self._converged_version = int(counters[2])
+        self._updates = int(counters[3])
+        self._sweep_max = float(sweep_max[0])
+
+    def __repr__(self) -> str:
+        return f"ValueIteration(gamma={self.gamma}, theta={self.theta}, updates={self._updates})"

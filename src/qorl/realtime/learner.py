@@ -1,0 +1,394 @@
+"""The quasi-online real-time loop: plan in the robot's idle time, decide the moment it reports.
+
+This is the paper's Algorithm 1 against a real clock (Sect. III; "parallel anytime
+Prioritized Sweeping ... using all idle time"):
+
+    loop
+      a <- agent.act(s)                         # exploration; PS promotes (s, a)
+      log.begin_step(k, s, a)  (commit)         # intent: what the robot may be doing
+      robot.send_action(k, a)                   # the robot moves for ~0.4 s
+      while robot.poll(0) is None:              # idle time:
+          agent.plan(deadline=now + slice)      #   anytime planning in short slices
+      log.complete_step(k, r, s2)  (commit)     # durable before anything uses it
+      agent.observe(s, a, r, s2, terminated)    # model update (+ PS priorities)
+      s <- s2
+
+Per interaction it records the **decision latency** (observation received -> next
+action sent, ``time.perf_counter``), the **backups** done while the action ran, and the
+**idle-time utilisation** (time inside ``plan`` / time from send to observation).
+Book-keeping that is not needed to choose the action (metrics file, progress display,
+checkpoints) is done after the action is sent, inside the idle time.
+
+Resume (:meth:`RealTimeLearner.resume_agent`): load the newest checkpoint (or build a
+fresh agent), replay the logged interactions after it, then reconcile with the robot:
+a pending intent is re-sent with the same step (the robot answers from its cache or
+executes it), or voided if the robot cannot know it (it restarted).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from qorl.realtime.experience_log import Checkpoint, ExperienceLog, Intent
+from qorl.realtime.robot import Robot, RobotNeedsReset, StepResult
+
+
+@dataclass(frozen=True)
+class RealTimeConfig:
+    """Settings of the real-time loop.
+
+    Attributes:
+        interactions: stop when the log holds this many completed interactions.
+        plan_slice: seconds per ``plan(deadline=...)`` call between two polls of the
+            robot; bounds how late an arrived observation is noticed.
+        checkpoint_every: save the agent every this many interactions.
+        keep_checkpoints: how many checkpoints to keep on disk.
+        max_backups_per_action: cap on backups while one action runs (None: use all
+            idle time, the paper's anytime mode).
+        resume_plan_budget: backups per replayed interaction after a resume (capped
+            by ``resume_plan_seconds``), to propagate the replayed experience into Q.
+        resume_plan_seconds: time limit of that catch-up planning.
+    """
+
+    interactions: int
+    plan_slice: float = 0.0005
+    checkpoint_every: int = 100
+    keep_checkpoints: int = 2
+    max_backups_per_action: int | None = None
+    resume_plan_budget: int = 2000
+    resume_plan_seconds: float = 5.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.interactions, bool) or not isinstance(self.interactions, int) or self.interactions < 0:
+            raise ValueError(f"interactions must be an int >= 0, got {self.interactions!r}")
+        if not (isinstance(self.plan_slice, (int, float)) and 0 < self.plan_slice <= 1):
+            raise ValueError(f"plan_slice must be in (0, 1] seconds, got {self.plan_slice!r}")
+        if isinstance(self.checkpoint_every, bool) or not isinstance(self.checkpoint_every, int) or self.checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every must be an int >= 1, got {self.checkpoint_every!r}")
+        if not isinstance(self.keep_checkpoints, int) or self.keep_checkpoints < 1:
+            raise ValueError(f"keep_checkpoints must be an int >= 1, got {self.keep_checkpoints!r}")
+        if self.max_backups_per_action is not None and (
+            not isinstance(self.max_backups_per_action, int) or self.max_backups_per_action < 0
+        ):
+            raise ValueError(f"max_backups_per_action must be None or an int >= 0, got {self.max_backups_per_action!r}")
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Timing of one interaction (times in seconds).
+
+    ``latency`` is the decision latency of *choosing this step's action*: from the
+    previous observation's arrival to this action being sent (None after a reset or
+    a resume, where no observation preceded the choice). ``backups`` and ``planning``
+    count what the planner did while this action ran (``action`` seconds from send to
+    observation). ``delivery`` is robot send -> learner receipt of the observation
+    (same host only).
+    """
+
+    step: int
+    episode: int
+    latency: float | None
+    backups: int
+    planning: float
+    action: float
+    utilisation: float
+    delivery: float | None
+    updates: int
+    reward: float
+
+
+@dataclass
+class RunSummary:
+    """What a call to :meth:`RealTimeLearner.run` did."""
+
+    interactions: int = 0
+    total_interactions: int = 0
+    episodes: int = 0
+    targets: int = 0
+    updates: int = 0
+    backups: int = 0
+    voided: int = 0
+    resent: int = 0
+    latencies: list[float] = field(default_factory=list)
+    backups_per_action: list[int] = field(default_factory=list)
+    utilisation: list[float] = field(default_factory=list)
+
+    def percentile_latency(self, q: float) -> float | None:
+        return float(np.percentile(self.latencies, q)) if self.latencies else None
+
+    def describe(self) -> str:
+        p50, p99 = self.percentile_latency(50), self.percentile_latency(99)
+        lat = "n/a" if p50 is None or p99 is None else f"p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms"
+        bpa = float(np.mean(self.backups_per_action)) if self.backups_per_action else 0.0
+        util = float(np.mean(self.utilisation)) if self.utilisation else 0.0
+        return (f"{self.interactions} interactions this run ({self.total_interactions} in the log), "
+                f"{self.episodes} episodes ended, {self.targets} reached the target; "
+                f"decision latency {lat}; {bpa:.0f} backups/action, idle-time utilisation {util:.0%}; "
+                f"{self.updates} value updates in total; {self.voided} voided intents")
+
+
+class RealTimeLearner:
+    """Drive ``agent`` on ``robot`` in real time, logging every interaction to ``log``.
+
+    Args:
+        robot: an asynchronous :class:`~qorl.realtime.robot.Robot`.
+        agent: a :class:`qorl.agents.base.Agent` (already rebuilt from the log if
+            resuming, see :func:`resume_agent`).
+        log: the run's :class:`~qorl.realtime.experience_log.ExperienceLog`.
+        config: loop settings.
+        on_step: called with each :class:`StepMetrics` (in the idle time).
+        metrics_file: optional text stream receiving one JSON line per interaction.
+    """
+
+    def __init__(self, robot: Robot, agent: Any, log: ExperienceLog, config: RealTimeConfig,
+                 *, on_step: Callable[[StepMetrics], None] | None = None,
+                 metrics_file: TextIO | None = None,
+                 say: Callable[[str], None] | None = None) -> None:
+        if robot.n_observations != agent.n_states or robot.n_actions != agent.n_actions:
+            raise ValueError(
+                f"robot has {robot.n_observations} observations and {robot.n_actions} actions, "
+                f"agent expects {agent.n_states} and {agent.n_actions}"
+            )
+        self.robot = robot
+        self.agent = agent
+        self.log = log
+        self.config = config
+        self.on_step = on_step
+        self.metrics_file = metrics_file
+        self._say = say or (lambda text: None)
+        self.summary = RunSummary()
+
+    # ------------------------------------------------------------------ idle time
+    def _plan_until_result(self) -> tuple[StepResult, int, float]:
+        """Plan in slices until the robot's result arrives; return (result, backups, planning s)."""
+        robot, agent, slice_s = self.robot, self.agent, self.config.plan_slice
+        cap = self.config.max_backups_per_action
+        backups = 0
+        planning = 0.0
+        clock = time.perf_counter
+        while True:
+            result = robot.poll(0.0)
+            if result is not None:
+                return result, backups, planning
+            budget = None if cap is None else cap - backups
+            if budget is not None and budget <= 0:
+                done = 0
+            else:
+                t0 = clock()
+                done = agent.plan(max_updates=budget, deadline=t0 + slice_s)
+                planning += clock() - t0
+                backups += done
+            if done == 0:  # nothing to plan (queue empty or budget used): wait on the robot
+                result = robot.poll(slice_s)
+                if result is not None:
+                    return result, backups, planning
+
+    def _reset(self) -> int:
+        self.robot.start_reset()
+        result, backups, planning = self._plan_until_result()
+        self.summary.backups += backups
+        self._episode += 1
+        return result.obs
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> RunSummary:
+        """Run until the log holds ``config.interactions`` completed interactions."""
+        log, robot, agent, cfg = self.log, self.robot, self.agent, self.config
+        summary = self.summary
+        state, resend, self._episode = self._reconcile()
+        step = log.next_step()
+        last_ckpt = max([c.step for c in log.checkpoints()], default=0)
+        completed = log.count()
+        prev_received: float | None = None
+        pending_metrics: StepMetrics | None = None
+        clock = time.perf_counter
+        while completed < cfg.interactions:
+            if resend is not None:
+                step, action, state = resend.step, resend.a, resend.s
+                resend = None
+                prev_received = None
+            else:
+                if state is None:
+                    state = self._reset()
+                    prev_received = None
+                action = agent.act(state)
+                log.begin_step(step, self._episode, state, action)
+            robot.send_action(step, action)
+            sent = clock()
+            latency = None if prev_received is None else sent - prev_received
+            # ---- idle time: book-keeping first, then planning until the result ----
+            if pending_metrics is not None:
+                self._emit(pending_metrics)
+                pending_metrics = None
+            if step - last_ckpt >= cfg.checkpoint_every:
+                log.save_checkpoint(agent, step, acted=True)  # observed < step, acted for step
+                log.prune_checkpoints(cfg.keep_checkpoints)
+                last_ckpt = step
+            try:
+                result, backups, planning = self._plan_until_result()
+            except RobotNeedsReset as exc:
+                log.void_step(step, str(exc))
+                summary.voided += 1
+                self._say(f"robot lost step {step} ({exc}); starting a new episode")
+                state, prev_received = None, None
+                continue
+            # ---- the observation is here: commit, learn, decide (the latency path) ----
+            log.complete_step(step, result.reward, result.obs, result.terminated, result.truncated)
+            agent.observe(state, action, result.reward, result.obs, result.terminated)
+            prev_received = result.received
+            completed += 1
+            action_s = result.received - sent
+            pending_metrics = StepMetrics(
+                step=step, episode=self._episode, latency=latency, backups=backups,
+                planning=planning, action=action_s,
+                utilisation=planning / action_s if action_s > 0 else 0.0,
+                delivery=None if result.robot_sent is None else result.received - result.robot_sent,
+                updates=int(agent.updates), reward=result.reward,
+            )
+            summary.interactions += 1
+            summary.backups += backups
+            summary.backups_per_action.append(backups)
+            summary.utilisation.append(pending_metrics.utilisation)
+            if latency is not None:
+                summary.latencies.append(latency)
+            if result.terminated or result.truncated:
+                summary.episodes += 1
+                summary.targets += int(result.terminated and result.reward > 0)
+                state = None
+            else:
+                state = result.obs
+            step += 1
+        if pending_metrics is not None:
+            self._emit(pending_metrics)
+        log.save_checkpoint(agent, step, acted=False)
+        log.prune_checkpoints(cfg.keep_checkpoints)
+        summary.total_interactions = log.count()
+        summary.updates = int(agent.updates)
+        summary.resent = int(getattr(robot, "resent", 0))
+        return summary
+
+    def _emit(self, metrics: StepMetrics) -> None:
+        if self.metrics_file is not None:
+            self.metrics_file.write(json.dumps(asdict(metrics)) + "\n")
+            self.metrics_file.flush()
+        if self.on_step is not None:
+            self.on_step(metrics)
+
+    # ------------------------------------------------------------------ resume
+    def _reconcile(self) -> tuple[int | None, Intent | None, int]:
+        """Decide how to continue with the robot: (state, intent to re-send, episode)."""
+        log = self.log
+        intent = log.intent()
+        last = log.last_completed()
+        episode = max(intent.episode if intent else -1, last.episode if last else -1)
+        if intent is None and last is None:
+            return None, None, episode
+        status = self.robot.status()
+        if intent is not None:
+            ok = status.last_step == intent.step or (
+                status.episode_active and status.last_step == intent.step - 1
+                and (last is None or status.obs == last.s2)
+            )
+            if ok:
+                self._say(f"re-sending the pending action of step {intent.step}")
+                log.event("resend", intent.step, f"robot boot {status.boot}, last step {status.last_step}")
+                return intent.s, intent, episode
+            reason = (f"robot (boot {status.boot}) last executed step {status.last_step}, "
+                      f"episode active {status.episode_active}: it cannot have step {intent.step}")
+            log.void_step(intent.step, reason)
+            self.summary.voided += 1
+            self._say(f"voided pending step {intent.step}: {reason}")
+            return None, None, episode
+        assert last is not None
+        if last.terminated or last.truncated:
+            return None, None, episode
+        if status.episode_active and status.last_step == last.step and status.obs == last.s2:
+            self._say(f"continuing episode {episode} from observation {last.s2}")
+            return last.s2, None, episode
+        log.event("new-episode", last.step + 1, f"robot state does not continue step {last.step}")
+        self._say("the robot does not continue the logged episode; starting a new one")
+        return None, None, episode
+
+
+def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -> int:
+    """Feed the log's interactions after ``checkpoint`` into ``agent``; return how many.
+
+    The checkpointed agent has observed every interaction before ``checkpoint.step``
+    (and, if ``checkpoint.acted``, chosen that step's action); None means a fresh
+    agent. Each later row is first recorded as a taken action (:func:`record_action`),
+    then observed, so visit counts, recency, the model and the priority queue are
+    rebuilt. A pending intent is recorded as taken too: it will be re-sent.
+    """
+    start = 0 if checkpoint is None else checkpoint.step
+    acted_through = start if checkpoint is not None and checkpoint.acted else start - 1
+    n = 0
+    for exp in log.experiences(start):
+        if exp.step > acted_through:
+            record_action(agent, exp.s, exp.a)
+        agent.observe(exp.s, exp.a, exp.r, exp.s2, exp.terminated)
+        n += 1
+    intent = log.intent()
+    if intent is not None and intent.step > acted_through:
+        record_action(agent, intent.s, intent.a)
+    return n
+
+
+def record_action(agent: Any, state: int, action: int) -> None:
+    """Tell ``agent`` that ``action`` was taken in ``state`` (replay of a logged ``act``).
+
+    ``act`` has three side effects besides drawing the choice: the exploration
+    strategy records (s, a) (visit count and recency, for directed exploration), the
+    step counter advances, and Prioritized Sweeping promotes (s, a) to the top of its
+    queue. Replay must reproduce them for the *logged* action without drawing a
+    random number. Order of preference:
+
+    1. ``agent.record_action(s, a)`` if the agent provides it;
+    2. qorl's own agents: ``agent.explorer.record(s, a)``, ``agent._steps += 1`` and
+       ``agent.planner.promote(s, a)`` when it has a planner with ``promote``;
+    3. otherwise ``agent.act(state)`` with its choice ignored (counter advances;
+       recency is credited to the sampled action -- documented as inexact).
+    """
+    method = getattr(agent, "record_action", None)
+    if callable(method):
+        method(state, action)
+        return
+    explorer = getattr(agent, "explorer", None)
+    if explorer is not None and callable(getattr(explorer, "record", None)) and hasattr(agent, "_steps"):
+        explorer.record(int(state), int(action))
+        agent._steps += 1
+        planner = getattr(agent, "planner", None)
+        if planner is not None and callable(getattr(planner, "promote", None)):
+            planner.promote(int(state), int(action))
+        return
+    agent.act(state)
+
+
+def resume_agent(log: ExperienceLog, make: Callable[[], Any],
+                 load: Callable[[Path], Any]) -> tuple[Any, int, Checkpoint | None]:
+    """Rebuild the agent of a run from its log: ``(agent, replayed, checkpoint)``.
+
+    Loads the newest complete checkpoint with ``load`` (or builds a fresh agent with
+    ``make`` if there is none), then :func:`replay_into` feeds it every logged
+    interaction after the checkpoint. After this the model (counts, mean rewards,
+    predecessors), visit counts, recency and step counter are exactly those of an
+    agent that saw the logged interactions; Q is the checkpoint's Q plus whatever
+    the caller's catch-up planning adds (never bit-identical to the crashed run,
+    whose planning depended on wall-clock timing), and the random stream continues
+    from the checkpoint rather than from the moment of the crash.
+    """
+    ckpt = log.latest_checkpoint()
+    agent = make() if ckpt is None else load(ckpt.path)
+    replayed = replay_into(agent, log, ckpt)
+    return agent, replayed, ckpt
+
+
+def open_metrics(directory: Path) -> TextIO:
+    """The run's metrics file (append mode, one JSON object per line)."""
+    return open(directory / "metrics.jsonl", "a", encoding="utf-8")

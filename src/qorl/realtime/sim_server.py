@@ -1,0 +1,230 @@
+"""``qorl robot serve-sim``: CupFinder served as a robot over the wire protocol, in real time.
+
+The server binds a ZeroMQ ROUTER socket and answers the protocol's requests (see
+``docs/protocol.md``). It acts only on command: nothing moves without an ``act``.
+Each action takes ``action_time / time_scale`` seconds of wall time before its
+observation is sent (the env step itself is computed at once; the reply waits), and
+meanwhile the server stays responsive: ``hello`` is answered at once, a retried
+``act`` of the step in progress is attached to the pending reply, anything else gets
+``busy``. A retried request (same client identity and ``seq``) is answered from a
+cache; a retried ``act`` from a *new* client (a learner that restarted) is recognised
+by its ``step`` and answered with the cached observation (never executed twice).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, TextIO
+
+import zmq
+
+from qorl.realtime.protocol import (
+    Act,
+    Error,
+    Hello,
+    Observation,
+    ProtocolError,
+    Reset,
+    decode_request,
+    encode,
+)
+from qorl.realtime.robot import EnvRobot, make_cupfinder
+
+_CACHE_SIZE = 64
+
+
+@dataclass
+class _PendingAct:
+    step: int
+    action: int
+    due: float
+    result: Observation
+    recipients: list[tuple[bytes, int]] = field(default_factory=list)
+
+
+def _guess_seq(frame: bytes) -> int | None:
+    try:
+        body = json.loads(frame.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        return None
+    seq = body.get("seq") if isinstance(body, dict) else None
+    return seq if isinstance(seq, int) and not isinstance(seq, bool) and seq >= 0 else None
+
+
+class SimServer:
+    """Serve a discrete Gymnasium env (default CupFinder) as a real-time robot.
+
+    Args:
+        bind: ZeroMQ endpoint to bind, e.g. ``tcp://127.0.0.1:5555``.
+        env: env instance or registered id.
+        action_time: nominal seconds per action (paper: about 0.4).
+        time_scale: divides ``action_time`` (wall time per action = action_time / time_scale).
+        seed: seed of the first reset (later resets continue the env's generator).
+        log: where to print one line per event (None: silent).
+        trace: optional text stream receiving one JSON line per observation sent for
+            an executed act (``step, action, obs, reward, terminated, truncated,
+            episode``) -- the robot's own record, to audit the learner's log.
+    """
+
+    def __init__(self, bind: str, *, env: Any = "qorl/CupFinder-v0", action_time: float = 0.4,
+                 time_scale: float = 1.0, seed: int | None = None,
+                 log: Callable[[str], None] | None = None, trace: TextIO | None = None,
+                 context: zmq.Context[Any] | None = None) -> None:
+        if not isinstance(bind, str) or "://" not in bind:
+            raise ValueError(f"bind address must look like tcp://HOST:PORT, got {bind!r}")
+        if not (isinstance(action_time, (int, float)) and action_time >= 0):
+            raise ValueError(f"action_time must be a number >= 0, got {action_time!r}")
+        if not (isinstance(time_scale, (int, float)) and time_scale > 0):
+            raise ValueError(f"time_scale must be a number > 0, got {time_scale!r}")
+        if isinstance(env, str):
+            env = make_cupfinder(env)
+        self.delay = float(action_time) / float(time_scale)
+        self.robot = EnvRobot(env, seed=seed, action_time=self.delay)
+        self.bind = bind
+        self._log = log
+        self._trace = trace
+        self._ctx = context or zmq.Context.instance()
+        self._sock = self._ctx.socket(zmq.ROUTER)
+        self._sock.setsockopt(zmq.LINGER, 0)
+        try:
+            self._sock.bind(bind)
+        except zmq.ZMQError as exc:
+            self._sock.close()
+            raise ValueError(f"cannot bind robot server to {bind!r}: {exc}") from None
+        self._cache: OrderedDict[bytes, tuple[int, bytes]] = OrderedDict()
+        self._pending: _PendingAct | None = None
+        self.handled = 0
+        self.executed = 0
+
+    # ------------------------------------------------------------------ messaging
+    def _say(self, text: str) -> None:
+        if self._log is not None:
+            self._log(text)
+
+    def _send(self, identity: bytes, seq: int | None, frame: bytes) -> None:
+        self._sock.send_multipart([identity, frame])
+        if seq is not None:
+            self._cache[identity] = (seq, frame)
+            self._cache.move_to_end(identity)
+            while len(self._cache) > _CACHE_SIZE:
+                self._cache.popitem(last=False)
+
+    def _reply_observation(self, identity: bytes, seq: int, obs: Observation) -> None:
+        stamped = Observation(**{**obs.__dict__, "seq": seq, "t_robot": time.perf_counter()})
+        self._send(identity, seq, encode(stamped))
+
+    def _error(self, identity: bytes, seq: int | None, code: str, message: str) -> None:
+        self._say(f"error {code}: {message}")
+        self._send(identity, seq, encode(Error(seq=seq, code=code, message=message)))
+
+    def _handle(self, identity: bytes, frame: bytes) -> None:
+        self.handled += 1
+        try:
+            request = decode_request(frame)
+        except ProtocolError as exc:
+            self._error(identity, _guess_seq(frame), exc.code, str(exc))
+            return
+        cached = self._cache.get(identity)
+        if cached is not None and cached[0] == request.seq:
+            self._sock.send_multipart([identity, cached[1]])  # retried request: same answer
+            return
+        if isinstance(request, Hello):
+            self._send(identity, request.seq, encode(self.robot.welcome(request.seq)))
+            return
+        pending = self._pending
+        if isinstance(request, Reset):
+            if pending is not None:
+                self._error(identity, request.seq, "busy", f"step {pending.step} is still executing")
+                return
+            obs = self.robot.reset(request.seq, request.seed)
+            self._say(f"reset: episode {obs.episode}, obs {obs.obs}")
+            self._reply_observation(identity, request.seq, obs)
+            return
+        assert isinstance(request, Act)
+        if pending is not None:
+            if request.step == pending.step and request.action == pending.action:
+                if (identity, request.seq) not in pending.recipients:
+                    pending.recipients.append((identity, request.seq))
+                return
+            self._error(identity, request.seq, "busy", f"step {pending.step} is still executing")
+            return
+        try:
+            done = self.robot.check_act(request.step, request.action)
+            if done is not None:
+                self._reply_observation(identity, request.seq, done)
+                return
+            result = self.robot.act(request.seq, request.step, request.action)
+        except ProtocolError as exc:
+            self._error(identity, request.seq, exc.code, str(exc))
+            return
+        except Exception as exc:  # the env failed: report, keep serving
+            self._error(identity, request.seq, "internal", f"{type(exc).__name__}: {exc}")
+            return
+        self.executed += 1
+        self._pending = _PendingAct(
+            step=request.step, action=request.action, due=time.perf_counter() + self.delay,
+            result=result, recipients=[(identity, request.seq)],
+        )
+
+    def _flush_due(self) -> None:
+        pending = self._pending
+        if pending is None or time.perf_counter() < pending.due:
+            return
+        self._pending = None
+        for identity, seq in pending.recipients:
+            self._reply_observation(identity, seq, pending.result)
+        if self._trace is not None:
+            r = pending.result
+            self._trace.write(json.dumps({
+                "step": pending.step, "action": pending.action, "obs": r.obs, "reward": r.reward,
+                "terminated": r.terminated, "truncated": r.truncated, "episode": r.episode,
+                "boot": r.boot}) + "\n")
+            self._trace.flush()
+
+    # ------------------------------------------------------------------ loop
+    def serve(self, *, should_stop: Callable[[], bool] | None = None,
+              max_seconds: float | None = None) -> None:
+        """Answer requests until ``should_stop()`` is true or ``max_seconds`` have passed."""
+        end = None if max_seconds is None else time.perf_counter() + max_seconds
+        self._say(f"serving {self.robot.name} on {self.bind} (boot {self.robot.boot}, "
+                  f"{self.delay:.4f} s per action)")
+        while True:
+            if should_stop is not None and should_stop():
+                return
+            now = time.perf_counter()
+            if end is not None and now >= end:
+                return
+            wait = 0.1
+            if self._pending is not None:
+                wait = min(wait, max(0.0, self._pending.due - now))
+            if self._sock.poll(int(wait * 1000) if wait > 0.001 else 0, zmq.POLLIN):
+                while True:
+                    try:
+                        parts = self._sock.recv_multipart(zmq.NOBLOCK)
+                    except zmq.Again:
+                        break
+                    if len(parts) != 2:
+                        if parts:
+                            self._error(parts[0], None, "malformed",
+                                        f"expected one frame per message, got {len(parts) - 1}")
+                        continue
+                    self._handle(parts[0], parts[1])
+            elif self._pending is not None:
+                # sub-millisecond remainder: spin briefly so the reply leaves on time
+                while time.perf_counter() < self._pending.due:
+                    pass
+            self._flush_due()
+
+    def close(self) -> None:
+        self._sock.close()
+        self.robot.env.close()
+
+
+def main_print(text: str) -> None:
+    """Log function for the CLI: one flushed line on stderr."""
+    print(f"[serve-sim {time.strftime('%H:%M:%S')}] {text}", file=sys.stderr, flush=True)

@@ -1,0 +1,254 @@
+"""``RemoteRobot``: a robot in another process, reached over ZeroMQ (DEALER -> ROUTER).
+
+The client keeps at most one request outstanding. Each request has a fresh ``seq``;
+replies with another ``seq`` (late answers to a request already retried, duplicates)
+are counted in ``ignored`` and dropped -- they can never be mistaken for the current
+answer. If no answer arrives within the request's patience (for ``act``: the robot's
+action time plus ``timeout``; otherwise ``timeout``) the *same* frame is sent again,
+up to ``retries`` times; the robot answers a retry from its cache (same client and
+seq) or, for ``act``, by its idempotency key ``step``, so a retry never moves the
+robot twice. When all retries are used up, :class:`~qorl.realtime.robot.RobotTimeout`
+names the address, the request and the time waited.
+
+ZeroMQ reconnects by itself when the robot process restarts on the same address;
+the new robot answers the retried ``act`` with ``needs_reset``
+(:class:`~qorl.realtime.robot.RobotNeedsReset`), and its new ``boot`` id is counted
+in ``restarts``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import zmq
+
+from qorl.realtime.protocol import (
+    Act,
+    Error,
+    Hello,
+    Observation,
+    ProtocolError,
+    Request,
+    Reset,
+    Welcome,
+    decode_reply,
+    encode,
+)
+from qorl.realtime.robot import (
+    Robot,
+    RobotError,
+    RobotNeedsReset,
+    RobotRefused,
+    RobotTimeout,
+    StepResult,
+)
+
+_SCHEMES = ("tcp://", "ipc://", "inproc://")
+
+
+class RobotProtocolError(RobotError, ValueError):
+    """The robot sent a message that violates the protocol (``code`` says how)."""
+
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+@dataclass
+class _Outstanding:
+    request: Request
+    frame: bytes
+    first_sent: float
+    next_retry: float
+    patience: float
+    attempts: int = 1
+
+
+def validate_address(address: str) -> str:
+    """Return ``address`` if it is a ZeroMQ endpoint this client can connect to."""
+    if not isinstance(address, str) or not address.startswith(_SCHEMES):
+        raise ValueError(f"robot address must look like tcp://HOST:PORT, got {address!r}")
+    if address.startswith("tcp://"):
+        host, _, port = address[len("tcp://"):].rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ValueError(f"robot address must look like tcp://HOST:PORT, got {address!r}")
+    return address
+
+
+class RemoteRobot(Robot):
+    """A robot behind the qorl wire protocol (see ``docs/protocol.md``).
+
+    The constructor connects and performs the ``hello`` handshake (so a robot that does
+    not answer, or speaks another protocol version, fails here with a clear error).
+
+    Args:
+        address: ZeroMQ endpoint of the robot, e.g. ``tcp://127.0.0.1:5555``.
+        timeout: seconds to wait for an answer beyond the action time, per attempt.
+        retries: how many times a request is re-sent before giving up.
+    """
+
+    def __init__(self, address: str, *, timeout: float = 2.0, retries: int = 5,
+                 context: zmq.Context[Any] | None = None) -> None:
+        self.address = validate_address(address)
+        if not (isinstance(timeout, (int, float)) and timeout > 0):
+            raise ValueError(f"timeout must be a number > 0, got {timeout!r}")
+        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+            raise ValueError(f"retries must be an int >= 0, got {retries!r}")
+        self.timeout = float(timeout)
+        self.retries = retries
+        self._ctx = context or zmq.Context.instance()
+        self._sock = self._ctx.socket(zmq.DEALER)
+        self._sock.setsockopt(zmq.LINGER, 0)
+        try:
+            self._sock.connect(address)
+        except zmq.ZMQError as exc:
+            self._sock.close()
+            raise ValueError(f"cannot connect to robot address {address!r}: {exc}") from None
+        self._seq = 0
+        self._out: _Outstanding | None = None
+        self.ignored = 0
+        self.resent = 0
+        self.restarts = 0
+        self.boot: str | None = None
+        self.n_observations = 0
+        self.n_actions = 0
+        self.action_time = 0.0
+        try:
+            welcome = self.status()
+        except BaseException:
+            self._sock.close()
+            raise
+        self.robot_name = welcome.robot
+        self.n_observations = welcome.n_observations
+        self.n_actions = welcome.n_actions
+        self.action_time = welcome.action_time
+
+    # ----------------------------------------------------------------- requests
+    @property
+    def pending(self) -> bool:
+        return self._out is not None
+
+    def _start(self, request: Request, patience: float) -> None:
+        if self._out is not None:
+            raise RobotError(f"robot {self.address}: a request is still outstanding "
+                             f"({self._out.request.type} seq {self._out.request.seq})")
+        frame = encode(request)
+        self._sock.send(frame)
+        now = time.perf_counter()
+        self._out = _Outstanding(request, frame, now, now + patience, patience)
+
+    def _next_seq(self) -> int:
+        self._seq += 1
+        return self._seq
+
+    def status(self) -> Welcome:
+        """The hello handshake: the robot's description and current state."""
+        self._start(Hello(seq=self._next_seq(), client="qorl-learner"), self.timeout)
+        reply = self._wait_reply(None)
+        if not isinstance(reply, Welcome):
+            raise RobotProtocolError("bad_type", f"robot {self.address} answered hello with {reply.type!r}")
+        return reply
+
+    def start_reset(self, seed: int | None = None) -> None:
+        self._start(Reset(seq=self._next_seq(), seed=seed), self.timeout)
+
+    def send_action(self, step: int, action: int) -> None:
+        if not 0 <= action < self.n_actions:
+            raise ValueError(f"action {action} is outside 0..{self.n_actions - 1}")
+        self._start(Act(seq=self._next_seq(), step=step, action=action),
+                    self.action_time + self.timeout)
+
+    # ----------------------------------------------------------------- replies
+    def _describe(self, out: _Outstanding) -> str:
+        req = out.request
+        what = f"act step {req.step} (action {req.action})" if isinstance(req, Act) else req.type
+        return f"robot {self.address} did not answer {what}"
+
+    def _receive(self, wait_s: float) -> Any:
+        """Return the reply to the outstanding request if it arrives within wait_s."""
+        out = self._out
+        assert out is not None
+        if wait_s > 0 and not self._sock.poll(max(1, int(wait_s * 1000)), zmq.POLLIN):
+            return None
+        while True:
+            try:
+                frame = self._sock.recv(zmq.NOBLOCK)
+            except zmq.Again:
+                return None
+            try:
+                reply = decode_reply(frame, n_observations=self.n_observations or None)
+            except ProtocolError as exc:
+                self._out = None
+                raise RobotProtocolError(exc.code, f"robot {self.address} sent a bad message: {exc}") from None
+            if reply.seq != out.request.seq:
+                self.ignored += 1
+                continue
+            return reply
+
+    def _wait_reply(self, timeout: float | None) -> Any:
+        end = None if timeout is None else time.perf_counter() + timeout
+        while True:
+            out = self._out
+            assert out is not None
+            now = time.perf_counter()
+            limit = out.next_retry if end is None else min(out.next_retry, end)
+            reply = self._receive(max(0.0, limit - now))
+            if reply is not None:
+                return self._finish(reply)
+            now = time.perf_counter()
+            if now >= out.next_retry:
+                if out.attempts > self.retries:
+                    self._out = None
+                    raise RobotTimeout(
+                        f"{self._describe(out)} after {out.attempts} attempts "
+                        f"({now - out.first_sent:.1f} s); is it running at that address?"
+                    )
+                self._sock.send(out.frame)  # same frame, same seq: idempotent retry
+                out.attempts += 1
+                self.resent += 1
+                out.next_retry = now + out.patience
+            if end is not None and now >= end:
+                return None
+
+    def _finish(self, reply: Any) -> Any:
+        out = self._out
+        assert out is not None
+        self._out = None
+        if isinstance(reply, Error):
+            message = f"robot {self.address} refused {out.request.type} seq {out.request.seq}: [{reply.code}] {reply.message}"
+            if reply.code == "needs_reset":
+                raise RobotNeedsReset(message)
+            if reply.code in ("malformed", "bad_version", "bad_type"):
+                raise RobotProtocolError(reply.code, message)
+            raise RobotRefused(reply.code, message)
+        boot = reply.boot
+        if self.boot is not None and boot != self.boot:
+            self.restarts += 1
+        self.boot = boot
+        if isinstance(out.request, Hello):
+            if not isinstance(reply, Welcome):
+                raise RobotProtocolError("bad_type", f"robot {self.address} answered hello with {reply.type!r}")
+            return reply
+        if not isinstance(reply, Observation):
+            raise RobotProtocolError("bad_type", f"robot {self.address} answered {out.request.type} with {reply.type!r}")
+        expected = out.request.step if isinstance(out.request, Act) else None
+        if reply.step != expected:
+            raise RobotProtocolError(
+                "malformed", f"robot {self.address} answered step {expected} with step {reply.step}"
+            )
+        return reply
+
+    def poll(self, timeout: float = 0.0) -> StepResult | None:
+        if self._out is None:
+            raise RobotError("poll() without an outstanding request")
+        reply = self._wait_reply(max(0.0, timeout))
+        if reply is None:
+            return None
+        return StepResult(obs=reply.obs, reward=reply.reward, terminated=reply.terminated,
+                          truncated=reply.truncated, step=reply.step, episode=reply.episode,
+                          received=time.perf_counter(), robot_sent=reply.t_robot)
+
+    def close(self) -> None:
+        self._sock.close()

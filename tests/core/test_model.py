@@ -1,0 +1,113 @@
+"""TabularModel: ML estimates, terminal records, predecessors, batches, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qorl.model.tabular import TabularModel
+
+
+def test_probabilities_and_mean_rewards_by_hand() -> None:
+    m = TabularModel(3, 2)
+    m.update(0, 1, 1.0, 2, False)
+    m.update(0, 1, 3.0, 2, False)
+    m.update(0, 1, -2.0, 1, False)
+    m.update(0, 1, 5.0, 2, True)  # same s' but terminal: a distinct record
+    nexts, probs, rewards, terms = m.transitions(0, 1)
+    assert nexts.tolist() == [1, 2, 2]
+    assert terms.tolist() == [False, False, True]
+    np.testing.assert_allclose(probs, [0.25, 0.5, 0.25])
+    np.testing.assert_allclose(rewards, [-2.0, 2.0, 5.0])
+    assert m.visits(0, 1) == 4
+    assert m.visits(0, 0) == 0
+    assert m.n_transitions == 3
+    assert m.n_observed == 1
+    assert m.version == 4
+    # predecessors of 2: only the non-terminal record counts
+    s, a, p = m.predecessors(2)
+    assert s.tolist() == [0] and a.tolist() == [1]
+    np.testing.assert_allclose(p, [0.5])
+    empty = m.transitions(1, 0)
+    assert all(x.size == 0 for x in empty)
+
+
+def test_batch_equals_sequential_and_grows() -> None:
+    rng = np.random.default_rng(5)
+    n = 500  # more than the initial capacity: exercises regrowth
+    s = rng.integers(0, 40, n)
+    a = rng.integers(0, 3, n)
+    r = rng.normal(size=n)
+    s2 = rng.integers(0, 40, n)
+    t = rng.random(n) < 0.2
+    one = TabularModel(40, 3)
+    for i in range(n):
+        one.update(int(s[i]), int(a[i]), float(r[i]), int(s2[i]), bool(t[i]))
+    batch = TabularModel(40, 3)
+    batch.update_batch(s, a, r, s2, t)
+    d1, d2 = one.state_dict(), batch.state_dict()
+    for key in d1:
+        np.testing.assert_array_equal(d1[key], d2[key], err_msg=key)
+    distinct = {(int(s[i]), int(a[i]), int(s2[i]), bool(t[i])) for i in range(n)}
+    assert batch.n_transitions == len(distinct)
+
+
+def test_memory_grows_with_transitions_not_states_squared() -> None:
+    m = TabularModel(1_000_000, 1)  # dense p(s'|s,a) would need 10^12 entries
+    m.update(0, 0, 0.0, 999_999, False)
+    assert m.nbytes < 40_000_000  # per-pair arrays (~28 bytes each) + a few edge rows
+
+
+@pytest.mark.parametrize(
+    ("args", "word"),
+    [
+        ((3, 0, 0.0, 0, False), "state"),
+        ((-1, 0, 0.0, 0, False), "state"),
+        ((0, 2, 0.0, 0, False), "action"),
+        ((0, 0, 0.0, 3, False), "next_state"),
+        ((0, 0, float("nan"), 0, False), "reward"),
+        ((0, 0, float("inf"), 0, False), "reward"),
+        ((0, 0, 0.0, 0, "yes"), "terminal"),
+        ((0.5, 0, 0.0, 0, False), "state"),
+    ],
+)
+def test_bad_update_raises_and_changes_nothing(args: tuple, word: str) -> None:
+    m = TabularModel(3, 2)
+    m.update(1, 1, 1.0, 2, False)
+    before = m.state_dict()
+    with pytest.raises(ValueError, match=word):
+        m.update(*args)
+    after = m.state_dict()
+    for key in before:
+        np.testing.assert_array_equal(before[key], after[key])
+
+
+def test_bad_batch_raises_and_changes_nothing() -> None:
+    m = TabularModel(3, 2)
+    with pytest.raises(ValueError, match=r"reward\[1\]"):
+        m.update_batch([0, 1, 2], [0, 0, 0], [0.0, np.nan, 1.0], [1, 1, 1], [False, False, False])
+    with pytest.raises(ValueError, match=r"next_state\[2\] = 3"):
+        m.update_batch([0, 1, 2], [0, 0, 0], [0.0, 0.0, 1.0], [1, 1, 3], [False, False, False])
+    with pytest.raises(ValueError, match="length"):
+        m.update_batch([0, 1], [0, 0, 0], [0.0, 0.0, 1.0], [1, 1, 1], [False, False, False])
+    assert m.n_transitions == 0 and m.version == 0 and m.n_experiences == 0
+
+
+def test_bad_sizes() -> None:
+    with pytest.raises(ValueError, match="n_states"):
+        TabularModel(0, 2)
+    with pytest.raises(ValueError, match="n_actions"):
+        TabularModel(2, -1)
+
+
+def test_state_dict_round_trip_and_corruption() -> None:
+    m = TabularModel(4, 2)
+    m.update_batch([0, 1, 2], [1, 0, 1], [0.5, 1.0, -1.0], [1, 2, 3], [False, False, True])
+    again = TabularModel.from_state_dict(4, 2, m.state_dict())
+    assert again.transitions(0, 1)[0].tolist() == [1]
+    assert again.version == 3 and again.n_transitions == 3
+    bad = m.state_dict()
+    bad["edges"] = bad["edges"].copy()
+    bad["edges"][0, 0] = 99  # next state out of range
+    with pytest.raises(ValueError, match="inconsistent"):
+        TabularModel.from_state_dict(4, 2, bad)

@@ -1,0 +1,84 @@
+"""Local and Ray backends give identical results for identical seeds; seeding is per run."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from qorl.experiments.backends import RunJob, check_ray_address, parse_address, run_jobs
+from qorl.experiments.config import ExperimentConfig, select_methods
+from qorl.experiments.runner import all_jobs, load_run, run_one
+
+CONFIG = ExperimentConfig(
+    methods=select_methods(["q", "ps+de"]),
+    runs=2,
+    interactions=250,
+    eval_every=125,
+    eval_layouts=3,
+    tau=0.1,
+    master_seed=11,
+)
+
+
+def _jobs(config: ExperimentConfig, out: Path | None) -> list[RunJob]:
+    return [RunJob(config, m, i, None if out is None else str(out)) for m, i in all_jobs(config)]
+
+
+@pytest.fixture
+def local_ray() -> Iterator[None]:
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    try:
+        yield
+    finally:
+        ray.shutdown()
+
+
+def test_run_alone_equals_run_in_an_experiment() -> None:
+    # run 1 of ps+de on its own, in a one-method, one-run-more experiment
+    alone = run_one(CONFIG.replace(methods=select_methods(["ps+de"]), runs=5), "ps+de", 1)
+    within = run_one(CONFIG, "ps+de", 1)
+    assert alone.deterministic_view() == within.deterministic_view()
+    assert alone.episodes and alone.total_value_updates > 0
+    other = run_one(CONFIG, "ps+de", 0)
+    assert other.deterministic_view()["episodes"] != within.deterministic_view()["episodes"]
+
+
+@pytest.mark.ray
+def test_local_and_ray_backends_identical(tmp_path: Path, local_ray: None) -> None:
+    local = run_jobs(_jobs(CONFIG, tmp_path / "local"), backend="local", workers=2)
+    remote = run_jobs(_jobs(CONFIG, tmp_path / "ray"), backend="ray", workers=2)
+    assert [r.deterministic_view() for r in local] == [r.deterministic_view() for r in remote]
+    # the driver stored the Ray results; they load back equal
+    for r in remote:
+        loaded = load_run(tmp_path / "ray", r.method, r.run_index, r.fingerprint)
+        assert loaded is not None and loaded.deterministic_view() == r.deterministic_view()
+    # a second call resumes everything from disk without running
+    seen: list[bool] = []
+    again = run_jobs(
+        _jobs(CONFIG, tmp_path / "ray"),
+        backend="ray",
+        workers=2,
+        on_result=lambda job, result, loaded: seen.append(loaded),
+    )
+    assert seen == [True] * 4
+    assert [r.deterministic_view() for r in again] == [r.deterministic_view() for r in remote]
+
+
+def test_address_parsing_and_unreachable() -> None:
+    assert parse_address("10.0.0.1:6380") == ("10.0.0.1", 6380)
+    assert parse_address("ray://head:10002") == ("head", 10002)
+    assert parse_address("head") == ("head", 6379)
+    with pytest.raises(ValueError, match="bad port"):
+        parse_address("head:http")
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ConnectionError, match="cannot reach the Ray cluster"):
+        check_ray_address(f"127.0.0.1:{port}", timeout=2.0)
+    with pytest.raises(ValueError, match="--address needs --backend ray"):
+        run_jobs([], backend="local", address="127.0.0.1:1")

@@ -1,0 +1,132 @@
+"""Helpers of the real-time tests: free loopback ports, servers in threads and processes.
+
+Every server started here binds 127.0.0.1 only; the fixtures in conftest.py stop them.
+"""
+
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import zmq
+
+from qorl.realtime.sim_server import SimServer
+
+PYTHON = sys.executable
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def frozen_lake() -> Any:
+    """A deterministic 16-state env whose transitions are easy to compute by hand."""
+    return gymnasium.make("FrozenLake-v1", is_slippery=False)
+
+
+class ThreadServer:
+    """A SimServer running in a background thread of the test process."""
+
+    def __init__(self, env: Any, *, time_scale: float = 40.0, seed: int = 0) -> None:
+        self.address = f"tcp://127.0.0.1:{free_port()}"
+        self.server = SimServer(self.address, env=env, time_scale=time_scale, seed=seed)
+        self._stop = False
+        self.thread = threading.Thread(target=self.server.serve,
+                                       kwargs={"should_stop": lambda: self._stop}, daemon=True)
+        self.thread.start()
+
+    def stop(self) -> None:
+        self._stop = True
+        self.thread.join(timeout=5)
+        self.server.close()
+
+
+class FakeRobot:
+    """A raw ROUTER answering each request with the frames ``reply(request_frame)`` returns."""
+
+    def __init__(self, reply: Callable[[bytes], list[bytes]]) -> None:
+        self.address = f"tcp://127.0.0.1:{free_port()}"
+        self.sock = zmq.Context.instance().socket(zmq.ROUTER)
+        self.sock.setsockopt(zmq.LINGER, 0)
+        self.sock.bind(self.address)
+        self.reply = reply
+        self.received: list[bytes] = []
+        self._stop = False
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def _loop(self) -> None:
+        while not self._stop:
+            if self.sock.poll(20):
+                ident, frame = self.sock.recv_multipart()
+                self.received.append(frame)
+                for answer in self.reply(frame):
+                    self.sock.send_multipart([ident, answer])
+
+    def stop(self) -> None:
+        self._stop = True
+        self.thread.join(timeout=5)
+        self.sock.close()
+
+
+class ServerProcess:
+    """``qorl robot serve-sim`` as a child process (CupFinder, time-scaled)."""
+
+    def __init__(self, port: int, trace: Path, *, time_scale: float = 40.0, seed: int = 0) -> None:
+        self.port = port
+        self.address = f"tcp://127.0.0.1:{port}"
+        self.trace = trace
+        self.time_scale = time_scale
+        self.seed = seed
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def start(self) -> None:
+        self.proc = subprocess.Popen(
+            [PYTHON, "-m", "qorl", "robot", "serve-sim", "--bind", self.address,
+             "--action-time", "0.4", "--time-scale", str(self.time_scale),
+             "--seed", str(self.seed), "--trace", str(self.trace), "--quiet"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        )
+
+    def kill(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(timeout=10)
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.kill()
+        if self.proc is not None and self.proc.stderr is not None:
+            self.proc.stderr.close()
+
+
+def learn_cmd(address: str, log: Path, interactions: int, *extra: str) -> list[str]:
+    return [PYTHON, "-m", "qorl", "learn", "--robot", address, "--log", str(log),
+            "--interactions", str(interactions), "--progress", "none", "--timeout", "1.0",
+            "--retries", "8", *extra]
+
+
+def wait_for(predicate: Callable[[], bool], timeout: float, what: str) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
