@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/bin/python bench/reproduce.py [--runs 10] [--workers 2] [--baseline-runs 2]
+    .venv/bin/python bench/reproduce.py [--runs 10] [--workers 2] [--baseline-runs 2] [--tau T]
 
 Times, in this one process:
 
@@ -45,11 +45,14 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--baseline-runs", type=int, default=2)
     parser.add_argument("--interactions", type=int, default=None)
+    parser.add_argument("--tau", type=float, default=None)
     args = parser.parse_args()
 
-    base = ExperimentConfig() if args.interactions is None else ExperimentConfig(
-        interactions=args.interactions
-    )
+    base = ExperimentConfig()
+    if args.interactions is not None:
+        base = base.replace(interactions=args.interactions)
+    if args.tau is not None:
+        base = base.replace(tau=args.tau)
     full = base.replace(runs=args.runs)
     baseline = base.replace(runs=args.baseline_runs)
     n_full = full.runs * len(full.methods)

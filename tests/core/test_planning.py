@@ -107,24 +107,26 @@ def test_stopped_and_resumed_equals_uninterrupted(planner: type, case: tuple, st
 
 def test_one_expected_backup_by_hand() -> None:
     # (0,0) -> 1 w.p. 2/3 with rewards 1 and 2 (mean 1.5); -> terminal 2 w.p. 1/3, reward 3.
-    # Q(1, .) = [0.5, 4.0] fixed by self-observation of terminal transitions.
+    # Q(1, .) = [0.5, 4.0] from terminal transitions only.
     m = TabularModel(3, 2)
     m.update(1, 0, 0.5, 2, True)
     m.update(1, 1, 4.0, 2, True)
-    for planner in PLANNERS:
-        p = planner(m, gamma=0.9, theta=0.0)
-        p.plan()
-        np.testing.assert_allclose(p.q[1], [0.5, 4.0])
+    ps = PrioritizedSweeping(m, gamma=0.9, theta=0.0)
+    ps.plan()
+    np.testing.assert_allclose(ps.q[1], [0.5, 4.0])
     m.update(0, 0, 1.0, 1, False)
     m.update(0, 0, 2.0, 1, False)
     m.update(0, 0, 3.0, 2, True)
     expected = (2 / 3) * (1.5 + 0.9 * 4.0) + (1 / 3) * 3.0  # = 4.4
-    for planner in PLANNERS:
-        p = planner(m, gamma=0.9, theta=0.0)
-        p.plan(max_updates=3)  # three backups: the pairs in first-seen order (VI) / all queued (PS)
-        assert p.updates == 3
-        assert p.q[0, 0] == pytest.approx(expected, abs=1e-12)
-        assert p.q[0, 1] == 0.0  # never observed: stays at 0
+    ps.promote(0, 0)
+    assert ps.plan(max_updates=1) == 1  # exactly one backup
+    assert ps.q[0, 0] == pytest.approx(expected, abs=1e-12)
+    assert ps.q[0, 1] == 0.0  # never observed: stays at 0
+    # VI sweeps in first-seen order: (1,0), (1,1), (0,0) -> three backups suffice
+    vi = ValueIteration(m, gamma=0.9, theta=0.0)
+    assert vi.plan(max_updates=3) == 3
+    assert vi.q[0, 0] == pytest.approx(expected, abs=1e-12)
+    assert vi.q[0, 1] == 0.0
 
 
 def test_max_condition_fix_propagates_a_dropped_max() -> None:
@@ -152,10 +154,8 @@ def test_promote_goes_to_the_top_and_queue_priorities() -> None:
     m = TabularModel(3, 1)
     m.update(0, 0, 0.0, 1, False)
     m.update(1, 0, 1.0, 2, True)
-    ps = PrioritizedSweeping(m, gamma=0.5, theta=0.0)
-    assert ps.queue_length == 2 and ps.priority(0, 0) == np.inf
-    ps.plan(max_updates=2)
-    # the last backup was (1,0) or (0,0); once (1,0) changed by 1, (0,0) got p*delta = 1
+    ps = PrioritizedSweeping(m, gamma=0.5, theta=0.0)  # queues the observed pairs
+    assert ps.queue_length == 2 and ps.priority(0, 0) == np.inf and ps.priority(1, 0) == np.inf
     ps2 = PrioritizedSweeping(TabularModel(3, 1), gamma=0.5, theta=0.0)
     ps2.model.update(0, 0, 0.0, 1, False)
     ps2.model.update(1, 0, 1.0, 2, True)
@@ -166,6 +166,16 @@ def test_promote_goes_to_the_top_and_queue_priorities() -> None:
     ps2.plan()
     assert ps2.q[0, 0] == pytest.approx(0.5)
     assert ps2.queue_length == 0
+    # a promoted pair is backed up next, ahead of others at equal (infinite) priority
+    m3 = TabularModel(4, 1)
+    for s in range(3):
+        m3.update(s, 0, float(s + 1), 3, True)
+    ps3 = PrioritizedSweeping(m3, gamma=0.5, theta=0.0)
+    for i, s in enumerate((2, 0, 1)):
+        ps3.promote(s, 0)
+        assert ps3.plan(max_updates=1) == 1
+        assert ps3.q[s, 0] == s + 1
+        assert np.count_nonzero(ps3.q[:3, 0]) == i + 1
 
 
 def test_deadline_in_the_past_does_nothing_and_far_deadline_finishes() -> None:

@@ -14,8 +14,8 @@ from qorl.experiments.runner import all_jobs, load_run, run_one
 CONFIG = ExperimentConfig(
     methods=select_methods(["q", "ps+de"]),
     runs=2,
-    interactions=250,
-    eval_every=125,
+    interactions=1500,
+    eval_every=500,
     eval_layouts=3,
     tau=0.1,
     master_seed=11,
@@ -41,7 +41,7 @@ def test_run_alone_equals_run_in_an_experiment() -> None:
     alone = run_one(CONFIG.replace(methods=select_methods(["ps+de"]), runs=5), "ps+de", 1)
     within = run_one(CONFIG, "ps+de", 1)
     assert alone.deterministic_view() == within.deterministic_view()
-    assert alone.episodes and alone.total_value_updates > 0
+    assert alone.episodes and alone.total_value_updates > 1500
     other = run_one(CONFIG, "ps+de", 0)
     assert other.deterministic_view()["episodes"] != within.deterministic_view()["episodes"]
 
@@ -82,3 +82,22 @@ def test_address_parsing_and_unreachable() -> None:
         check_ray_address(f"127.0.0.1:{port}", timeout=2.0)
     with pytest.raises(ValueError, match="--address needs --backend ray"):
         run_jobs([], backend="local", address="127.0.0.1:1")
+
+
+def test_greedy_table_matches_greedy_action() -> None:
+    import gymnasium
+
+    from qorl.experiments.runner import greedy_table, make_run_agent
+    from qorl.training import train
+
+    config = CONFIG
+    env = gymnasium.make("qorl/CupFinder-v0", **config.env_options)
+    try:
+        agent = make_run_agent(config, config.method("ps+de"), 189, 6, seed=3)
+        train(agent, env, interactions=800, max_updates_per_step=200, seed=1)
+    finally:
+        env.close()
+    table = greedy_table(agent)
+    assert table.shape == (189,)
+    assert table.tolist() == [agent.greedy_action(s) for s in range(189)]
+    assert len(set(table.tolist())) > 1  # learned something beyond all-zero Q

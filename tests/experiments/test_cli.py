@@ -86,10 +86,11 @@ def test_small_reproduction_writes_every_file(tmp_path: Path) -> None:
     assert {(r["method"], r["run"]) for r in rows} <= {
         ("q", "0"), ("q", "1"), ("ps+de+tr", "0"), ("ps+de+tr", "1")
     }  # fmt: skip
+    assert rows, "no training episode finished in any run"
     for method in ("q", "ps+de+tr"):
         for run in ("0", "1"):
             inter = [int(r["interactions"]) for r in rows if (r["method"], r["run"]) == (method, run)]
-            assert inter == sorted(inter) and inter[-1] <= 300
+            assert inter == sorted(inter) and all(0 < i <= 300 for i in inter)
     with (out / "evaluations.csv").open(newline="") as fh:
         evals = list(csv.DictReader(fh))
     assert list(evals[0]) == ["method", "run", *EVALUATION_COLUMNS]

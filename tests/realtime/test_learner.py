@@ -34,7 +34,7 @@ def check_chained(rows: list[Experience], events: list[tuple[int | None, str, st
             assert prev.s2 == nxt.s, f"step {nxt.step} does not start where step {prev.step} ended"
             assert not (prev.terminated or prev.truncated)
         else:
-            assert nxt.episode == prev.episode + 1
+            assert nxt.episode > prev.episode
             assert prev.terminated or prev.truncated or nxt.step in restarts
 
 

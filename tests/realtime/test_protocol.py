@@ -29,7 +29,7 @@ def test_version_is_one() -> None:
 
 def test_act_encoding_is_the_documented_frame() -> None:
     # the example in docs/protocol.md, byte for byte
-    assert encode(Act(seq=7, step=41, action=2)) == b'{"v":1,"type":"act","seq":7,"step":41,"action":2}'
+    assert encode(Act(seq=7, step=41, action=2, run="c0ffee")) == b'{"v":1,"type":"act","seq":7,"step":41,"action":2,"run":"c0ffee"}'
     assert encode(Reset(seq=3, seed=None)) == b'{"v":1,"type":"reset","seq":3,"seed":null}'
 
 
@@ -47,6 +47,7 @@ def test_observation_encoding_is_the_documented_frame() -> None:
     Reset(seq=2, seed=17),
     Reset(seq=2, seed=None),
     Act(seq=3, step=0, action=5),
+    Act(seq=3, step=0, action=5, run="abc"),
 ])
 def test_request_round_trip(message: Hello | Reset | Act) -> None:
     assert decode_request(encode(message)) == message
@@ -54,9 +55,9 @@ def test_request_round_trip(message: Hello | Reset | Act) -> None:
 
 @pytest.mark.parametrize("message", [
     Welcome(seq=1, robot="cupfinder-sim", boot="ab", n_observations=189, n_actions=6,
-            action_time=0.4, last_step=None, episode_active=False, obs=None),
+            action_time=0.4, last_run=None, last_step=None, episode=None, episode_active=False, obs=None),
     Welcome(seq=1, robot="r", boot="ab", n_observations=189, n_actions=6,
-            action_time=0.01, last_step=12, episode_active=True, obs=188),
+            action_time=0.01, last_run="r1", last_step=12, episode=3, episode_active=True, obs=188),
     Observation(seq=9, boot="ab", step=None, obs=0, reward=0.0, terminated=False,
                 truncated=False, episode=0, t_robot=12.5),
     Observation(seq=9, boot="ab", step=4, obs=17, reward=1.0, terminated=True,
@@ -91,6 +92,7 @@ def _frame(**fields: object) -> bytes:
     (_frame(v=1, type="act", seq=1, step=True, action=1), "malformed", "act.step"),
     (_frame(v=1, type="act", seq=-1, step=0, action=1), "malformed", "act.seq"),
     (_frame(v=1, type="reset", seq=1, seed="x"), "malformed", "reset.seed"),
+    (_frame(v=1, type="act", seq=1, step=0, action=1, run=5), "malformed", "act.run"),
 ])
 def test_bad_requests_are_named(frame: bytes, code: str, fragment: str) -> None:
     with pytest.raises(ProtocolError) as info:

@@ -80,7 +80,7 @@ def test_remote_robot_handshake_and_steps(thread_server: Callable[..., ThreadSer
     assert robot.wait(2.0).terminated
     assert robot.status() == Welcome(
         seq=robot._seq, robot="cupfinder-sim", boot=robot.boot or "", n_observations=16,
-        n_actions=4, action_time=0.01, last_step=1, episode_active=False, obs=5)
+        n_actions=4, action_time=0.01, last_run="", last_step=1, episode=0, episode_active=False, obs=5)
     robot.send_action(2, RIGHT)
     with pytest.raises(RobotNeedsReset):
         robot.wait(2.0)
@@ -148,7 +148,7 @@ def test_bad_addresses(address: Any) -> None:
 def _welcome(frame: bytes, **over: Any) -> bytes:
     body = {"v": 1, "type": "welcome", "seq": decode_request(frame).seq, "robot": "fake",
             "boot": "b", "n_observations": 189, "n_actions": 6, "action_time": 0.01,
-            "last_step": None, "episode_active": True, "obs": 3}
+            "last_run": None, "last_step": None, "episode": 0, "episode_active": True, "obs": 3}
     body.update(over)
     return json.dumps(body).encode()
 
@@ -219,3 +219,19 @@ def test_late_and_duplicate_replies_are_ignored_and_retries_recover(
     assert robot.reset(timeout=3.0).step is None  # the reset's own answer is taken ...
     assert robot.ignored == 3  # ... after skipping the act duplicate and the reset's late reply
     robot.close()
+
+
+def test_steps_are_scoped_to_a_run() -> None:
+    from qorl.realtime.protocol import ProtocolError
+    from qorl.realtime.robot import EnvRobot
+
+    core = EnvRobot(frozen_lake(), seed=0)
+    core.reset(0)
+    assert core.act(1, 5, RIGHT, "run-a").obs == 1
+    with pytest.raises(ProtocolError, match="older than the last executed step 5"):
+        core.check_act(4, RIGHT, "run-a")
+    # a new run (a fresh log) starts at step 0 on the same robot: not stale
+    assert core.act(2, 0, DOWN, "run-b").obs == 5
+    assert core.welcome(3).last_run == "run-b"
+    # and its retry is answered from the cache
+    assert core.act(4, 0, DOWN, "run-b").obs == 5

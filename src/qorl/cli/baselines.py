@@ -1,9 +1,50 @@
-"""`qorl baselines`: placeholder until its issue lands (registers nothing yet)."""
+"""`qorl baselines`: the scripted and random controllers' actions-to-target on CupFinder.
+
+    qorl baselines [--episodes 100] [--seed 0] [--perception geometry|camera] [--max-steps 500]
+
+Episode i runs on the layout of seed ``seed + i``; a truncated episode counts as
+``max_steps`` actions (SPEC Sec. 5).
+"""
 
 from __future__ import annotations
 
 import argparse
 
+from qorl.cli import CliError
+
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Add this sub-command's parser to ``sub`` (nothing yet)."""
+    """Add the ``baselines`` parser to ``sub``."""
+    parser = sub.add_parser(
+        "baselines",
+        help="mean actions-to-target of the scripted and random controllers",
+        description="Run the scripted reference controller and a random policy on CupFinder "
+                    "layouts and report mean/median actions-to-target and success rate.",
+    )
+    parser.add_argument("--episodes", type=int, default=100, help="layouts (episodes) per controller")
+    parser.add_argument("--seed", type=int, default=0, help="first layout seed (episode i uses seed+i)")
+    parser.add_argument("--perception", choices=("geometry", "camera"), default="geometry")
+    parser.add_argument("--max-steps", type=int, default=500, help="episode cap (counts as a failure)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from qorl.envs.cupfinder import RandomController, ScriptedController, evaluate_policy
+
+    if args.episodes < 1:
+        raise CliError(f"--episodes must be at least 1, got {args.episodes}")
+    if args.seed < 0:
+        raise CliError(f"--seed must be non-negative, got {args.seed}")
+    if args.max_steps < 1:
+        raise CliError(f"--max-steps must be at least 1, got {args.max_steps}")
+    seeds = range(args.seed, args.seed + args.episodes)
+    print(f"CupFinder baselines: {args.episodes} layouts (seeds {args.seed}..{args.seed + args.episodes - 1}), "
+          f"perception={args.perception}, cap {args.max_steps} actions")
+    print(f"{'controller':<12} {'mean':>8} {'median':>8} {'success':>8}")
+    controllers = (("scripted", ScriptedController()), ("random", RandomController(args.seed)))
+    for name, controller in controllers:
+        result = evaluate_policy(controller, seeds, max_steps=args.max_steps,
+                                 perception=args.perception)
+        print(f"{name:<12} {result.mean_actions:8.1f} {result.median_actions:8.1f} "
+              f"{100 * result.success_rate:7.0f}%")
+    return 0

@@ -155,6 +155,8 @@ def run(args: argparse.Namespace) -> int:
     display: _Display | None = None
     try:
         meta = log.meta()
+        if "method" not in meta:
+            meta = {}
         if not args.resume and (log.count() > 0 or log.intent() is not None or meta):
             raise CliError(f"{str(args.log)!r} already holds a run ({log.count()} interactions); "
                            "pass --resume to continue it or choose another --log")

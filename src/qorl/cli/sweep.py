@@ -128,6 +128,8 @@ def sweep_rows(points: list[tuple[dict[str, Any], Any]]) -> list[dict[str, Any]]
                     "heldout_reached": hc["reached"],
                     "heldout_to_criterion_mean": hc["mean"],
                     "heldout_to_criterion_censored": hc["mean_censored"],
+                    "episodes_mean": m["episodes"]["mean"],
+                    "final_training_actions_mean": m["final_training_actions"]["mean"],
                     "final_actions_mean": m["final_actions_to_target"]["mean"],
                     "final_success_mean": m["final_success_rate"]["mean"],
                     "value_updates_mean": m["total_value_updates"]["mean"],

@@ -15,7 +15,7 @@ held-out layouts (the yardstick; it sees the same kind of random layouts).
   count at the end of the first episode ``j*`` such that ``M_k <= F * S`` for every
   ``k >= j*`` up to the end of the run ("stays within F x the scripted controller").
   Not reached (``None``) if the last ``M`` is above ``F * S`` or the run has fewer
-  than ``K`` episodes. Defaults ``K = 20``, ``F = 2``.
+  than ``K`` episodes. Defaults ``K = 50``, ``F = 2``.
 * **Held-out criterion** (SPEC section 5): the interaction count of the first
   evaluation whose greedy policy reaches the target on at least 90% of the held-out
   layouts with mean actions (failures counted as the cap) ``<= 2 * S``.
@@ -138,7 +138,7 @@ def curve_edges(total_interactions: int, bins: int = 40) -> FloatArray:
     return np.linspace(0.0, float(total_interactions), bins + 1)
 
 
-def across_runs(curves: Sequence[FloatArray] | np.ndarray) -> tuple[FloatArray, FloatArray]:
+def across_runs(curves: Sequence[Sequence[float] | FloatArray] | np.ndarray) -> tuple[FloatArray, FloatArray]:
     """(mean, standard error of the mean) across runs, ignoring NaN entries."""
     stack = np.asarray(curves, dtype=np.float64)
     if stack.ndim != 2:

@@ -135,7 +135,7 @@ PAPER_METHODS: tuple[MethodSpec, ...] = (
 
 #: Default number of real interactions per run (see docs/experiments.md for how it
 #: was chosen: enough for every method's curve to flatten).
-DEFAULT_INTERACTIONS: int = 10_000
+DEFAULT_INTERACTIONS: int = 30_000
 
 
 def paper_method(name: str) -> MethodSpec:
@@ -176,8 +176,9 @@ class ExperimentConfig:
     env_kwargs: tuple[tuple[str, Any], ...] = (("perception", "geometry"),)
     """Keyword arguments of ``gymnasium.make("qorl/CupFinder-v0", ...)`` and of
     :func:`qorl.envs.cupfinder.evaluate_policy`, as sorted pairs."""
-    criterion_window: int = 20
-    """K: training-episode criterion uses the moving average of the last K episodes."""
+    criterion_window: int = 50
+    """K: training-episode criterion uses the moving average of the last K episodes
+    (50: layout difficulty varies so much that a 20-episode mean is very noisy)."""
     criterion_factor: float = 2.0
     """F: "learned" when that moving average stays <= F x the scripted controller's mean."""
     heldout_factor: float = 2.0

@@ -54,7 +54,7 @@ def plot_fig2b(
     results: Sequence[RunResult],
     reference: Mapping[str, Any],
     path: str | Path,
-    bins: int = 40,
+    bins: int = 30,
 ) -> None:
     """Fig. 2b: mean actions-to-target vs. interactions, band across runs."""
     plt = _pyplot()

@@ -27,13 +27,13 @@ class ValueIteration:
     (terminal records contribute their reward only). ``plan`` may stop after any
     backup and the next call resumes mid-sweep. The planner is *converged* after a
     complete sweep, done entirely on one model version, whose largest change was
-    below ``theta``; then ``plan`` does nothing until the model changes (its
+    at most ``theta``; then ``plan`` does nothing until the model changes (its
     ``version`` increases).
 
     Convergence bound
     -----------------
-    In a converged sweep every Q entry changed at most once, by less than theta, so
-    each pair's residual after the sweep is |T Q(s, a) - Q(s, a)| < gamma theta, and
+    In a converged sweep every Q entry changed at most once, by at most theta, so
+    each pair's residual after the sweep is |T Q(s, a) - Q(s, a)| <= gamma theta, and
     for gamma < 1
 
         || Q - Q* ||_inf <= gamma theta / (1 - gamma),
@@ -48,8 +48,8 @@ class ValueIteration:
         Discount factor in [0, 1] (paper: 0.95).
     theta:
         Convergence threshold >= 0 on the largest change of a sweep (default 1e-4,
-        the paper's PS threshold). With theta = 0 or gamma = 1 an unbudgeted
-        ``plan()`` need not terminate.
+        the paper's PS threshold). theta = 0 means "until a sweep changes nothing";
+        with gamma = 1 an unbudgeted ``plan()`` need not terminate.
     """
 
     def __init__(self, model: TabularModel, gamma: float = 0.95, theta: float = 1e-4) -> None:
@@ -80,7 +80,7 @@ class ValueIteration:
 
     @property
     def converged(self) -> bool:
-        """True if a clean sweep on the current model changed nothing by theta or more."""
+        """True if a clean sweep on the current model changed no entry by more than theta."""
         return self._converged_version == self.model.version
 
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
@@ -114,7 +114,7 @@ class ValueIteration:
             self._sweep_max = max(self._sweep_max, change)
             if self._pos >= n_obs:
                 self._pos = 0
-                if self._sweep_max < self.theta and self._sweep_version == m.version:
+                if self._sweep_max <= self.theta and self._sweep_version == m.version:
                     self._converged_version = m.version
         self._updates += done
         return done

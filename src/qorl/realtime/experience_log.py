@@ -7,6 +7,9 @@ written down before anything else happens with it. One log directory holds one r
     DIR/checkpoints/step-N/   agent checkpoints (``agent.save``), N = first step not included
     DIR/metrics.jsonl         per-step timing metrics (best effort, not durable)
 
+One process writes a log at a time (the learner); the next step and the open intent
+are cached in memory so the commits on the decision path are single statements.
+
 Schema (``steps``): one row per interaction, ``step`` the PRIMARY KEY (0, 1, 2, ...
 contiguous, so nothing can be stored twice). A row is written in two commits:
 
@@ -32,6 +35,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
 import sqlite3
 import time
@@ -58,6 +62,8 @@ CREATE TABLE IF NOT EXISTS steps (
     s2 INTEGER,
     terminated INTEGER,
     truncated INTEGER,
+    boot TEXT NOT NULL,
+    robot_episode INTEGER NOT NULL,
     t_sent REAL NOT NULL,
     t_observed REAL
 );
@@ -82,7 +88,7 @@ SYNCHRONOUS_MODES = ("NORMAL", "FULL")
 
 @dataclass(frozen=True)
 class Experience:
-    """One completed interaction ``(s, a, r, s2)`` of the log."""
+    """One completed interaction ``(s, a, r, s2)`` of the log (``episode``: the learner's)."""
 
     step: int
     episode: int
@@ -92,16 +98,24 @@ class Experience:
     s2: int
     terminated: bool
     truncated: bool
+    boot: str = ""
+    robot_episode: int = 0
 
 
 @dataclass(frozen=True)
 class Intent:
-    """An action that was (maybe) sent but whose outcome is not in the log yet."""
+    """An action that was (maybe) sent but whose outcome is not in the log yet.
+
+    ``boot`` and ``robot_episode`` identify the robot process and its episode in which
+    ``s`` was observed.
+    """
 
     step: int
     episode: int
     s: int
     a: int
+    boot: str = ""
+    robot_episode: int = 0
 
 
 @dataclass(frozen=True)
@@ -144,8 +158,27 @@ class ExperienceLog:
         if str(journal).lower() != "wal":
             raise ValueError(f"{str(self.path)!r}: cannot enable WAL mode (got {journal!r})")
         self._db.execute(f"PRAGMA synchronous={mode}")
+        # WAL checkpoints (copying the WAL into the database, with fsyncs) would run
+        # inside some commit on the decision path; the learner calls maintain() in its
+        # idle time instead.
+        self._db.execute("PRAGMA wal_autocheckpoint=0")
         self._db.executescript(_SCHEMA)
         self.synchronous = mode
+        self._refresh()
+
+    def _refresh(self) -> None:
+        """Re-read the next step and open intent (cached: one writer per log)."""
+        row = self._db.execute("SELECT MAX(step) FROM steps").fetchone()
+        self._next = 0 if row[0] is None else int(row[0]) + 1
+        row = self._db.execute(
+            "SELECT step, episode, s, a, boot, robot_episode FROM steps WHERE r IS NULL "
+            "ORDER BY step DESC LIMIT 1"
+        ).fetchone()
+        self._intent: Intent | None = None if row is None else Intent(*row)
+
+    def maintain(self) -> None:
+        """Checkpoint the WAL into the database (PASSIVE: never blocks); call in idle time."""
+        self._db.execute("PRAGMA wal_checkpoint(PASSIVE)")
 
     # ------------------------------------------------------------------ meta
     def meta(self) -> dict[str, Any]:
@@ -158,18 +191,34 @@ class ExperienceLog:
             for k, v in values.items():
                 self._db.execute("INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)", (k, json.dumps(v)))
 
+    def run_id(self) -> str:
+        """This run's id (random, created with the log): part of the robot's idempotency key."""
+        row = self._db.execute("SELECT value FROM meta WHERE key = 'run'").fetchone()
+        if row is not None:
+            value: str = json.loads(row[0])
+            return value
+        run = secrets.token_hex(8)
+        self._db.execute("INSERT OR IGNORE INTO meta(key, value) VALUES ('run', ?)", (json.dumps(run),))
+        return self.run_id()
+
     # ------------------------------------------------------------------ steps
-    def begin_step(self, step: int, episode: int, s: int, a: int) -> None:
-        """Commit the intent of interaction ``step``: action ``a`` in state ``s``."""
-        expected = self.next_step()
-        if step != expected:
-            raise ValueError(f"step {step} is not the next step of the log (expected {expected})")
-        if self.intent() is not None:
+    def begin_step(self, step: int, episode: int, s: int, a: int, *, boot: str = "",
+                   robot_episode: int = 0) -> None:
+        """Commit the intent of interaction ``step``: action ``a`` in state ``s``.
+
+        ``boot`` / ``robot_episode``: the robot process and episode that reported ``s``.
+        """
+        if step != self._next:
+            raise ValueError(f"step {step} is not the next step of the log (expected {self._next})")
+        if self._intent is not None:
             raise ValueError("the log already has an unfinished step; complete or void it first")
         self._db.execute(
-            "INSERT INTO steps(step, episode, s, a, t_sent) VALUES (?, ?, ?, ?, ?)",
-            (int(step), int(episode), int(s), int(a), time.time()),
+            "INSERT INTO steps(step, episode, s, a, boot, robot_episode, t_sent) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?)",
+            (int(step), int(episode), int(s), int(a), str(boot), int(robot_episode), time.time()),
         )
+        self._intent = Intent(int(step), int(episode), int(s), int(a), str(boot), int(robot_episode))
+        self._next = int(step) + 1
 
     def complete_step(self, step: int, r: float, s2: int, terminated: bool, truncated: bool) -> None:
         """Commit the outcome of interaction ``step`` (which must be the open intent)."""
@@ -180,6 +229,7 @@ class ExperienceLog:
         )
         if cur.rowcount != 1:
             raise ValueError(f"step {step} is not an open intent of the log")
+        self._intent = None
 
     def void_step(self, step: int, reason: str) -> None:
         """Delete the open intent ``step`` (its action never ran) and record why."""
@@ -188,19 +238,18 @@ class ExperienceLog:
             if cur.rowcount != 1:
                 raise ValueError(f"step {step} is not an open intent of the log")
             self._event("void", step, reason)
+        self._refresh()
         for ckpt in self.checkpoints():
             if ckpt.step >= step:  # it acted for the voided step; drop it, older ones remain
                 self._drop_checkpoint(ckpt)
 
     def intent(self) -> Intent | None:
-        row = self._db.execute(
-            "SELECT step, episode, s, a FROM steps WHERE r IS NULL ORDER BY step DESC LIMIT 1"
-        ).fetchone()
-        return None if row is None else Intent(*row)
+        """The open intent (an action sent or about to be sent, outcome not logged)."""
+        return self._intent
 
     def next_step(self) -> int:
-        row = self._db.execute("SELECT MAX(step) FROM steps").fetchone()
-        return 0 if row[0] is None else int(row[0]) + 1
+        """The step index the next interaction gets."""
+        return self._next
 
     def count(self) -> int:
         """Number of completed interactions."""
@@ -217,12 +266,12 @@ class ExperienceLog:
     def experiences(self, from_step: int = 0) -> Iterator[Experience]:
         """Completed interactions with ``step >= from_step``, in order."""
         cur = self._db.execute(
-            "SELECT step, episode, s, a, r, s2, terminated, truncated FROM steps "
-            "WHERE step >= ? AND r IS NOT NULL ORDER BY step",
+            "SELECT step, episode, s, a, r, s2, terminated, truncated, boot, robot_episode "
+            "FROM steps WHERE step >= ? AND r IS NOT NULL ORDER BY step",
             (int(from_step),),
         )
-        for step, episode, s, a, r, s2, term, trunc in cur:
-            yield Experience(step, episode, s, a, float(r), s2, bool(term), bool(trunc))
+        for step, episode, s, a, r, s2, term, trunc, boot, r_ep in cur:
+            yield Experience(step, episode, s, a, float(r), s2, bool(term), bool(trunc), boot, r_ep)
 
     def arrays(self, from_step: int = 0) -> tuple[IntArray, IntArray, FloatArray, IntArray, BoolArray]:
         """``(s, a, r, s2, terminated)`` arrays of completed interactions from ``from_step``."""
@@ -321,7 +370,10 @@ class ExperienceLog:
         return ExperienceLog._Tx(self._db)
 
     def close(self) -> None:
-        self._db.close()
+        try:
+            self._db.execute("PRAGMA wal_checkpoint(PASSIVE)")
+        finally:
+            self._db.close()
 
     def __enter__(self) -> ExperienceLog:
         return self

@@ -27,6 +27,7 @@ executes it), or voided if the robot cannot know it (it restarted).
 
 from __future__ import annotations
 
+import gc
 import json
 import time
 from collections.abc import Callable
@@ -55,6 +56,11 @@ class RealTimeConfig:
         resume_plan_budget: backups per replayed interaction after a resume (capped
             by ``resume_plan_seconds``), to propagate the replayed experience into Q.
         resume_plan_seconds: time limit of that catch-up planning.
+        manage_gc: keep Python's cyclic garbage collector off the decision path: it
+            is frozen and disabled during ``run`` and collected in idle time every
+            ``gc_every`` interactions (a collection can otherwise land between an
+            observation and the next action and cost milliseconds).
+        gc_every: interactions between two idle-time collections.
     """
 
     interactions: int
@@ -64,6 +70,8 @@ class RealTimeConfig:
     max_backups_per_action: int | None = None
     resume_plan_budget: int = 2000
     resume_plan_seconds: float = 5.0
+    manage_gc: bool = True
+    gc_every: int = 100
 
     def __post_init__(self) -> None:
         if isinstance(self.interactions, bool) or not isinstance(self.interactions, int) or self.interactions < 0:
@@ -164,6 +172,8 @@ class RealTimeLearner:
         self.metrics_file = metrics_file
         self._say = say or (lambda text: None)
         self.summary = RunSummary()
+        self._episode = -1
+        self._robot_ctx: tuple[str, int] = ("", 0)
 
     # ------------------------------------------------------------------ idle time
     def _plan_until_result(self) -> tuple[StepResult, int, float]:
@@ -195,13 +205,29 @@ class RealTimeLearner:
         result, backups, planning = self._plan_until_result()
         self.summary.backups += backups
         self._episode += 1
+        self._robot_ctx = (result.boot, result.episode)
         return result.obs
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> RunSummary:
         """Run until the log holds ``config.interactions`` completed interactions."""
+        if not self.config.manage_gc:
+            return self._run()
+        was_enabled = gc.isenabled()
+        gc.collect()
+        gc.freeze()  # long-lived objects leave the collected generations
+        gc.disable()
+        try:
+            return self._run()
+        finally:
+            gc.unfreeze()
+            if was_enabled:
+                gc.enable()
+
+    def _run(self) -> RunSummary:
         log, robot, agent, cfg = self.log, self.robot, self.agent, self.config
         summary = self.summary
+        robot.run_id = log.run_id()
         state, resend, self._episode = self._reconcile()
         step = log.next_step()
         last_ckpt = max([c.step for c in log.checkpoints()], default=0)
@@ -219,7 +245,8 @@ class RealTimeLearner:
                     state = self._reset()
                     prev_received = None
                 action = agent.act(state)
-                log.begin_step(step, self._episode, state, action)
+                log.begin_step(step, self._episode, state, action, boot=self._robot_ctx[0],
+                               robot_episode=self._robot_ctx[1])
             robot.send_action(step, action)
             sent = clock()
             latency = None if prev_received is None else sent - prev_received
@@ -227,6 +254,10 @@ class RealTimeLearner:
             if pending_metrics is not None:
                 self._emit(pending_metrics)
                 pending_metrics = None
+            if step % 50 == 0:
+                log.maintain()  # WAL checkpoint, off the decision path
+            if cfg.manage_gc and step % cfg.gc_every == 0:
+                gc.collect()
             if step - last_ckpt >= cfg.checkpoint_every:
                 log.save_checkpoint(agent, step, acted=True)  # observed < step, acted for step
                 log.prune_checkpoints(cfg.keep_checkpoints)
@@ -243,6 +274,7 @@ class RealTimeLearner:
             log.complete_step(step, result.reward, result.obs, result.terminated, result.truncated)
             agent.observe(state, action, result.reward, result.obs, result.terminated)
             prev_received = result.received
+            self._robot_ctx = (result.boot, result.episode)
             completed += 1
             action_s = result.received - sent
             pending_metrics = StepMetrics(
@@ -292,16 +324,20 @@ class RealTimeLearner:
             return None, None, episode
         status = self.robot.status()
         if intent is not None:
-            ok = status.last_step == intent.step or (
-                status.episode_active and status.last_step == intent.step - 1
-                and (last is None or status.obs == last.s2)
-            )
-            if ok:
+            same = status.boot == intent.boot and status.last_run in (None, log.run_id())
+            cached = same and status.last_run == log.run_id() and status.last_step == intent.step
+            runnable = (same and status.episode_active and status.episode == intent.robot_episode
+                        and status.obs == intent.s
+                        and (status.last_run != log.run_id() or status.last_step is None
+                             or status.last_step < intent.step))
+            if cached or runnable:
                 self._say(f"re-sending the pending action of step {intent.step}")
                 log.event("resend", intent.step, f"robot boot {status.boot}, last step {status.last_step}")
+                self._robot_ctx = (intent.boot, intent.robot_episode)
                 return intent.s, intent, episode
-            reason = (f"robot (boot {status.boot}) last executed step {status.last_step}, "
-                      f"episode active {status.episode_active}: it cannot have step {intent.step}")
+            reason = (f"robot (boot {status.boot}, episode {status.episode}, last step "
+                      f"{status.last_step}) cannot be executing step {intent.step} "
+                      f"(chosen with robot boot {intent.boot}, episode {intent.robot_episode})")
             log.void_step(intent.step, reason)
             self.summary.voided += 1
             self._say(f"voided pending step {intent.step}: {reason}")
@@ -309,10 +345,15 @@ class RealTimeLearner:
         assert last is not None
         if last.terminated or last.truncated:
             return None, None, episode
-        if status.episode_active and status.last_step == last.step and status.obs == last.s2:
+        if (status.boot == last.boot and status.episode_active and status.episode == last.robot_episode
+                and status.last_run == log.run_id() and status.last_step == last.step
+                and status.obs == last.s2):
             self._say(f"continuing episode {episode} from observation {last.s2}")
+            self._robot_ctx = (last.boot, last.robot_episode)
             return last.s2, None, episode
-        log.event("new-episode", last.step + 1, f"robot state does not continue step {last.step}")
+        log.event("new-episode", last.step + 1,
+                  f"robot (boot {status.boot}, episode {status.episode}, last step {status.last_step}) "
+                  f"does not continue step {last.step}")
         self._say("the robot does not continue the logged episode; starting a new one")
         return None, None, episode
 

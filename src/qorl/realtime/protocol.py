@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, TypeAlias
 
 #: The protocol version this module speaks. Bump on any incompatible change.
@@ -75,16 +75,18 @@ class Reset:
 
 @dataclass(frozen=True)
 class Act:
-    """Learner -> robot: execute ``action`` as interaction number ``step``.
+    """Learner -> robot: execute ``action`` as interaction number ``step`` of run ``run``.
 
     Answered by an :class:`Observation` once the motion is done (about 0.4 s on the
-    paper's robot). ``step`` is the idempotency key: re-sending the same
-    ``(step, action)`` never moves the robot twice.
+    paper's robot). ``(run, step)`` is the idempotency key: re-sending the same
+    ``(run, step, action)`` never moves the robot twice. ``run`` is the learner's run
+    id (stable across its restarts); a new run starts its steps afresh.
     """
 
     seq: int
     step: int
     action: int
+    run: str = ""
     type: str = "act"
 
 
@@ -94,8 +96,9 @@ class Welcome:
     """Robot -> learner: reply to :class:`Hello`, describing the robot and its state.
 
     ``boot`` is a random id chosen when the robot process starts: a change tells the
-    learner the robot restarted. ``last_step`` is the last executed act step (None if
-    none since boot), ``episode_active`` whether acts are accepted now, and ``obs`` the
+    learner the robot restarted. ``last_run`` / ``last_step`` identify the last executed
+    act (None if none since boot), ``episode`` the robot's current episode index (None before the
+    first reset), ``episode_active`` whether acts are accepted now, and ``obs`` the
     current observation (None if no episode has started since boot).
     """
 
@@ -105,7 +108,9 @@ class Welcome:
     n_observations: int
     n_actions: int
     action_time: float
+    last_run: str | None
     last_step: int | None
+    episode: int | None
     episode_active: bool
     obs: int | None
     type: str = "welcome"
@@ -151,7 +156,7 @@ _REPLIES: dict[str, type[Reply]] = {"welcome": Welcome, "observation": Observati
 
 def encode(message: Message) -> bytes:
     """Serialise ``message`` to one UTF-8 JSON frame (``v``, ``type`` first; compact)."""
-    fields = asdict(message)
+    fields = dict(message.__dict__)  # flat dataclasses: cheaper than asdict's deep copy
     body: dict[str, Any] = {"v": PROTOCOL_VERSION, "type": fields.pop("type")}
     body.update(fields)
     return json.dumps(body, separators=(",", ":"), allow_nan=False).encode("utf-8")
@@ -225,6 +230,13 @@ def _str(body: dict[str, Any], key: str, kind: str) -> str:
     return value
 
 
+def _optional_str(body: dict[str, Any], key: str, kind: str) -> str | None:
+    value = body.get(key)
+    if value is not None and not isinstance(value, str):
+        raise ProtocolError("malformed", f"{kind}.{key} must be a string or null, got {value!r}")
+    return value
+
+
 def _type(body: dict[str, Any], allowed: dict[str, Any], side: str) -> str:
     kind = body.get("type")
     if not isinstance(kind, str) or kind not in allowed:
@@ -249,7 +261,10 @@ def decode_request(frame: bytes) -> Request:
         return Hello(seq=seq, client=client)
     if kind == "reset":
         return Reset(seq=seq, seed=_int(body, "seed", kind, optional=True))
-    return Act(seq=seq, step=_int(body, "step", kind), action=_int(body, "action", kind))
+    run = body.get("run", "")
+    if not isinstance(run, str):
+        raise ProtocolError("malformed", f"act.run must be a string, got {run!r}")
+    return Act(seq=seq, step=_int(body, "step", kind), action=_int(body, "action", kind), run=run)
 
 
 def decode_reply(frame: bytes, *, n_observations: int | None = None) -> Reply:
@@ -275,7 +290,9 @@ def decode_reply(frame: bytes, *, n_observations: int | None = None) -> Reply:
             n_observations=_int(body, "n_observations", kind, minimum=1),
             n_actions=_int(body, "n_actions", kind, minimum=1),
             action_time=_float(body, "action_time", kind),
+            last_run=_optional_str(body, "last_run", kind),
             last_step=_int(body, "last_step", kind, optional=True),
+            episode=_int(body, "episode", kind, optional=True),
             episode_active=_bool(body, "episode_active", kind),
             obs=_int(body, "obs", kind, optional=True),
         )

@@ -69,7 +69,8 @@ class StepResult:
 
     ``received`` is the learner's ``time.perf_counter()`` when the result became
     available to it; ``robot_sent`` the robot's clock when it sent the result (same
-    host only; None if unknown).
+    host only; None if unknown); ``boot`` the robot process's id and ``episode`` the
+    robot's own episode index (the learner logs them to reconcile after a crash).
     """
 
     obs: int
@@ -80,6 +81,7 @@ class StepResult:
     episode: int
     received: float
     robot_sent: float | None = None
+    boot: str = ""
 
 
 class Robot(abc.ABC):
@@ -88,6 +90,8 @@ class Robot(abc.ABC):
     n_observations: int
     n_actions: int
     action_time: float
+    #: The learner's run id, sent with every act (part of the idempotency key).
+    run_id: str = ""
 
     @abc.abstractmethod
     def status(self) -> Welcome: ...
@@ -177,14 +181,15 @@ class EnvRobot:
         self.episode_active = False
         self.obs: int | None = None
         self.last_step: int | None = None
+        self.last_run: str | None = None
         self._last_action: int | None = None
         self._last_result: Observation | None = None
 
     def welcome(self, seq: int) -> Welcome:
         return Welcome(
             seq=seq, robot=self.name, boot=self.boot, n_observations=self.n_observations,
-            n_actions=self.n_actions, action_time=self.action_time, last_step=self.last_step,
-            episode_active=self.episode_active, obs=self.obs,
+            n_actions=self.n_actions, action_time=self.action_time, last_run=self.last_run, last_step=self.last_step,
+            episode=None if self.episode < 0 else self.episode, episode_active=self.episode_active, obs=self.obs,
         )
 
     def reset(self, seq: int, seed: int | None = None) -> Observation:
@@ -198,21 +203,23 @@ class EnvRobot:
         return Observation(seq=seq, boot=self.boot, step=None, obs=self.obs, reward=0.0,
                            terminated=False, truncated=False, episode=self.episode)
 
-    def check_act(self, step: int, action: int) -> Observation | None:
-        """Return the cached result if ``step`` was already executed, None if it may run.
+    def check_act(self, step: int, action: int, run: str = "") -> Observation | None:
+        """Return the cached result if ``(run, step)`` was already executed, None if it may run.
 
-        Raises ProtocolError if the act is refused.
+        Raises ProtocolError if the act is refused. Steps are compared only within one
+        run: the first act of another run is never stale.
         """
         if not 0 <= action < self.n_actions:
             raise ProtocolError("bad_action", f"action {action} is outside 0..{self.n_actions - 1}")
-        if self.last_step is not None and step == self.last_step:
+        same_run = run == self.last_run
+        if same_run and self.last_step is not None and step == self.last_step:
             if action != self._last_action:
                 raise ProtocolError(
                     "step_conflict",
                     f"step {step} was executed with action {self._last_action}, not {action}",
                 )
             return self._last_result
-        if self.last_step is not None and step < self.last_step:
+        if same_run and self.last_step is not None and step < self.last_step:
             raise ProtocolError("stale_step", f"step {step} is older than the last executed step {self.last_step}")
         if not self.episode_active:
             raise ProtocolError(
@@ -221,14 +228,15 @@ class EnvRobot:
             )
         return None
 
-    def act(self, seq: int, step: int, action: int) -> Observation:
-        """Execute (or replay) interaction ``step``; see :meth:`check_act`."""
-        cached = self.check_act(step, action)
+    def act(self, seq: int, step: int, action: int, run: str = "") -> Observation:
+        """Execute (or replay) interaction ``step`` of ``run``; see :meth:`check_act`."""
+        cached = self.check_act(step, action, run)
         if cached is not None:
             return Observation(**{**cached.__dict__, "seq": seq})
         obs, reward, terminated, truncated, _info = self.env.step(action)
         self.obs = int(obs)
         self.last_step = step
+        self.last_run = run
         self._last_action = action
         if terminated or truncated:
             self.episode_active = False
@@ -304,9 +312,9 @@ class SimulatedRobot(Robot):
         self._error = None
         self._due = time.perf_counter()
         try:
-            cached = self._core.check_act(step, action)
+            cached = self._core.check_act(step, action, self.run_id)
             if cached is None:
-                self._result = self._core.act(0, step, action)
+                self._result = self._core.act(0, step, action, self.run_id)
                 self._due += self.delay
             else:
                 self._result = cached
@@ -332,7 +340,8 @@ class SimulatedRobot(Robot):
         assert self._result is not None
         r = self._result
         return StepResult(obs=r.obs, reward=r.reward, terminated=r.terminated, truncated=r.truncated,
-                          step=r.step, episode=r.episode, received=time.perf_counter())
+                          step=r.step, episode=r.episode, received=time.perf_counter(),
+                          boot=r.boot)
 
     def close(self) -> None:
         self._core.env.close()

@@ -40,6 +40,7 @@ _CACHE_SIZE = 64
 
 @dataclass
 class _PendingAct:
+    run: str
     step: int
     action: int
     due: float
@@ -69,12 +70,16 @@ class SimServer:
         trace: optional text stream receiving one JSON line per observation sent for
             an executed act (``step, action, obs, reward, terminated, truncated,
             episode``) -- the robot's own record, to audit the learner's log.
+        simulate_delay: hold each observation back for the action time (simulation).
+            A real robot whose ``env.step`` itself takes the motion's time passes
+            False: ``action_time`` is then only reported to the learner.
+        name: the robot's name in ``welcome``.
     """
 
     def __init__(self, bind: str, *, env: Any = "qorl/CupFinder-v0", action_time: float = 0.4,
                  time_scale: float = 1.0, seed: int | None = None,
                  log: Callable[[str], None] | None = None, trace: TextIO | None = None,
-                 context: zmq.Context[Any] | None = None) -> None:
+                 simulate_delay: bool = True, name: str = "cupfinder-sim", context: zmq.Context[Any] | None = None) -> None:
         if not isinstance(bind, str) or "://" not in bind:
             raise ValueError(f"bind address must look like tcp://HOST:PORT, got {bind!r}")
         if not (isinstance(action_time, (int, float)) and action_time >= 0):
@@ -84,7 +89,9 @@ class SimServer:
         if isinstance(env, str):
             env = make_cupfinder(env)
         self.delay = float(action_time) / float(time_scale)
-        self.robot = EnvRobot(env, seed=seed, action_time=self.delay)
+        self.robot = EnvRobot(env, seed=seed, action_time=self.delay, name=name)
+        if not simulate_delay:
+            self.delay = 0.0
         self.bind = bind
         self._log = log
         self._trace = trace
@@ -147,18 +154,18 @@ class SimServer:
             return
         assert isinstance(request, Act)
         if pending is not None:
-            if request.step == pending.step and request.action == pending.action:
+            if (request.run, request.step, request.action) == (pending.run, pending.step, pending.action):
                 if (identity, request.seq) not in pending.recipients:
                     pending.recipients.append((identity, request.seq))
                 return
             self._error(identity, request.seq, "busy", f"step {pending.step} is still executing")
             return
         try:
-            done = self.robot.check_act(request.step, request.action)
+            done = self.robot.check_act(request.step, request.action, request.run)
             if done is not None:
                 self._reply_observation(identity, request.seq, done)
                 return
-            result = self.robot.act(request.seq, request.step, request.action)
+            result = self.robot.act(request.seq, request.step, request.action, request.run)
         except ProtocolError as exc:
             self._error(identity, request.seq, exc.code, str(exc))
             return
@@ -167,7 +174,7 @@ class SimServer:
             return
         self.executed += 1
         self._pending = _PendingAct(
-            step=request.step, action=request.action, due=time.perf_counter() + self.delay,
+            run=request.run, step=request.step, action=request.action, due=time.perf_counter() + self.delay,
             result=result, recipients=[(identity, request.seq)],
         )
 
@@ -181,7 +188,7 @@ class SimServer:
         if self._trace is not None:
             r = pending.result
             self._trace.write(json.dumps({
-                "step": pending.step, "action": pending.action, "obs": r.obs, "reward": r.reward,
+                "run": pending.run, "step": pending.step, "action": pending.action, "obs": r.obs, "reward": r.reward,
                 "terminated": r.terminated, "truncated": r.truncated, "episode": r.episode,
                 "boot": r.boot}) + "\n")
             self._trace.flush()
@@ -192,7 +199,8 @@ class SimServer:
         """Answer requests until ``should_stop()`` is true or ``max_seconds`` have passed."""
         end = None if max_seconds is None else time.perf_counter() + max_seconds
         self._say(f"serving {self.robot.name} on {self.bind} (boot {self.robot.boot}, "
-                  f"{self.delay:.4f} s per action)")
+                  f"{self.robot.action_time:.4f} s per action"
+                  f"{'' if self.delay > 0 or self.robot.action_time == 0 else ', timed by the env itself'})")
         while True:
             if should_stop is not None and should_stop():
                 return

@@ -157,7 +157,7 @@ class RemoteRobot(Robot):
     def send_action(self, step: int, action: int) -> None:
         if not 0 <= action < self.n_actions:
             raise ValueError(f"action {action} is outside 0..{self.n_actions - 1}")
-        self._start(Act(seq=self._next_seq(), step=step, action=action),
+        self._start(Act(seq=self._next_seq(), step=step, action=action, run=self.run_id),
                     self.action_time + self.timeout)
 
     # ----------------------------------------------------------------- replies
@@ -248,7 +248,7 @@ class RemoteRobot(Robot):
             return None
         return StepResult(obs=reply.obs, reward=reply.reward, terminated=reply.terminated,
                           truncated=reply.truncated, step=reply.step, episode=reply.episode,
-                          received=time.perf_counter(), robot_sent=reply.t_robot)
+                          received=time.perf_counter(), robot_sent=reply.t_robot, boot=reply.boot)
 
     def close(self) -> None:
         self._sock.close()

@@ -62,11 +62,9 @@ def colour_mask(frame: UInt8Array, colour: ColourRange = YELLOW) -> UInt8Array:
     if colour.hue_min <= colour.hue_max:
         lower = np.array([colour.hue_min, colour.sat_min, colour.val_min], dtype=np.uint8)
         upper = np.array([colour.hue_max, 255, 255], dtype=np.uint8)
-        mask: UInt8Array = cv2.inRange(hsv, lower, upper)
-        return mask
+        return np.asarray(cv2.inRange(hsv, lower, upper), dtype=np.uint8)
     low = cv2.inRange(hsv, np.array([colour.hue_min, colour.sat_min, colour.val_min], np.uint8),
                       np.array([179, 255, 255], np.uint8))
     high = cv2.inRange(hsv, np.array([0, colour.sat_min, colour.val_min], np.uint8),
                        np.array([colour.hue_max, 255, 255], np.uint8))
-    wrapped: UInt8Array = cv2.bitwise_or(low, high)
-    return wrapped
+    return np.asarray(cv2.bitwise_or(low, high), dtype=np.uint8)

@@ -69,6 +69,8 @@ def detect_target(
     if not 0.0 <= float(min_fill) <= 1.0:
         raise ValueError(f"min_fill must be in [0, 1], got {min_fill!r}")
     mask = colour_mask(as_rgb_frame(frame), colour)
+    if cv2.countNonZero(mask) < min_area:  # nothing to cluster (most frames)
+        return None
     n, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     best = -1
     best_area = 0

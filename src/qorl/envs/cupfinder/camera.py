@@ -6,7 +6,8 @@ extrusion of a 2-D shape (walls and obstacles of height ``obstacle_height`` > h,
 cup a cylinder), so one ray per image column gives the whole column exactly: a surface
 at depth Z spans the rows ``c_v + f (h - z_top) / Z`` to ``c_v + f h / Z``, the floor
 below it is the ground plane ``Z = f h / (v - c_v)`` (a 0.5 m checkerboard), and the
-sky above it. The frame is RGB ``uint8`` of shape ``(image_height, image_width, 3)``;
+sky above it. The cup's top face, seen from above, spans the rows between its far and
+near rim. The frame is RGB ``uint8`` of shape ``(image_height, image_width, 3)``;
 the cup is yellow, nothing else in the scene has a yellow hue.
 """
 
@@ -19,7 +20,15 @@ import numpy as np
 
 from qorl._types import UInt8Array
 from qorl.envs.cupfinder.dynamics import (
-    P_ARENA, P_CAM_H, P_FOCAL, P_HEIGHT, P_HORIZON, P_OBST_H, P_TARGET_H, P_TARGET_R, P_WIDTH,
+    P_ARENA,
+    P_CAM_H,
+    P_FOCAL,
+    P_HEIGHT,
+    P_HORIZON,
+    P_OBST_H,
+    P_TARGET_H,
+    P_TARGET_R,
+    P_WIDTH,
 )
 from qorl.envs.cupfinder.geometry import INF, ray_box_interval, ray_circle_entry
 
@@ -29,6 +38,7 @@ OBSTACLE = (70, 92, 150)
 FLOOR_A = (150, 142, 128)
 FLOOR_B = (126, 119, 108)
 CUP = (240, 205, 25)
+CUP_TOP = (250, 228, 110)
 
 
 @numba.njit(cache=True)
@@ -120,6 +130,20 @@ def render_frame(
             for v in range(v0, v1):
                 for ch in range(3):
                     out[v, u, ch] = int(CUP[ch] * k_shade)
+            # top face (the camera looks down on it): the chord from entry to exit depth
+            px = x - tx
+            py = y - ty
+            a = dx * dx + dy * dy
+            b = px * dx + py * dy
+            disc = b * b - a * (px * px + py * py - rt * rt)
+            t_out = (-b + math.sqrt(max(disc, 0.0))) / a
+            if cam_h > cup_h:
+                vf = cv + f * (cam_h - cup_h) / t_out
+                v0 = max(0, int(math.ceil(vf - 0.5)))
+                v1 = min(height, int(math.ceil(vt - 0.5)))
+                for v in range(v0, v1):
+                    for ch in range(3):
+                        out[v, u, ch] = CUP_TOP[ch]
 
 
 def camera_frame(

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 from collections import deque
 
-
-
 from qorl._types import SeedLike, as_generator
 from qorl.envs.cupfinder.observation import (
     BACKWARD,
@@ -30,6 +28,8 @@ from qorl.envs.cupfinder.observation import (
 
 #: Consecutive search turns (20 deg each) that make one full circle.
 FULL_CIRCLE_TURNS = 18
+#: Forward moves of one exploration leg (cut short when the front sonar sees something).
+EXPLORE_LEG = 6
 
 
 class ScriptedController:
@@ -43,18 +43,21 @@ class ScriptedController:
     3. cup in view, at grid column x (-2..2, 0 = centre): x = 0 -> forward;
        |x| = 1 -> turn + forward towards it; |x| = 2 -> turn towards it;
     4. cup not seen, front "near": turn left (away from the obstacle ahead);
-    5. cup not seen: turn left to search; after a full circle without seeing it, drive
-       forward up to 4 steps (while the front is free) to search from elsewhere.
+    5. cup not seen: turn left to search; after a full circle without seeing it, turn to
+       a new direction (7 more turns per leg, modulo a circle) and drive forward up to
+       6 steps (while the front is free) to search from elsewhere.
     """
 
     def __init__(self) -> None:
         self._plan: deque[int] = deque()
         self._search_turns = 0
+        self._legs = 0
 
     def reset(self) -> None:
         """Forget the manoeuvre in progress (call at the start of every episode)."""
         self._plan.clear()
         self._search_turns = 0
+        self._legs = 0
 
     def act(self, obs: int) -> int:
         """The action for observation ``obs``."""
@@ -87,9 +90,12 @@ class ScriptedController:
             return TURN_LEFT
         self._search_turns += 1
         if self._search_turns > FULL_CIRCLE_TURNS:
+            # searched a full circle: head off in a new direction, drive until blocked
             self._search_turns = 0
-            self._plan.extend([FORWARD, FORWARD, FORWARD])
-            return FORWARD
+            self._legs += 1
+            self._plan.extend([TURN_LEFT] * ((7 * self._legs) % FULL_CIRCLE_TURNS))
+            self._plan.extend([FORWARD] * EXPLORE_LEG)
+            return self._plan.popleft()
         return TURN_LEFT
 
     def __call__(self, obs: int) -> int:

@@ -105,8 +105,9 @@ class CupFinderEnv(gym.Env[int, int]):
         self.params: CupFinderParams = base.replace(**overrides) if overrides else base
         self.render_mode = render_mode
         self.perception: Perception = perception
-        self.observation_space = spaces.Discrete(N_STATES)
-        self.action_space = spaces.Discrete(N_ACTIONS)
+        # Discrete spaces hold np.int64; the env returns plain ints, which they contain
+        self.observation_space = spaces.Discrete(N_STATES)  # type: ignore[assignment]
+        self.action_space = spaces.Discrete(N_ACTIONS)  # type: ignore[assignment]
         self._p = param_vector(self.params)
         self._pose = np.zeros(3, dtype=np.float64)
         self._obstacles = np.zeros((0, 4), dtype=np.float64)

@@ -88,6 +88,12 @@ def evaluate_policy(
         act = policy
     else:
         raise ValueError(f"policy must be a controller, a callable or a (189,) table, got {policy!r}")
+    if table is not None:
+        lookup = table
+
+        def act(o: int) -> int:
+            return int(lookup[o])
+
     env_kwargs.pop("render_mode", None)
     env = CupFinderEnv(**env_kwargs)
     actions = np.zeros(len(seed_list), dtype=np.int64)
@@ -101,10 +107,7 @@ def evaluate_policy(
                                          env._noise, int(max_steps))
             actions[i], success[i] = n, ok
             continue
-        if table is not None:
-            lookup = table
-            act = lambda o: int(lookup[o])  # noqa: E731
-        elif isinstance(policy, Controller):
+        if isinstance(policy, Controller):
             policy.reset()
         steps = 0
         done = False

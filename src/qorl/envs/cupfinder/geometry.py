@@ -285,7 +285,7 @@ def cone_sweep(
     ``stop_distance`` of the sensor (the scene, or only the cup if ``target``).
 
     Returns INF if that never happens within ``length``. The motion is sampled every
-    ``CONE_SUBSTEP`` metres and the first crossing refined by bisection (to ~0.05 mm).
+    ``CONE_SUBSTEP`` metres and the first crossing refined by bisection (to ~1e-9 m).
     """
     direction = math.atan2(dy, dx)
     scene = not target
@@ -300,7 +300,7 @@ def cone_sweep(
                            tx, ty, target_radius, target, scene)
         if d <= stop_distance:
             hi = t
-            for _ in range(8):
+            for _ in range(24):
                 mid = 0.5 * (lo + hi)
                 dm = wedge_distance(x + mid * dx, y + mid * dy, direction, half_angle, arena,
                                     obstacles, tx, ty, target_radius, target, scene)

@@ -78,13 +78,14 @@ class CupFinderParams:
     """*paper* Columns of the regular image grid (5)."""
     grid_rows: int = 4
     """*paper* Rows of the regular image grid (4)."""
-    camera_height: float = 0.26
-    """[chosen] Height of the camera's optical centre above the floor."""
-    camera_horizon_row: float = -6.0
-    """[chosen] Image row of the horizon (principal point row; negative = above the frame).
-    A level camera with a shifted principal point, i.e. the lower part of a wider image:
-    with the height above, the cup is in the frame from the bump distance (bottom row) out
-    to the far corner of the arena (top row)."""
+    camera_height: float = 0.30
+    """[chosen] Height of the camera's optical centre above the floor (below the obstacles'
+    top, so they hide what is behind them)."""
+    camera_horizon_row: float = 5.0
+    """[chosen] Image row of the horizon (the principal point's row): a level camera with a
+    shifted principal point, i.e. the lower part of a taller image. With the height above,
+    the cup's centroid is in the bottom row from the bump distance to 0.43 m (centre to
+    centre), then in rows 2, 1, 0 up to 0.65 m, 1.40 m and the far corner of the arena."""
     camera_noise: float = 2.0
     """[chosen] Standard deviation (pixels per metre of distance) of the noise added to the
     target's image position: noise grows with distance, as on the real robot."""

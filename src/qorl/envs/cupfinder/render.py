@@ -81,8 +81,8 @@ def render_top_down(env: CupFinderEnv, frame: UInt8Array | None = None) -> UInt8
     cv2.line(arena, px(x, y), nose, (250, 250, 250), 2, lineType=cv2.LINE_AA)
     cv2.rectangle(arena, (0, 0), (ARENA_PX - 1, ARENA_PX - 1), (90, 90, 90), 2)
 
-    # right panel: camera frame (scaled 2x) with the grid and readings
-    cam = frame if frame is not None else env.camera_frame()
+    # right panel: camera frame (scaled 2x) with the vision output, the grid and readings
+    cam = annotate_detection(frame if frame is not None else env.camera_frame())
     h, w = cam.shape[:2]
     zoom = (PANEL_PX - 20) / w
     big = cv2.resize(cam, (int(w * zoom), int(h * zoom)), interpolation=cv2.INTER_NEAREST)
@@ -109,6 +109,26 @@ def render_top_down(env: CupFinderEnv, frame: UInt8Array | None = None) -> UInt8
         cv2.putText(panel, text, (12, 40 + bh + 26 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
                     (230, 230, 230), 1, cv2.LINE_AA)
     return img
+
+
+def annotate_detection(frame: UInt8Array) -> UInt8Array:
+    """A copy of ``frame`` marked as in the paper's Fig. 1b: target pixels of the densest
+    cluster in blue, a small yellow cross at its centre."""
+    import cv2
+
+    from qorl.vision import colour_mask, detect_target
+
+    out = frame.copy()
+    detection = detect_target(frame)
+    if detection is None:
+        return out
+    left, top, w, h = detection.bbox
+    mask = colour_mask(frame)[top:top + h, left:left + w] > 0
+    out[top:top + h, left:left + w][mask] = (40, 80, 255)
+    u, v = int(detection.u), int(detection.v)
+    cv2.line(out, (u - 3, v), (u + 3, v), (255, 255, 0), 1)
+    cv2.line(out, (u, v - 3), (u, v + 3), (255, 255, 0), 1)
+    return out
 
 
 class HumanWindow:

@@ -7,18 +7,19 @@ with multiplicative noise, quantized into
     far (> near_threshold)  |  near  |  bump (<= bump_threshold)
 
 Camera (paper, Sec. IV-B and V): a level pinhole camera of horizontal field of view
-``fov`` at height ``h`` above the floor at the robot centre. The target's centre in
-camera coordinates, forward ``Z = d . heading`` and right ``X``, projects to
+``fov`` at height ``h`` above the floor at the robot centre. A point at forward depth
+``Z`` and lateral offset ``X`` (right) and height ``z`` projects to
 
-    u = W / 2 + f X / Z,          v = c_v + f (h - h_cup / 2) / Z_front
+    u = W / 2 + f X / Z,          v = c_v + f (h - z) / Z
 
-with ``f = (W / 2) / tan(fov / 2)``, ``c_v`` the horizon row, and ``Z_front`` the depth
-of the cup's visible front surface (``Z (1 - r_cup / |d|)``): the column comes from
-the bearing and the row from the distance through the ground plane. Gaussian noise
-with standard deviation ``camera_noise * |d|`` pixels is added to (u, v): it grows with
-distance. The target is seen iff the noisy centre is inside the frame, the cup is in
-front of the camera, and the line of sight to its centre crosses no obstacle. The
-centre's cell of the regular 5 x 4 grid is the visual state.
+with ``f = (W / 2) / tan(fov / 2)`` and ``c_v`` the horizon row: the column comes from
+the bearing and the row from the distance through the ground plane. The cup (a
+cylinder on the floor) is seen iff at least 4 of its pixels are visible (in the frame,
+not hidden by an obstacle); :func:`cup_pixels` counts them column by column exactly as
+:mod:`.camera` draws them, and their centroid is what the colour pipeline measures on
+the rendered frame. Gaussian noise with standard deviation ``camera_noise * |d|``
+pixels is added to the centroid (it grows with distance, paper Sec. IV-B); its cell of
+the regular 5 x 4 grid is the visual state (NOT_SEEN if the noise pushes it out).
 """
 
 from __future__ import annotations
@@ -28,9 +29,11 @@ import math
 import numba
 import numpy as np
 
-from qorl.envs.cupfinder.geometry import segment_blocked, wedge_distance
+from qorl.envs.cupfinder.geometry import INF, ray_box_interval, ray_circle_entry, wedge_distance
 
 NOT_SEEN = 20
+#: Fewest visible cup pixels that count as "seen" (the vision pipeline's ``min_area``).
+MIN_VISIBLE_PIXELS = 4.0
 SONAR_FAR = 0
 SONAR_NEAR = 1
 SONAR_BUMP = 2
@@ -104,18 +107,78 @@ def grid_cell_of(u: float, v: float, width: float, height: float) -> int:
 
 
 @numba.njit(cache=True)
+def cup_pixels(
+    x: float, y: float, heading: float, obstacles: np.ndarray,
+    tx: float, ty: float, target_radius: float, target_height: float,
+    camera_height: float, focal: float, horizon_row: float, width: float, height: float,
+) -> tuple[int, float, float]:
+    """``(count, u, v)``: how many pixels of the cup the camera sees and their centroid.
+
+    One ray per image column near the cup, exactly as :mod:`.camera` draws it: the side
+    of the cylinder from the floor to the rim at the entry depth, the top face from the
+    rim to the far rim at the exit depth, hidden where an obstacle is nearer.
+    """
+    c = math.cos(heading)
+    s = math.sin(heading)
+    u_c, v_c, z, dist = project_target(x, y, heading, tx, ty, target_radius, target_height,
+                                       camera_height, focal, horizon_row, width)
+    if z <= target_radius:
+        return 0, np.nan, np.nan
+    reach = 1.5 * focal * target_radius / z + 2.0
+    col_lo = max(0, int(math.floor(u_c - reach)))
+    col_hi = min(int(width), int(math.ceil(u_c + reach)) + 1)
+    count = 0
+    sum_u = 0.0
+    sum_v = 0.0
+    for col in range(col_lo, col_hi):
+        xr = (col + 0.5 - 0.5 * width) / focal
+        dx = c + xr * s  # forward component 1: ray parameter = depth
+        dy = s - xr * c
+        t_in = ray_circle_entry(x, y, dx, dy, tx, ty, target_radius)
+        if t_in == INF:
+            continue
+        hidden = False
+        for k in range(obstacles.shape[0]):
+            t0, t1 = ray_box_interval(x, y, dx, dy, obstacles[k, 0], obstacles[k, 1],
+                                      obstacles[k, 2], obstacles[k, 3])
+            if t0 < t1 and t0 > 0.0 and t0 < t_in:
+                hidden = True
+                break
+        if hidden:
+            continue
+        px = x - tx
+        py = y - ty
+        a = dx * dx + dy * dy
+        b = px * dx + py * dy
+        disc = b * b - a * (px * px + py * py - target_radius * target_radius)
+        t_out = (-b + math.sqrt(max(disc, 0.0))) / a
+        v_bottom = horizon_row + focal * camera_height / t_in
+        v_top = horizon_row + focal * (camera_height - target_height) / t_in
+        if camera_height > target_height:
+            v_top = horizon_row + focal * (camera_height - target_height) / t_out
+        v0 = max(0, int(math.ceil(v_top - 0.5)))
+        v1 = min(int(height), int(math.ceil(v_bottom - 0.5)))
+        n = v1 - v0
+        if n > 0:
+            count += n
+            sum_u += n * (col + 0.5)
+            sum_v += n * 0.5 * (v0 + v1)  # mean of the pixel centres v + 0.5
+    if count == 0:
+        return 0, np.nan, np.nan
+    return count, sum_u / count, sum_v / count
+
+
+@numba.njit(cache=True)
 def camera_cell(
     x: float, y: float, heading: float, obstacles: np.ndarray,
     tx: float, ty: float, target_radius: float, target_height: float,
     camera_height: float, focal: float, horizon_row: float, width: float, height: float,
     noise_px_per_m: float, unit_noise_u: float, unit_noise_v: float,
 ) -> int:
-    """The visual state from geometry: grid cell of the (noisy) cup centre, or NOT_SEEN."""
-    u, v, z, dist = project_target(x, y, heading, tx, ty, target_radius, target_height,
-                                   camera_height, focal, horizon_row, width)
-    if z <= 1e-9:
+    """The visual state from geometry: grid cell of the (noisy) cup centroid, or NOT_SEEN."""
+    count, u, v = cup_pixels(x, y, heading, obstacles, tx, ty, target_radius, target_height,
+                             camera_height, focal, horizon_row, width, height)
+    if count < MIN_VISIBLE_PIXELS:
         return NOT_SEEN
-    if segment_blocked(x, y, tx, ty, obstacles):
-        return NOT_SEEN
-    sigma = noise_px_per_m * dist
+    sigma = noise_px_per_m * math.sqrt((tx - x) ** 2 + (ty - y) ** 2)
     return grid_cell_of(u + sigma * unit_noise_u, v + sigma * unit_noise_v, width, height)

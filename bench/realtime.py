@@ -1,0 +1,249 @@
+"""Real-time quasi-online learning: decision latency, backups per action, the paper's long run.
+
+Usage::
+
+    .venv/bin/python bench/realtime.py [--time-scale 20] [--short 300] [--long 4000] [--real 50]
+
+The simulated robot is ``qorl robot serve-sim`` in a separate process (real ZeroMQ
+transport on loopback), at the paper's 0.4 s per action divided by ``--time-scale``.
+The learner is ``ps+de+tr`` with the durable SQLite log. In one run it measures:
+
+1. **anytime** (this package's loop, the paper's parallel anytime PS): plan in slices
+   until the observation arrives; ``--short`` interactions;
+2. **serial** baseline (PS that blocks): after each observation, observe, plan a fixed
+   2000 backups, then choose and send -- the robot waits meanwhile; same robot, log
+   and agent settings, ``--short`` interactions;
+3. the same anytime loop with ``synchronous=FULL`` (an fsync per commit);
+4. the paper's run: ``--long`` interactions of anytime learning (time-scaled), with its
+   total number of value updates; then ``--real`` more interactions at the *unscaled*
+   0.4 s per action continuing from the same agent (resume), to measure how many
+   backups one real 0.4 s action affords with a model learned for ``--long`` steps.
+
+Decision latency = observation received -> next action sent (``time.perf_counter``).
+Benchmarks are not tests: nothing is asserted; every number printed is measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import resource
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import qorl
+from qorl.envs.cupfinder.observation import potential_table
+from qorl.realtime.experience_log import ExperienceLog
+from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, StepMetrics, resume_agent
+from qorl.realtime.zmq_robot import RemoteRobot
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+class Server:
+    def __init__(self, time_scale: float, seed: int) -> None:
+        self.address = f"tcp://127.0.0.1:{_port()}"
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "qorl", "robot", "serve-sim", "--bind", self.address,
+             "--action-time", "0.4", "--time-scale", str(time_scale), "--seed", str(seed), "--quiet"],
+        )
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+
+
+def _agent(seed: int) -> Any:
+    return qorl.make_agent("ps+de+tr", 189, 6, seed=seed, potential=potential_table())
+
+
+def _stats(name: str, latencies: list[float], backups: list[int], util: list[float],
+           action_s: list[float]) -> dict[str, float]:
+    lat = np.asarray(latencies) * 1e3
+    row = {
+        "p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
+        "max": float(lat.max()), "backups": float(np.mean(backups)),
+        "util": float(np.mean(util)) if util else float("nan"),
+        "action_ms": float(np.mean(action_s)) * 1e3,
+    }
+    print(f"  {name:<26} latency p50 {row['p50']:7.3f} ms  p99 {row['p99']:7.3f} ms  "
+          f"max {row['max']:7.2f} ms | {row['backups']:7.0f} backups/action | "
+          f"idle used {row['util']:5.1%} | action {row['action_ms']:.1f} ms", flush=True)
+    return row
+
+
+class _SwitchCounter:
+    """Wraps a robot: counts involuntary context switches between receipt and next send.
+
+    A decision during which the OS preempted the learner (another process took the
+    CPU) shows up as a latency spike that is not the learner's own work.
+    """
+
+    def __init__(self, robot: RemoteRobot) -> None:
+        self.robot = robot
+        self.at_receipt: int | None = None
+        self.preempted: list[bool] = []
+        self._send, self._poll = robot.send_action, robot.poll
+        robot.send_action = self.send_action  # type: ignore[method-assign]
+        robot.poll = self.poll  # type: ignore[method-assign]
+
+    @staticmethod
+    def _nivcsw() -> int:
+        return resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw
+
+    def send_action(self, step: int, action: int) -> None:
+        self._send(step, action)
+        if self.at_receipt is not None:
+            self.preempted.append(self._nivcsw() > self.at_receipt)
+            self.at_receipt = None
+
+    def poll(self, timeout: float = 0.0) -> Any:
+        result = self._poll(timeout)
+        if result is not None:
+            self.at_receipt = self._nivcsw()
+        return result
+
+
+def run_anytime(address: str, log_dir: Path, n: int, seed: int, *, sync: str = "NORMAL",
+                resume: bool = False) -> tuple[dict[str, float], Any, list[StepMetrics]]:
+    robot = RemoteRobot(address, timeout=2.0)
+    switches = _SwitchCounter(robot)
+    log = ExperienceLog(log_dir, synchronous=sync)
+    agent, replayed, _ = resume_agent(log, lambda: _agent(seed), qorl.load_agent)
+    if resume and replayed:
+        agent.plan(max_updates=2000 * replayed, deadline=time.perf_counter() + 5)
+    metrics: list[StepMetrics] = []
+    start = log.count()
+    learner = RealTimeLearner(robot, agent, log, RealTimeConfig(interactions=start + n),
+                              on_step=metrics.append)
+    t0 = time.perf_counter()
+    summary = learner.run()
+    wall = time.perf_counter() - t0
+    robot.close()
+    log.close()
+    row = _stats(f"anytime ({sync.lower()})", summary.latencies, summary.backups_per_action,
+                 summary.utilisation, [m.action for m in metrics])
+    row.update(wall=wall, updates=float(agent.updates), episodes=float(summary.episodes),
+               targets=float(summary.targets))
+    lat = np.asarray([m.latency for m in metrics if m.latency is not None])
+    pre = np.asarray(switches.preempted[-len(lat):]) if len(lat) else np.zeros(0, bool)
+    if len(pre) == len(lat) and len(lat):
+        slow = lat > 1e-3
+        clean = lat[~pre]
+        print(f"  {'':<26} {pre.mean():.1%} of decisions were preempted by the OS; "
+              f"{int(slow.sum())} took > 1 ms, {int((slow & pre).sum())} of them preempted; "
+              f"p99 of the {len(clean)} unpreempted: "
+              f"{np.percentile(clean, 99) * 1e3 if len(clean) else float('nan'):.3f} ms", flush=True)
+    return row, agent, metrics
+
+
+def run_serial(address: str, log_dir: Path, n: int, seed: int, budget: int = 2000) -> dict[str, float]:
+    """The blocking baseline: observe, plan ``budget`` backups, then act; idle while moving."""
+    robot = RemoteRobot(address, timeout=2.0)
+    log = ExperienceLog(log_dir)
+    agent = _agent(seed)
+    latencies: list[float] = []
+    backups: list[int] = []
+    action_s: list[float] = []
+    state: int | None = None
+    episode = -1
+    prev: float | None = None
+    boot, r_ep = "", 0
+    for step in range(n):
+        if state is None:
+            first = robot.reset(timeout=5)
+            state, episode, prev = first.obs, episode + 1, None
+            boot, r_ep = first.boot, first.episode
+        done = agent.plan(max_updates=budget) if prev is not None else 0
+        action = agent.act(state)
+        log.begin_step(step, episode, state, action, boot=boot, robot_episode=r_ep)
+        robot.send_action(step, action)
+        sent = time.perf_counter()
+        if prev is not None:
+            latencies.append(sent - prev)
+            backups.append(done)
+        result = robot.wait(10.0)
+        action_s.append(result.received - sent)
+        log.complete_step(step, result.reward, result.obs, result.terminated, result.truncated)
+        agent.observe(state, action, result.reward, result.obs, result.terminated)
+        prev = result.received
+        state = None if result.terminated or result.truncated else result.obs
+    robot.close()
+    log.close()
+    return _stats(f"serial PS ({budget} blocking)", latencies, backups, [], action_s)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--time-scale", type=float, default=20.0)
+    parser.add_argument("--short", type=int, default=300)
+    parser.add_argument("--long", type=int, default=4000)
+    parser.add_argument("--real", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    print(f"qorl realtime bench: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+          f"{platform.platform()}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} CPUs, Python {platform.python_version()}")
+    action_ms = 400.0 / args.time_scale
+    print(f"robot: serve-sim CupFinder, 0.4 s/action / {args.time_scale:g} = {action_ms:.1f} ms/action, "
+          f"separate process over tcp loopback; learner ps+de+tr, SQLite WAL log")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        server = Server(args.time_scale, args.seed)
+        try:
+            RemoteRobot(server.address, timeout=5.0, retries=6).close()  # wait until up
+            # warm-up: JIT-compile / load the numba caches outside the measurement
+            run_anytime(server.address, root / "warmup", 20, args.seed)
+            print(f"\n1-3. {args.short} interactions each, fresh agent:")
+            anytime, _, _ = run_anytime(server.address, root / "anytime", args.short, args.seed)
+            serial = run_serial(server.address, root / "serial", args.short, args.seed)
+            full, _, _ = run_anytime(server.address, root / "full", args.short, args.seed, sync="FULL")
+            print(f"  ratio backups/action anytime / serial: {anytime['backups'] / serial['backups']:.2f}; "
+                  f"p99 latency serial / anytime: {serial['p99'] / anytime['p99']:.1f}x; "
+                  f"p99 FULL / NORMAL: {full['p99'] / anytime['p99']:.1f}x")
+            print(f"\n4. the paper's run: {args.long} interactions at {action_ms:.1f} ms/action:")
+            long_dir = root / "long"
+            longrun, agent, metrics = run_anytime(server.address, long_dir, args.long, args.seed)
+            print(f"  total value updates: {int(longrun['updates'])} in {longrun['wall']:.0f} s wall "
+                  f"({longrun['episodes']:.0f} episodes ended, {longrun['targets']:.0f} reached the target)")
+            last = metrics[-500:]
+            late_bpa = float(np.mean([m.backups for m in last]))
+            late_util = float(np.mean([m.utilisation for m in last]))
+            rate = sum(m.backups for m in last) / max(1e-9, sum(m.planning for m in last))
+            print(f"  last 500 interactions: {late_bpa:.0f} backups/action, idle used {late_util:.1%}, "
+                  f"planner rate {rate:,.0f} backups/s while planning")
+        finally:
+            server.stop()
+        if args.real > 0:
+            print(f"\n5. {args.real} more interactions at the unscaled 0.4 s/action, "
+                  f"continuing the {args.long}-interaction agent (resume):")
+            real = Server(1.0, args.seed + 1)
+            try:
+                RemoteRobot(real.address, timeout=5.0, retries=6).close()
+                row, agent2, m2 = run_anytime(real.address, long_dir, args.real, args.seed, resume=True)
+                print(f"  -> at 0.4 s/action: {row['backups']:.0f} backups/action measured over "
+                      f"{args.real} actions; x {args.long} interactions = "
+                      f"{row['backups'] * args.long:,.0f} (extrapolated, labelled as such)")
+            finally:
+                real.stop()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,178 @@
+"""Robot-side template: a real CupFinder robot speaking the qorl wire protocol.
+
+Run this on the robot (or on the computer wired to it); run the learner anywhere::
+
+    python examples/robot_template.py --bind tcp://0.0.0.0:5555 --camera 0
+    qorl learn --robot tcp://ROBOT-IP:5555 --method ps+de+tr --interactions 4000 --log runs/robot1
+
+Fill in the four hardware hooks of :class:`Hardware` (``read_sonar``, ``grab_frame``,
+``execute`` and ``bumped``) for your robot; everything else -- the protocol
+(docs/protocol.md), idempotent retries, the 189-state encoding, the reward -- is done
+here. ``--fake`` replaces the hardware by a stand-in (random sonar, a blank camera)
+to try the link without a robot. See docs/hardware.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from qorl.envs.cupfinder.observation import (
+    ACTION_NAMES,
+    SONAR_BUMP,
+    SONAR_FAR,
+    SONAR_NEAR,
+    encode,
+)
+from qorl.realtime.sim_server import SimServer, main_print
+from qorl.vision import NOT_SEEN, frame_to_cell
+
+#: Sonar thresholds of the paper (metres, measured from the robot's surface).
+BUMP_M = 0.16  # the 15 cm safety margin, counted as "bump" at the margin itself
+NEAR_M = 0.30
+#: Truncate an episode after this many actions (as the simulator does).
+MAX_ACTIONS = 500
+
+
+def quantize(distance_m: float) -> int:
+    """Ultrasound reading -> far (> 0.30 m), near (0.15-0.30 m) or bump (at the margin)."""
+    if distance_m <= BUMP_M:
+        return SONAR_BUMP
+    if distance_m <= NEAR_M:
+        return SONAR_NEAR
+    return SONAR_FAR
+
+
+class Hardware:
+    """The robot's sensors and motors. Replace the bodies marked HARDWARE."""
+
+    def __init__(self, camera: int | str) -> None:
+        import cv2
+
+        self.capture = cv2.VideoCapture(camera)  # HARDWARE: your camera index or URL
+        if not self.capture.isOpened():
+            raise SystemExit(f"cannot open camera {camera!r}")
+
+    def read_sonar(self, which: str) -> float:
+        """Distance in metres from the robot's surface, ``which`` in {"front", "back"}."""
+        raise NotImplementedError("HARDWARE: read your ultrasound sensor here")
+
+    def grab_frame(self) -> Any:
+        """The current camera frame as an RGB uint8 array (H, W, 3)."""
+        import cv2
+
+        self.capture.grab()  # drop the frame buffered during the motion
+        ok, bgr = self.capture.read()
+        if not ok:
+            raise RuntimeError("camera read failed")
+        return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+    def execute(self, action: int) -> None:
+        """Run motion primitive ``action`` (0..5, see ACTION_NAMES) to completion (~0.4 s).
+
+        forward / backward ~20 cm; turn left / right ~20 deg; left+forward,
+        right+forward. Stop a forward/backward motion early when the sonar in the
+        direction of motion reaches the bump margin.
+        """
+        raise NotImplementedError(f"HARDWARE: drive the motors for {ACTION_NAMES[action]!r}")
+
+    def bumped(self, action: int) -> str | None:
+        """After ``execute``: "target" if the cup was bumped, "obstacle" for a wall or
+        obstacle (motion stopped at the margin), None otherwise."""
+        raise NotImplementedError("HARDWARE: decide from the sonar / bumper / camera")
+
+    def wait_for_operator(self) -> None:
+        """A new episode: e.g. wait until the operator has placed robot and cup."""
+        print("reset: place the robot and the cup, then press Enter", file=sys.stderr)
+        sys.stdin.readline()
+
+
+class FakeHardware(Hardware):
+    """A stand-in to test the link: random sonar, blank camera, never bumps the cup."""
+
+    def __init__(self, camera: int | str, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def read_sonar(self, which: str) -> float:
+        return float(self.rng.uniform(0.1, 1.2))
+
+    def grab_frame(self) -> Any:
+        return np.zeros((120, 160, 3), dtype=np.uint8)
+
+    def execute(self, action: int) -> None:
+        time.sleep(0.02)
+
+    def bumped(self, action: int) -> str | None:
+        return "obstacle" if self.rng.random() < 0.05 else None
+
+    def wait_for_operator(self) -> None:
+        pass
+
+
+class RobotEnv(gymnasium.Env[int, int]):
+    """The real robot as a Gymnasium env: ``step`` blocks for the motion (~0.4 s).
+
+    Observation = encode(front sonar, back sonar, visual cell) in 0..188, exactly as
+    the simulator's; reward -1 for an obstacle bump, +1 (terminal) for the cup, else 0.
+    """
+
+    def __init__(self, hardware: Hardware) -> None:
+        self.hw = hardware
+        self.observation_space = spaces.Discrete(189)
+        self.action_space = spaces.Discrete(6)
+        self.actions = 0
+
+    def _observe(self) -> int:
+        front = quantize(self.hw.read_sonar("front"))
+        back = quantize(self.hw.read_sonar("back"))
+        cell = frame_to_cell(self.hw.grab_frame())  # qorl.vision: 0..19 or NOT_SEEN (20)
+        assert 0 <= cell <= NOT_SEEN
+        return encode(front, back, cell)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.hw.wait_for_operator()
+        self.actions = 0
+        return self._observe(), {}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, Any]]:
+        self.hw.execute(int(action))
+        self.actions += 1
+        event = self.hw.bumped(int(action))
+        reward = {"target": 1.0, "obstacle": -1.0, None: 0.0}[event]
+        terminated = event == "target"
+        truncated = not terminated and self.actions >= MAX_ACTIONS
+        return self._observe(), reward, terminated, truncated, {}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--bind", default="tcp://0.0.0.0:5555")
+    parser.add_argument("--camera", default="0", help="OpenCV capture index or URL")
+    parser.add_argument("--action-time", type=float, default=0.4,
+                        help="nominal seconds per action, reported to the learner")
+    parser.add_argument("--fake", action="store_true", help="use FakeHardware (no robot)")
+    args = parser.parse_args()
+    camera: int | str = int(args.camera) if args.camera.isdigit() else args.camera
+    hardware = FakeHardware(camera) if args.fake else Hardware(camera)
+    # The server loop, caches and idempotency are the simulator's; the env's step
+    # takes the real motion's time, so no artificial delay is added.
+    server = SimServer(args.bind, env=RobotEnv(hardware), action_time=args.action_time,
+                       simulate_delay=False, name="cupfinder-robot", log=main_print)
+    try:
+        server.serve()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
