@@ -86,6 +86,34 @@ def main() -> None:
     ]
     for name, rate in rows:
         print(f"{name:<46} {rate:10.0f} {rate / base:8.2f}")
+    task_statistics(2 * args.steps)
+
+
+def task_statistics(steps: int) -> None:
+    """Distinct observations of a uniformly random run, and how often a forward move from
+    a "far" front reading still bumps (SPEC Sec. 4, lessons of the prototype)."""
+    from qorl.envs.cupfinder import decode
+
+    env = CupFinderEnv()
+    obs, _ = env.reset(seed=0)
+    visited = {obs}
+    moves = {0: [0, 0], 4: [0, 0], 5: [0, 0]}
+    k = 0
+    for a in np.random.default_rng(0).integers(6, size=steps):
+        front = decode(obs)[0]
+        obs, _, terminated, _, info = env.step(int(a))
+        visited.add(obs)
+        if int(a) in moves and front == 0:
+            moves[int(a)][0] += 1
+            moves[int(a)][1] += int(info["bump"])
+        k += 1
+        if terminated or k == 500:
+            obs, _ = env.reset()
+            visited.add(obs)
+            k = 0
+    print(f"random run of {steps} steps: {len(visited)} of 189 observations visited")
+    for a, (n, bumped) in moves.items():
+        print(f"  action {a}: {bumped / n:.3f} of {n} moves from a 'far' front reading bumped")
 
 
 if __name__ == "__main__":

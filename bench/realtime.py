@@ -99,7 +99,7 @@ class _SwitchCounter:
     def __init__(self, robot: RemoteRobot) -> None:
         self.robot = robot
         self.at_receipt: int | None = None
-        self.preempted: list[bool] = []
+        self.preempted: dict[int, bool] = {}  # step sent -> preempted since the last receipt
         self._send, self._poll = robot.send_action, robot.poll
         robot.send_action = self.send_action  # type: ignore[method-assign]
         robot.poll = self.poll  # type: ignore[method-assign]
@@ -111,7 +111,7 @@ class _SwitchCounter:
     def send_action(self, step: int, action: int) -> None:
         self._send(step, action)
         if self.at_receipt is not None:
-            self.preempted.append(self._nivcsw() > self.at_receipt)
+            self.preempted[step] = self._nivcsw() > self.at_receipt
             self.at_receipt = None
 
     def poll(self, timeout: float = 0.0) -> Any:
@@ -142,15 +142,24 @@ def run_anytime(address: str, log_dir: Path, n: int, seed: int, *, sync: str = "
                  summary.utilisation, [m.action for m in metrics])
     row.update(wall=wall, updates=float(agent.updates), episodes=float(summary.episodes),
                targets=float(summary.targets))
-    lat = np.asarray([m.latency for m in metrics if m.latency is not None])
-    pre = np.asarray(switches.preempted[-len(lat):]) if len(lat) else np.zeros(0, bool)
-    if len(pre) == len(lat) and len(lat):
+    timed = [m for m in metrics if m.latency is not None and m.step + 1 in switches.preempted]
+    if timed:
+        lat = np.asarray([m.latency for m in timed])
+        pre = np.asarray([switches.preempted[m.step + 1] for m in timed])
+        parts = {k: np.asarray([getattr(m, k) for m in timed]) * 1e3
+                 for k in ("log_time", "agent_time", "send_time")}
         slow = lat > 1e-3
         clean = lat[~pre]
-        print(f"  {'':<26} {pre.mean():.1%} of decisions were preempted by the OS; "
-              f"{int(slow.sum())} took > 1 ms, {int((slow & pre).sum())} of them preempted; "
-              f"p99 of the {len(clean)} unpreempted: "
+        print(f"  {'':<26} split p50 / p99: "
+              + ", ".join(f"{k.split('_')[0]} {np.percentile(v, 50):.3f} / {np.percentile(v, 99):.3f} ms"
+                          for k, v in parts.items()), flush=True)
+        print(f"  {'':<26} OS preempted the learner during {pre.mean():.1%} of decisions; "
+              f"{int(slow.sum())} decisions took > 1 ms, {int((slow & pre).sum())} of them preempted"
+              + ("" if not slow.any() else "; their mean split: " + ", ".join(
+                  f"{k.split('_')[0]} {v[slow].mean():.2f} ms" for k, v in parts.items()))
+              + f"; p99 of the {len(clean)} unpreempted decisions: "
               f"{np.percentile(clean, 99) * 1e3 if len(clean) else float('nan'):.3f} ms", flush=True)
+        row.update(p99_clean=float(np.percentile(clean, 99) * 1e3) if len(clean) else float("nan"))
     return row, agent, metrics
 
 

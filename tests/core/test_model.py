@@ -111,3 +111,27 @@ def test_state_dict_round_trip_and_corruption() -> None:
     bad["edges"][0, 0] = 99  # next state out of range
     with pytest.raises(ValueError, match="inconsistent"):
         TabularModel.from_state_dict(4, 2, bad)
+
+
+def test_predecessor_index_across_snapshot_rebuilds() -> None:
+    """Predecessors (snapshot + recent records) match a naive count at every stage."""
+    rng = np.random.default_rng(9)
+    m = TabularModel(25, 2)
+    counts = np.zeros((25, 2, 25))  # non-terminal counts
+    n = np.zeros((25, 2))
+    rebuilt = False
+    for i in range(1500):
+        s, a, s2 = int(rng.integers(25)), int(rng.integers(2)), int(rng.integers(25))
+        t = bool(rng.random() < 0.1)
+        m.update(s, a, float(rng.normal()), s2, t)
+        n[s, a] += 1
+        counts[s, a, s2] += 0 if t else 1
+        rebuilt = rebuilt or int(m._sizes[2]) > 0
+        if i % 97 == 0 or i == 1499:
+            for target in range(25):
+                ss, aa, p = m.predecessors(target)
+                expect = [(x, y) for x in range(25) for y in range(2) if counts[x, y, target] > 0]
+                assert list(zip(ss.tolist(), aa.tolist(), strict=True)) == expect
+                np.testing.assert_allclose(p, [counts[x, y, target] / n[x, y] for x, y in expect])
+    assert rebuilt  # the snapshot was built at least once
+    assert 0 < int(m._sizes[3]) < m.n_transitions  # and some records are recent again

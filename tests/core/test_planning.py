@@ -238,3 +238,23 @@ def test_promote_out_of_range() -> None:
     with pytest.raises(ValueError, match="action"):
         ps.promote(0, 2)
     assert ps.queue_length == 0
+
+
+@pytest.mark.parametrize("interleaved", [False, True])
+def test_ps_on_a_larger_model_with_index_rebuilds(interleaved: bool) -> None:
+    """Enough records (1200 experiences) that the predecessor snapshot is rebuilt."""
+    rng = np.random.default_rng(4)
+    n_states, n_actions, gamma, theta = 40, 3, 0.9, 1e-6
+    exps = [(int(rng.integers(n_states)), int(rng.integers(n_actions)), float(rng.normal()),
+             int(rng.integers(n_states)), bool(rng.random() < 0.05)) for _ in range(1200)]
+    model = TabularModel(n_states, n_actions)
+    ps = PrioritizedSweeping(model, gamma, theta)
+    for s, a, r, s2, t in exps:
+        model.update(s, a, r, s2, t)
+        ps.promote(s, a)
+        if interleaved:
+            ps.plan(max_updates=5)
+    ps.plan()
+    assert int(model._sizes[2]) > 0
+    q_star = naive_value_iteration(*dense_model(n_states, n_actions, exps), gamma)
+    assert np.abs(ps.q - q_star).max() <= bound(PrioritizedSweeping, gamma, theta)

@@ -173,8 +173,8 @@ def test_a_long_random_run_visits_most_observations() -> None:
             obs, _ = env.reset()
             visited.add(obs)
             k = 0
-    # measured: 167 distinct observations in these 100k steps (see docs/cupfinder.md)
-    assert len(visited) >= 160
+    # measured: 174 distinct observations in these 100k steps (184 in 200k: bench/env.py)
+    assert len(visited) >= 165
     # a "far" front reading rarely precedes a bump (prototype: 9 % with a +-30 deg cone)
     assert forward_from_far_bumped / forward_from_far < 0.12
 
@@ -185,3 +185,17 @@ def test_exact_params_are_deterministic_per_scene() -> None:
     obs, info = env.reset(seed=0, options={"layout": scene})
     assert (info["front"], info["back"], info["cell"]) == (SONAR_BUMP, SONAR_NEAR, 12)
     assert obs == encode(SONAR_BUMP, SONAR_NEAR, 12)
+
+
+@pytest.mark.skipif(not HAVE_PYGAME, reason="pygame not installed")
+def test_human_render_in_a_dummy_window(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    env = gym.make("qorl/CupFinder-v0", render_mode="human")
+    env.reset(seed=0)
+    for action in (0, 2, 4):
+        env.step(action)
+    window = env.unwrapped._renderer  # type: ignore[attr-defined]
+    assert window is not None
+    assert window._screen.get_size() == (800, 480)
+    env.close()
+    assert env.unwrapped._renderer is None  # type: ignore[attr-defined]

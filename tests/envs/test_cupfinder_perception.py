@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from qorl.envs.cupfinder import CupFinderEnv
 from qorl.envs.cupfinder.observation import NOT_SEEN
+from qorl.envs.cupfinder.sensors import cup_pixels
 from qorl.vision import detect_target, frame_to_cell
 
 from ._scenes import layout
@@ -26,7 +28,7 @@ def test_geometry_and_camera_agree_on_random_layouts() -> None:
             if geometric != NOT_SEEN or pipeline != NOT_SEEN:
                 seen += 1
                 same_seen += geometric == pipeline
-    # measured: 99.6 % of all observations, 96 % of those where either sees the cup
+    # measured: 100 % of 3000 (seeds 0..149); both are the same ray casting of the cup
     assert seen > 200  # enough frames with the cup in view to mean something
     assert same / total >= 0.95
     assert same_seen / seen >= 0.90
@@ -49,7 +51,11 @@ def test_rendered_frame_shows_the_cup_where_it_is_projected() -> None:
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     detection = detect_target(frame)
     assert detection is not None
-    # projection by hand: u = 80, silhouette centre row 58.66, width 2 f r / Z = 27.7 px
-    assert abs(detection.u - 80.0) < 1.0
-    assert abs(detection.v - 58.66) < 2.0
+    # the pipeline measures what the geometry predicts: u = 80, the centroid row of
+    # cup_pixels, width 2 f r / Z = 27.7 px
+    count, u, v = cup_pixels(1.0, 1.5, 0.0, np.zeros((0, 4)), 1.5, 1.5, 0.05, 0.1, 0.3,
+                             env.params.focal_length, 5.0, 160.0, 120.0)
+    assert detection.area == count
+    assert detection.u == pytest.approx(u) == pytest.approx(80.0)
+    assert detection.v == pytest.approx(v)
     assert 26 <= detection.bbox[2] <= 30

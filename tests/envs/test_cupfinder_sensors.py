@@ -10,7 +10,7 @@ import pytest
 from qorl.envs.cupfinder.dynamics import param_vector
 from qorl.envs.cupfinder.geometry import wedge_distance
 from qorl.envs.cupfinder.observation import NOT_SEEN, SONAR_BUMP, SONAR_FAR, SONAR_NEAR
-from qorl.envs.cupfinder.sensors import project_target
+from qorl.envs.cupfinder.sensors import cup_pixels, project_target
 
 from ._scenes import EXACT, FAR_AWAY, layout, percept
 
@@ -59,20 +59,28 @@ def test_sonar_ignores_the_cup_by_default() -> None:
 
 
 def test_cup_straight_ahead_at_half_a_metre() -> None:
-    # Z = |d| = 0.5, Z_front = 0.45: u = 80, v = -6 + f * (0.26 - 0.05) / 0.45 = 58.66
-    u, v, z, dist = project_target(1.0, 1.5, 0.0, 1.5, 1.5, 0.05, 0.10, 0.26, F, -6.0, 160.0)
+    # side of the cup: Z = |d| = 0.5, front surface Z_front = 0.45:
+    # u = 80, v_side = 5 + f (0.30 - 0.05) / 0.45 = 81.98, rows 66.6 .. 97.4;
+    # top face from its far rim (depth 0.55): 5 + f (0.30 - 0.10) / 0.55 = 55.4
+    u, v, z, dist = project_target(1.0, 1.5, 0.0, 1.5, 1.5, 0.05, 0.10, 0.30, F, 5.0, 160.0)
     assert (u, z, dist) == pytest.approx((80.0, 0.5, 0.5))
-    assert v == pytest.approx(-6.0 + F * 0.21 / 0.45)
+    assert v == pytest.approx(5.0 + F * 0.25 / 0.45)
+    count, cu, cv = cup_pixels(1.0, 1.5, 0.0, np.zeros((0, 4)), 1.5, 1.5, 0.05, 0.10, 0.30, F, 5.0,
+                               160.0, 120.0)
+    assert cu == pytest.approx(80.0)  # symmetric silhouette
+    assert 55.4 < cv < 81.98  # the top face pulls the centroid above the side's centre
+    assert 28 * 31 < count < 28 * 43  # ~27.7 px wide, 31 (side) .. 42 (with top) px high
     _, _, cell = percept(layout([], (1.5, 1.5), (1.0, 1.5, 0.0)))
     assert cell % 5 == 2  # centre column
-    assert cell == 5 * 1 + 2  # row int(58.66 * 4 / 120) = 1
+    assert cell == 5 * int(cv * 4 / 120) + 2 == 12
 
 
-def test_cup_far_ahead_is_in_the_top_row_close_in_the_bottom_row() -> None:
-    # 1 m: Z_front = 0.95, v = -6 + 29.098 / 0.95 = 24.6 -> row 0
-    assert percept(layout([], (2.0, 1.5), (1.0, 1.5, 0.0)))[2] == 2
-    # 0.32 m (just outside the bump margin): v = -6 + 29.098 / 0.27 = 101.8 -> row 3
-    assert percept(layout([], (1.32, 1.5), (1.0, 1.5, 0.0)))[2] == 17
+def test_rows_follow_the_distance() -> None:
+    # straight ahead, the centroid leaves the bottom row at 0.43 m, row 2 at 0.65 m and
+    # row 1 at 1.40 m (params.camera_horizon_row docstring)
+    for distance, row in ((0.32, 3), (0.40, 3), (0.46, 2), (0.60, 2), (0.70, 1), (1.30, 1),
+                          (1.50, 0), (1.90, 0)):
+        assert percept(layout([], (0.9 + distance, 1.5), (0.9, 1.5, 0.0)))[2] == 5 * row + 2
 
 
 def test_column_follows_the_bearing() -> None:
@@ -91,10 +99,17 @@ def test_cup_outside_the_field_of_view_is_not_seen() -> None:
 
 def test_cup_behind_an_obstacle_is_not_seen() -> None:
     box = (1.4, 1.35, 1.7, 1.65)
-    assert percept(layout([box], (2.0, 1.5), (1.0, 1.5, 0.0)))[2] == NOT_SEEN
-    assert percept(layout([], (2.0, 1.5), (1.0, 1.5, 0.0)))[2] == 2
+    assert percept(layout([box], (2.6, 1.5), (1.0, 1.5, 0.0)))[2] == NOT_SEEN
+    assert percept(layout([], (2.6, 1.5), (1.0, 1.5, 0.0)))[2] == 2
     # the same box beside the line of sight hides nothing
-    assert percept(layout([(1.4, 1.7, 1.7, 2.0)], (2.0, 1.5), (1.0, 1.5, 0.0)))[2] == 2
+    assert percept(layout([(1.4, 1.7, 1.7, 2.0)], (2.6, 1.5), (1.0, 1.5, 0.0)))[2] == 2
+    # a box hiding the left half of the cup: still seen, the centroid of the right half
+    half = (1.4, 1.5, 1.7, 1.8)
+    count, cu, _ = cup_pixels(1.0, 1.5, 0.0, np.array([half]), 2.6, 1.5, 0.05, 0.1, 0.3, F, 5.0,
+                              160.0, 120.0)
+    full, fu, _ = cup_pixels(1.0, 1.5, 0.0, np.zeros((0, 4)), 2.6, 1.5, 0.05, 0.1, 0.3, F, 5.0,
+                             160.0, 120.0)
+    assert 0.3 * full < count < 0.7 * full and cu > fu
 
 
 def test_camera_noise_grows_with_distance() -> None:
@@ -107,7 +122,7 @@ def test_camera_noise_grows_with_distance() -> None:
 
     def spread(distance: float) -> int:
         cells = {camera_cell(1.0, 1.5, 0.0, np.zeros((0, 4)), 1.0 + distance, 1.52, 0.05, 0.1,
-                             p[17], p[15], p[16], 160.0, 120.0, 2.0, n[0], n[1]) for n in draws}
+                             0.30, p[15], p[16], 160.0, 120.0, 2.0, n[0], n[1]) for n in draws}
         return len(cells)
 
     assert spread(0.6) < spread(1.9)

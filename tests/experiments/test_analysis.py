@@ -11,8 +11,10 @@ import pytest
 
 from qorl.experiments.analysis import (
     across_runs,
+    criterion_grid,
     cumulative_at,
     episode_curve,
+    format_criterion_grid,
     format_table,
     heldout_criterion,
     moving_average,
@@ -138,6 +140,13 @@ def test_summarize_hand_made_runs() -> None:
     json.dumps(summary)  # JSON-ready
     table = format_table(summary)
     assert "| q |" in table and "| ps |" in table and "1/2" in table
+
+    grid = criterion_grid(config, [q0, q1, ps0, ps1], reference, windows=(1, 2), factors=(2.0,))
+    assert [(r["window"], r["factor"]) for r in grid] == [(1, 2.0), (2, 2.0)]
+    # K=1, threshold 20: q0 episodes 40,30,10,10 -> from episode 2 (80); q1 never
+    assert grid[0]["methods"]["q"] == {"reached": 1, "runs": 2, "mean_censored": 90.0}
+    assert grid[1]["methods"]["ps"] == {"reached": 2, "runs": 2, "mean_censored": 20.0}
+    assert "| 2 | 2 |" in format_criterion_grid(grid)
 
 
 def test_run_seed_sequence_depends_only_on_its_key() -> None:

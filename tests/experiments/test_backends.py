@@ -65,6 +65,10 @@ def test_local_and_ray_backends_identical(tmp_path: Path, local_ray: None) -> No
     )
     assert seen == [True] * 4
     assert [r.deterministic_view() for r in again] == [r.deterministic_view() for r in remote]
+    # the address probe accepts a live cluster (a subprocess joins and leaves it)
+    import ray
+
+    check_ray_address(ray.get_runtime_context().gcs_address, probe_timeout=60.0)
 
 
 def test_address_parsing_and_unreachable() -> None:
@@ -82,6 +86,26 @@ def test_address_parsing_and_unreachable() -> None:
         check_ray_address(f"127.0.0.1:{port}", timeout=2.0)
     with pytest.raises(ValueError, match="--address needs --backend ray"):
         run_jobs([], backend="local", address="127.0.0.1:1")
+
+
+@pytest.fixture
+def silent_listener() -> Iterator[int]:
+    """A loopback TCP port that accepts connections and never answers (not Ray)."""
+    import socket
+
+    server = socket.socket()
+    try:
+        server.bind(("127.0.0.1", 0))
+        server.listen(16)
+        yield int(server.getsockname()[1])
+    finally:
+        server.close()
+
+
+def test_tcp_listener_that_is_not_ray_fails_in_bounded_time(silent_listener: int) -> None:
+    with pytest.raises(ConnectionError, match="cannot reach the Ray cluster") as info:
+        check_ray_address(f"127.0.0.1:{silent_listener}", timeout=2.0, probe_timeout=8.0)
+    assert "\n" not in str(info.value)
 
 
 def test_greedy_table_matches_greedy_action() -> None:

@@ -54,8 +54,16 @@ def test_learning_proceeds_and_everything_is_logged(tmp_path: Path) -> None:
     assert sum(m.backups for m in metrics) == sum(summary.backups_per_action)
     assert all(0.0 <= m.utilisation <= 1.0 for m in metrics)
     assert all(m.action > 0 for m in metrics)
-    assert metrics[0].latency is None  # the first action follows a reset, not an observation
+    rows = list(log.experiences())
+    # a latency follows every observation that was answered by an action: not the last
+    # one of the run, and not those that ended an episode (a reset came next)
+    expect_none = {e.step for e in rows if e.terminated or e.truncated} | {79}
+    assert {m.step for m in metrics if m.latency is None} == expect_none
     assert sum(m.latency is not None for m in metrics) == len(summary.latencies) > 0
+    for m in metrics:
+        if m.latency is not None:
+            assert m.log_time is not None and m.agent_time is not None and m.send_time is not None
+            assert m.log_time + m.agent_time + m.send_time == pytest.approx(m.latency, abs=1e-9)
     # the model holds exactly the logged experience
     assert int(agent.model.n_experiences) == 80
     assert [c.step for c in log.checkpoints()] == [60, 80]

@@ -222,3 +222,23 @@ def test_the_robot_template_speaks_the_protocol(tmp_path: Path) -> None:
     assert len(rows) == 12
     check_chained(rows, events)
     assert all(e.s2 % 21 == 20 for e in rows)  # the fake camera never sees the cup
+
+
+def test_cli_refuses_to_mix_runs_and_bad_settings(tmp_path: Path,
+                                                  server_process: Callable[..., ServerProcess]) -> None:
+    srv = server_process()
+    log_dir = tmp_path / "run"
+    assert _run(learn_cmd(srv.address, log_dir, 5)).returncode == 0
+    again = _run(learn_cmd(srv.address, log_dir, 10))  # no --resume on an existing run
+    assert again.returncode == 2
+    assert "already holds a run (5 interactions); pass --resume" in again.stderr
+    other = _run(learn_cmd(srv.address, log_dir, 10, "--resume", "--method", "q"))
+    assert other.returncode == 2 and "--method q differs from the logged run's ps+de+tr" in other.stderr
+    missing = _run(learn_cmd(srv.address, tmp_path / "nothing", 10, "--resume"))
+    assert missing.returncode == 2 and "holds no experience log to resume" in missing.stderr
+    assert _count(log_dir) == 5
+    busy = _run([PYTHON, "-m", "qorl", "robot", "serve-sim", "--bind", srv.address, "--quiet"])
+    assert busy.returncode == 2
+    assert f"cannot bind robot server to '{srv.address}'" in busy.stderr
+    scale = _run([PYTHON, "-m", "qorl", "robot", "serve-sim", "--time-scale", "0"])
+    assert scale.returncode == 2 and "--time-scale must be > 0, got 0.0" in scale.stderr

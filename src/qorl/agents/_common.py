@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from qorl._types import FloatArray
@@ -64,7 +62,3 @@ def greedy(q_row: FloatArray) -> int:
     """argmax with ties to the lowest index."""
     return int(np.argmax(q_row))
 
-
-def rng_state(rng: np.random.Generator) -> dict[str, Any]:
-    state: dict[str, Any] = rng.bit_generator.state
-    return state

@@ -130,7 +130,13 @@ class _Display:
 def run(args: argparse.Namespace) -> int:
     """Run ``qorl learn``."""
     from qorl.realtime.experience_log import ExperienceLog
-    from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, open_metrics, resume_agent
+    from qorl.realtime.learner import (
+        RealTimeConfig,
+        RealTimeLearner,
+        open_metrics,
+        resume_agent,
+        warm_up,
+    )
     from qorl.realtime.protocol import PROTOCOL_VERSION
     from qorl.realtime.robot import RobotError
     from qorl.realtime.zmq_robot import RemoteRobot, validate_address
@@ -192,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
             say(f"resuming {method} from {where} + {replayed} logged interactions "
                 f"({log.count()} in the log)")
             log.event("resume", log.next_step(), f"checkpoint {None if ckpt is None else ckpt.step}, replayed {replayed}")
+        warm_up(lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
+                robot.n_observations, robot.n_actions)
         display = _Display(args.progress, args.interactions, log.count())
         with open_metrics(args.log) as metrics:
             learner = RealTimeLearner(robot, agent, log, config, on_step=display,

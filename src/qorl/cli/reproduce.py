@@ -157,7 +157,12 @@ def backend_options(args: argparse.Namespace, jobs: int) -> dict[str, Any]:
             check_ray_address(args.address)
         except (ConnectionError, ValueError) as exc:
             raise CliError(str(exc)) from None
-    return {"backend": backend, "workers": workers, "address": args.address}
+    return {
+        "backend": backend,
+        "workers": workers,
+        "address": args.address,
+        "check_address": False,  # done above, before anything is written
+    }
 
 
 def progress_bar(total: int, enabled: bool, desc: str = "runs") -> Any:

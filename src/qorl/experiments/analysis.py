@@ -301,3 +301,49 @@ def format_table(summary: Mapping[str, Any]) -> str:
         f"'to criterion' = mean over the runs that reached it"
     )
     return "\n".join(lines)
+
+
+def criterion_grid(
+    config: ExperimentConfig,
+    results: Sequence[RunResult],
+    reference: Mapping[str, Any],
+    windows: Sequence[int] = (20, 50, 100),
+    factors: Sequence[float] = (1.5, 2.0, 3.0),
+) -> list[dict[str, Any]]:
+    """Sensitivity of the training criterion to its K (window) and F (factor): one
+    row per (K, F) with, per method, ``reached`` and ``mean_censored``."""
+    rows = []
+    for window in windows:
+        for factor in factors:
+            cfg = config.replace(criterion_window=int(window), criterion_factor=float(factor))
+            summary = summarize(cfg, results, reference)
+            rows.append(
+                {
+                    "window": int(window),
+                    "factor": float(factor),
+                    "methods": {
+                        name: {
+                            "reached": m["interactions_to_criterion"]["reached"],
+                            "runs": m["runs"],
+                            "mean_censored": m["interactions_to_criterion"]["mean_censored"],
+                        }
+                        for name, m in summary["methods"].items()
+                    },
+                }
+            )
+    return rows
+
+
+def format_criterion_grid(rows: Sequence[Mapping[str, Any]]) -> str:
+    """:func:`criterion_grid` as a Markdown table (cells: censored mean, reached/runs)."""
+    if not rows:
+        return "(no rows)"
+    names = list(rows[0]["methods"])
+    lines = ["| K | F | " + " | ".join(names) + " |", "|" + "---|" * (len(names) + 2)]
+    for row in rows:
+        cells = [
+            f"{m['mean_censored']:,.0f} ({m['reached']}/{m['runs']})"
+            for m in (row["methods"][n] for n in names)
+        ]
+        lines.append(f"| {row['window']} | {row['factor']:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

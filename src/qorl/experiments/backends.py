@@ -15,14 +15,20 @@ interrupted ``qorl reproduce`` or ``qorl sweep`` resumes.
   run (``num_cpus=1``). A task returns its :class:`RunResult` and the *driver* writes
   the files, so the output folder need not be shared with cluster nodes; a run is
   therefore stored when it finishes, not episode by episode. An unreachable address
-  is detected by a TCP connect with a short timeout before ``ray.init``.
+  is detected by a TCP connect with a short timeout before ``ray.init``; a host that
+  accepts TCP but is no Ray cluster fails after :data:`RAY_GCS_ATTEMPTS` attempts.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import os
 import socket
-from collections.abc import Callable, Sequence
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +41,30 @@ BACKENDS: tuple[str, ...] = ("local", "ray")
 
 #: Seconds to wait for a TCP connection to a Ray cluster before giving up.
 RAY_CONNECT_TIMEOUT: float = 5.0
+
+#: Seconds a probe subprocess may take to join (and leave) a Ray cluster.
+RAY_PROBE_TIMEOUT: float = 30.0
+
+#: Attempts (about one second each) ``ray.init(address=...)`` makes to reach the
+#: cluster's GCS (Ray's own default is 20), via ``RAY_gcs_server_port_wait_time_s``
+#: unless that is already set.
+RAY_GCS_ATTEMPTS: int = 5
+
+
+@contextlib.contextmanager
+def _stderr_to_file() -> Iterator[None]:
+    """Send file descriptor 2 to a temporary file (Ray's C++ core logs every failed
+    connection attempt there), so that a failure is reported as one line."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 @dataclass(frozen=True)
@@ -102,20 +132,52 @@ def parse_address(address: str) -> tuple[str, int]:
     return host, port
 
 
-def check_ray_address(address: str, timeout: float = RAY_CONNECT_TIMEOUT) -> None:
-    """Raise ``ConnectionError`` (one line) unless a TCP connection to ``address``
-    can be opened within ``timeout`` seconds (``auto`` is left to Ray)."""
-    if address == "auto":
-        return
-    host, port = parse_address(address)
+_PROBE = (
+    "import ray\n"
+    "ray.init(address={address!r}, include_dashboard=False, log_to_driver=False,"
+    " configure_logging=False)\n"
+    "ray.shutdown()\n"
+)
+
+
+def check_ray_address(
+    address: str,
+    timeout: float = RAY_CONNECT_TIMEOUT,
+    probe_timeout: float = RAY_PROBE_TIMEOUT,
+) -> None:
+    """Raise ``ConnectionError`` (one line) unless ``address`` is a reachable Ray cluster.
+
+    First a TCP connection with a ``timeout``; then (a host may accept TCP without
+    being a Ray cluster, and ``ray.init`` can then hang for minutes) a throw-away
+    subprocess that joins and leaves the cluster, killed after ``probe_timeout``
+    seconds. ``auto`` skips the TCP step.
+    """
+    if address != "auto":
+        host, port = parse_address(address)
+        try:
+            with socket.create_connection((host, port), timeout=timeout):
+                pass
+        except OSError as exc:
+            reason = exc.strerror or type(exc).__name__
+            raise ConnectionError(f"cannot reach the Ray cluster at {address!r} ({reason})") from None
+    env = {**os.environ}
+    env.setdefault("RAY_gcs_server_port_wait_time_s", str(RAY_GCS_ATTEMPTS))
     try:
-        with socket.create_connection((host, port), timeout=timeout):
-            pass
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
+        proc = subprocess.run(
+            [sys.executable, "-c", _PROBE.format(address=address)],
+            capture_output=True,
+            text=True,
+            timeout=probe_timeout,
+            env=env,
+        )
+    except subprocess.TimeoutExpired:
         raise ConnectionError(
-            f"cannot reach the Ray cluster at {address!r} ({reason})"
+            f"cannot reach the Ray cluster at {address!r} (no answer within {probe_timeout:g} s)"
         ) from None
+    if proc.returncode != 0:
+        lines = [ln for ln in proc.stderr.strip().splitlines() if "Error" in ln]
+        reason = lines[-1].strip() if lines else f"exit code {proc.returncode}"
+        raise ConnectionError(f"cannot reach the Ray cluster at {address!r} ({reason})")
 
 
 def run_jobs(
@@ -125,8 +187,12 @@ def run_jobs(
     workers: int = 1,
     address: str | None = None,
     on_result: ProgressCallback | None = None,
+    check_address: bool = True,
 ) -> list[RunResult]:
-    """Execute ``jobs`` (skipping finished ones) and return results in job order."""
+    """Execute ``jobs`` (skipping finished ones) and return results in job order.
+
+    With ``backend="ray"`` and an ``address``, the cluster is first probed with
+    :func:`check_ray_address` unless ``check_address`` is False (already done)."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r} (known: {', '.join(BACKENDS)})")
     if workers <= 0:
@@ -148,7 +214,7 @@ def run_jobs(
         if backend == "local":
             _run_local([jobs[k] for k in todo], todo, workers, done)
         else:
-            _run_ray([jobs[k] for k in todo], todo, workers, address, done)
+            _run_ray([jobs[k] for k in todo], todo, workers, address, check_address, done)
     return [results[k] for k in range(len(jobs))]
 
 
@@ -181,6 +247,7 @@ def _run_ray(
     indices: Sequence[int],
     workers: int,
     address: str | None,
+    check_address: bool,
     done: Callable[[int, RunResult], None],
 ) -> None:
     try:
@@ -189,7 +256,7 @@ def _run_ray(
         raise ValueError("--backend ray needs Ray: pip install 'qorl[ray]'") from None
     started_here = False
     if not ray.is_initialized():
-        if address is not None:
+        if address is not None and check_address:
             check_ray_address(address)
         try:
             init_kwargs: dict[str, Any] = {
@@ -199,9 +266,12 @@ def _run_ray(
             }
             if address is None:
                 init_kwargs["num_cpus"] = workers
+                ray.init(**init_kwargs)
             else:
                 init_kwargs["address"] = address
-            ray.init(**init_kwargs)
+                os.environ.setdefault("RAY_gcs_server_port_wait_time_s", str(RAY_GCS_ATTEMPTS))
+                with _stderr_to_file():
+                    ray.init(**init_kwargs)
         except Exception as exc:  # ConnectionError, RuntimeError, ... -> one line
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ConnectionError(f"cannot start or join Ray ({first})") from None

@@ -8,7 +8,9 @@ calls. It writes into the output folder:
 * ``runs/<method>/run_<i>.{episodes,evaluations}.csv`` and ``.done.json`` per run,
   written as the run goes (resume skips runs with a matching done marker);
 * ``episodes.csv`` / ``evaluations.csv``: every row of every run, with method and run;
-* ``summary.json`` (:func:`~qorl.experiments.analysis.summarize`) and ``table.md``;
+* ``summary.json`` (:func:`~qorl.experiments.analysis.summarize`, plus the criterion's
+  sensitivity to K and F, :func:`~qorl.experiments.analysis.criterion_grid`) and
+  ``table.md``;
 * ``fig2b.png``, ``fig2c.png``, ``heldout.png`` (skipped with ``figures=False``).
 """
 
@@ -22,7 +24,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from qorl.experiments.analysis import format_table, summarize
+from qorl.experiments.analysis import (
+    criterion_grid,
+    format_criterion_grid,
+    format_table,
+    summarize,
+)
 from qorl.experiments.backends import RunJob, run_jobs
 from qorl.experiments.config import ExperimentConfig
 from qorl.experiments.runner import (
@@ -110,9 +117,18 @@ def finish(
     reference = load_reference(config, out)
     write_combined(out, results)
     summary = summarize(config, results, reference)
+    sensitivity = criterion_grid(config, results, reference)
+    summary["criterion_sensitivity"] = sensitivity
     _write_json(out / "summary.json", summary)
     table = format_table(summary)
-    (out / "table.md").write_text(table + "\n", encoding="utf-8")
+    (out / "table.md").write_text(
+        table
+        + "\n\nTraining criterion for other K (window) and F (factor): mean interactions, "
+        + "unreached runs counted as the budget (reached/runs)\n\n"
+        + format_criterion_grid(sensitivity)
+        + "\n",
+        encoding="utf-8",
+    )
     if figures:
         from qorl.experiments.figures import plot_fig2b, plot_fig2c, plot_heldout
 
@@ -143,3 +159,25 @@ def run_experiment(
 
     results = run_jobs(jobs, backend=backend, workers=workers, address=address, on_result=callback)
     return finish(config, out, results, figures=figures, resumed=resumed[0])
+
+
+def load_experiment(
+    out_dir: str | Path,
+) -> tuple[ExperimentConfig, list[RunResult], dict[str, Any]]:
+    """(config, finished runs, scripted reference) of an output folder, for
+    re-analysis without rerunning (``ValueError`` if a run is missing)."""
+    from qorl.experiments.runner import load_run
+
+    out = Path(out_dir)
+    try:
+        config = ExperimentConfig.from_dict(json.loads((out / "config.json").read_text("utf-8")))
+        reference = json.loads((out / "scripted.json").read_text("utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{str(out)!r} holds no finished experiment ({exc})") from None
+    results = []
+    for method, run_index in all_jobs(config):
+        result = load_run(out, method, run_index, config.run_fingerprint(method))
+        if result is None:
+            raise ValueError(f"{str(out)!r}: run {run_index} of {method!r} is missing or unfinished")
+        results.append(result)
+    return config, results, reference

@@ -3,6 +3,15 @@
 Edge layout: ``edges`` is an ``(capacity, 6)`` int32 array, one row per distinct
 observed transition record ``(s, a, s', terminal)``; the columns are named by the
 constants below. ``edge_reward_sum`` holds the sum of the rewards seen on each record.
+
+Predecessor index: a compressed snapshot (CSR) of the non-terminal records sorted
+by next state, ``pred_ptr[s'] .. pred_ptr[s'+1]`` indexing ``pred_sa`` (the pair)
+and ``pred_prob`` (p(s'|s,a), kept current on every experience through
+``edge_slot[e]``, the CSR slot of record e), plus a linked list from
+``pred_head[s']`` through column ``PRED`` of the records added since the snapshot.
+The snapshot is rebuilt (counting sort, O(n_records + n_states)) when the recent
+records outnumber max(64, snapshot size / 8), so predecessor scans are mostly
+sequential in memory: that is what makes Prioritized Sweeping fast on large models.
 """
 
 from __future__ import annotations
@@ -25,8 +34,46 @@ PRED = 5
 #: Number of columns of ``edges``.
 N_COLUMNS = 6
 
+#: Entries of ``sizes``: records, observed pairs, records in the CSR snapshot,
+#: records added since the snapshot.
+N_EDGES, N_OBSERVED, N_SNAPSHOT, N_RECENT = 0, 1, 2, 3
 
-@numba.njit(cache=True)
+
+@numba.njit(cache=True, error_model="numpy")
+def rebuild_predecessors(
+    edges: np.ndarray, sa_count: np.ndarray, pred_head: np.ndarray, pred_ptr: np.ndarray,
+    pred_sa: np.ndarray, pred_prob: np.ndarray, edge_slot: np.ndarray, sizes: np.ndarray,
+) -> None:
+    """Rebuild the CSR predecessor snapshot from all non-terminal records."""
+    n_edges = sizes[N_EDGES]
+    n_states = pred_head.shape[0]
+    for s in range(n_states + 1):
+        pred_ptr[s] = 0
+    for e in range(n_edges):
+        if edges[e, TERM] == 0:
+            pred_ptr[edges[e, NEXT] + 1] += 1
+    for s in range(n_states):
+        pred_ptr[s + 1] += pred_ptr[s]
+    fill = pred_ptr[:n_states].copy()
+    for e in range(n_edges):
+        edges[e, PRED] = -1
+        if edges[e, TERM] == 0:
+            s2 = edges[e, NEXT]
+            j = fill[s2]
+            fill[s2] = j + 1
+            sa = edges[e, SA]
+            pred_sa[j] = sa
+            pred_prob[j] = edges[e, COUNT] / sa_count[sa]
+            edge_slot[e] = j
+        else:
+            edge_slot[e] = -1
+    for s in range(n_states):
+        pred_head[s] = -1
+    sizes[N_SNAPSHOT] = pred_ptr[n_states]
+    sizes[N_RECENT] = 0
+
+
+@numba.njit(cache=True, error_model="numpy")
 def add_experiences(
     edges: np.ndarray,
     edge_reward_sum: np.ndarray,
@@ -35,6 +82,10 @@ def add_experiences(
     sa_count: np.ndarray,
     sa_reward_sum: np.ndarray,
     observed: np.ndarray,
+    pred_ptr: np.ndarray,
+    pred_sa: np.ndarray,
+    pred_prob: np.ndarray,
+    edge_slot: np.ndarray,
     sizes: np.ndarray,
     states: np.ndarray,
     actions: np.ndarray,
@@ -43,7 +94,7 @@ def add_experiences(
     terminals: np.ndarray,
     n_actions: int,
 ) -> None:
-    """Add experiences to the counts. ``sizes = [n_edges, n_observed]`` is updated.
+    """Add experiences to the counts, in order; ``sizes`` is updated.
 
     The caller guarantees capacity for ``len(states)`` new edge rows.
     """
@@ -57,24 +108,36 @@ def add_experiences(
                 break
             e = edges[e, SUCC]
         if e < 0:
-            e = sizes[0]
-            sizes[0] += 1
+            e = sizes[N_EDGES]
+            sizes[N_EDGES] += 1
             edges[e, NEXT] = s2
             edges[e, SA] = sa
             edges[e, COUNT] = 0
             edges[e, TERM] = t
             edges[e, SUCC] = succ_head[sa]
             succ_head[sa] = e
+            edge_slot[e] = -1
             if t == 0:
                 edges[e, PRED] = pred_head[s2]
                 pred_head[s2] = e
+                sizes[N_RECENT] += 1
             else:
                 edges[e, PRED] = -1
             edge_reward_sum[e] = 0.0
         if sa_count[sa] == 0:
-            observed[sizes[1]] = sa
-            sizes[1] += 1
+            observed[sizes[N_OBSERVED]] = sa
+            sizes[N_OBSERVED] += 1
         edges[e, COUNT] += 1
         edge_reward_sum[e] += rewards[i]
         sa_count[sa] += 1
         sa_reward_sum[sa] += rewards[i]
+        # keep the snapshot's probabilities p(.|s,a) current
+        n = sa_count[sa]
+        f = succ_head[sa]
+        while f >= 0:
+            j = edge_slot[f]
+            if j >= 0:
+                pred_prob[j] = edges[f, COUNT] / n
+            f = edges[f, SUCC]
+        if sizes[N_RECENT] > 64 and sizes[N_RECENT] > sizes[N_SNAPSHOT] // 8:
+            rebuild_predecessors(edges, sa_count, pred_head, pred_ptr, pred_sa, pred_prob, edge_slot, sizes)

@@ -61,11 +61,12 @@ class TabularModel:
     """Maximum-likelihood tabular model of a finite MDP, learned from experience.
 
     Storage is sparse: one record ("edge") per distinct observed
-    ``(s, a, s', terminal)``, kept in growable arrays with two intrusive linked
-    lists, the successors of each (s, a) and the non-terminal predecessors of each
-    s'. Memory is ``O(n_states * n_actions + n_transitions)`` (about 32 bytes per
-    edge plus 20 bytes per state-action pair and 4 per state), never
-    ``n_states**2 * n_actions``.
+    ``(s, a, s', terminal)``, kept in growable arrays (capacity doubling) with an
+    intrusive linked list of the successors of each (s, a), and a predecessor index
+    of the non-terminal records leading to each s' (a compressed snapshot plus a
+    linked list of recent records, see :mod:`qorl.model._kernels`). Memory is
+    ``O(n_states * n_actions + n_transitions)``: 48 bytes per record of capacity,
+    28 per state-action pair, 12 per state; never ``n_states**2 * n_actions``.
 
     Parameters
     ----------
@@ -94,7 +95,12 @@ class TabularModel:
         self.sa_reward_sum: FloatArray = np.zeros(n_sa, dtype=np.float64)
         #: State-action indices in the order they were first observed.
         self.observed: Int32Array = np.zeros(n_sa, dtype=np.int32)
-        self._sizes: IntArray = np.zeros(2, dtype=np.int64)  # [n_edges, n_observed]
+        self.pred_ptr: IntArray = np.zeros(self.n_states + 1, dtype=np.int64)
+        self.pred_sa: Int32Array = np.zeros(_INITIAL_CAPACITY, dtype=np.int32)
+        self.pred_prob: FloatArray = np.zeros(_INITIAL_CAPACITY, dtype=np.float64)
+        self.edge_slot: Int32Array = np.full(_INITIAL_CAPACITY, -1, dtype=np.int32)
+        #: [n_edges, n_observed, n_snapshot, n_recent] (see qorl.model._kernels)
+        self._sizes: IntArray = np.zeros(4, dtype=np.int64)
         self.version = 0
 
     # ------------------------------------------------------------------ sizes
@@ -116,9 +122,12 @@ class TabularModel:
     @property
     def nbytes(self) -> int:
         """Bytes held by the model's arrays (including unused edge capacity)."""
-        arrays = (self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
-                  self.sa_count, self.sa_reward_sum, self.observed, self._sizes)
-        return int(sum(a.nbytes for a in arrays))
+        return int(sum(a.nbytes for a in self._arrays()))
+
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        return (self.edges, self.edge_reward_sum, self.succ_head, self.pred_head, self.sa_count,
+                self.sa_reward_sum, self.observed, self.pred_ptr, self.pred_sa, self.pred_prob,
+                self.edge_slot, self._sizes)
 
     # ---------------------------------------------------------------- updates
     def _reserve(self, extra: int) -> None:
@@ -131,7 +140,14 @@ class TabularModel:
         edges[:cap] = self.edges
         rsum = np.zeros(new_cap, dtype=np.float64)
         rsum[:cap] = self.edge_reward_sum
+        pred_sa = np.zeros(new_cap, dtype=np.int32)
+        pred_sa[:cap] = self.pred_sa
+        pred_prob = np.zeros(new_cap, dtype=np.float64)
+        pred_prob[:cap] = self.pred_prob
+        slot = np.full(new_cap, -1, dtype=np.int32)
+        slot[:cap] = self.edge_slot
         self.edges, self.edge_reward_sum = edges, rsum
+        self.pred_sa, self.pred_prob, self.edge_slot = pred_sa, pred_prob, slot
 
     def reserve(self, n_transitions: int) -> None:
         """Make room for ``n_transitions`` records in total (optional; avoids regrowth)."""
@@ -154,7 +170,8 @@ class TabularModel:
         self._reserve(1)
         k.add_experiences(
             self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
-            self.sa_count, self.sa_reward_sum, self.observed, self._sizes,
+            self.sa_count, self.sa_reward_sum, self.observed, self.pred_ptr, self.pred_sa,
+            self.pred_prob, self.edge_slot, self._sizes,
             np.array([s], dtype=np.int64), np.array([a], dtype=np.int64),
             np.array([r], dtype=np.float64), np.array([s_next], dtype=np.int64),
             np.array([bool(terminal)]), self.n_actions,
@@ -193,7 +210,8 @@ class TabularModel:
         self._reserve(n)
         k.add_experiences(
             self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
-            self.sa_count, self.sa_reward_sum, self.observed, self._sizes,
+            self.sa_count, self.sa_reward_sum, self.observed, self.pred_ptr, self.pred_sa,
+            self.pred_prob, self.edge_slot, self._sizes,
             states, actions, rewards, nexts, arrays[4].astype(np.bool_), self.n_actions,
         )
         self.version += n
@@ -250,6 +268,8 @@ class TabularModel:
         """
         s_next = check_index("next_state", s_next, self.n_states)
         rows: list[tuple[int, float]] = []
+        lo, hi = int(self.pred_ptr[s_next]), int(self.pred_ptr[s_next + 1])
+        rows.extend((int(sa), float(p)) for sa, p in zip(self.pred_sa[lo:hi], self.pred_prob[lo:hi], strict=True))
         e = int(self.pred_head[s_next])
         while e >= 0:
             row = self.edges[e]
@@ -272,6 +292,11 @@ class TabularModel:
             "sa_count": self.sa_count.copy(),
             "sa_reward_sum": self.sa_reward_sum.copy(),
             "observed": self.observed[: self.n_observed].copy(),
+            "pred_ptr": self.pred_ptr.copy(),
+            "pred_sa": self.pred_sa[: int(self._sizes[2])].copy(),
+            "pred_prob": self.pred_prob[: int(self._sizes[2])].copy(),
+            "edge_slot": self.edge_slot[:n_e].copy(),
+            "sizes": self._sizes.copy(),
             "version": np.array([self.version], dtype=np.int64),
         }
 
@@ -301,6 +326,17 @@ class TabularModel:
             ok = ok and bool((state["succ_head"] >= -1).all() and (state["succ_head"] < n_e).all())
             ok = ok and bool((state["pred_head"] >= -1).all() and (state["pred_head"] < n_e).all())
             ok = ok and int(state["observed"].shape[0]) == int((state["sa_count"] > 0).sum())
+            sizes = np.asarray(state["sizes"])
+            n_snap = int(sizes[2]) if sizes.shape == (4,) else -1
+            ok = ok and sizes.shape == (4,) and int(sizes[0]) == n_e and int(sizes[1]) == state["observed"].shape[0]
+            ok = ok and 0 <= n_snap <= n_e and state["pred_ptr"].shape == (model.n_states + 1,)
+            ok = ok and state["pred_sa"].shape == (n_snap,) and state["pred_prob"].shape == (n_snap,)
+            ok = ok and state["edge_slot"].shape == (n_e,)
+            if ok:
+                ptr = state["pred_ptr"]
+                ok = bool(ptr[0] == 0 and ptr[-1] == n_snap and (np.diff(ptr) >= 0).all()
+                          and ((state["edge_slot"] >= -1) & (state["edge_slot"] < n_snap)).all()
+                          and ((state["pred_sa"] >= 0) & (state["pred_sa"] < n_sa)).all())
         except (KeyError, AttributeError, IndexError) as exc:
             raise ValueError(f"model state is incomplete or malformed: {exc!r}") from exc
         if not ok:
@@ -314,7 +350,11 @@ class TabularModel:
         model.sa_reward_sum[:] = state["sa_reward_sum"]
         n_obs = int(state["observed"].shape[0])
         model.observed[:n_obs] = state["observed"]
-        model._sizes[:] = (n_e, n_obs)
+        model.pred_ptr[:] = state["pred_ptr"]
+        model.pred_sa[:n_snap] = state["pred_sa"]
+        model.pred_prob[:n_snap] = state["pred_prob"]
+        model.edge_slot[:n_e] = state["edge_slot"]
+        model._sizes[:] = state["sizes"]
         model.version = int(state["version"][0])
         return model
 

@@ -142,7 +142,8 @@ class PrioritizedSweeping:
         budget, stop_at = check_budget(max_updates, deadline)
         m = self.model
         args = (self._q, self._v, self._v_ref, self._heap_sa, self._heap_key, self._pos, self._size,
-                m.edges, m.sa_count, m.sa_reward_sum, m.succ_head, m.pred_head, self.gamma, self.theta)
+                m.edges, m.sa_count, m.sa_reward_sum, m.succ_head, m.pred_head, m.pred_ptr,
+                m.pred_sa, m.pred_prob, self.gamma, self.theta)
         done = 0
         if stop_at is None:
             done = k.prioritized_sweeping(*args, budget)
@@ -173,7 +174,7 @@ class PrioritizedSweeping:
             raise ValueError("planner state has the wrong shapes")
         if heap_sa.size and (heap_sa.min() < 0 or heap_sa.max() >= n_s * n_a or np.unique(heap_sa).size != heap_sa.size):
             raise ValueError("planner state has an invalid priority queue")
-        parents = (np.arange(1, heap_key.size) - 1) // 2
+        parents = (np.arange(1, heap_key.size) - 1) // 4  # the queue is a 4-ary heap
         if not ((heap_key > 0).all() and (heap_key[parents] >= heap_key[1:]).all()):
             raise ValueError("planner state has an invalid priority queue")
         if not (np.isfinite(q).all() and np.isfinite(v_ref).all()):

@@ -92,12 +92,13 @@ class RealTimeConfig:
 class StepMetrics:
     """Timing of one interaction (times in seconds).
 
-    ``latency`` is the decision latency of *choosing this step's action*: from the
-    previous observation's arrival to this action being sent (None after a reset or
-    a resume, where no observation preceded the choice). ``backups`` and ``planning``
-    count what the planner did while this action ran (``action`` seconds from send to
-    observation). ``delivery`` is robot send -> learner receipt of the observation
-    (same host only).
+    ``latency`` is the decision latency that *followed this step's observation*: from
+    its arrival to the next action being sent (None when an episode ended -- a reset
+    came next -- or for the last step of a run). It splits into ``log_time`` (the two
+    commits: this outcome, the next intent), ``agent_time`` (``observe`` + ``act``) and
+    ``send_time``. ``backups`` and ``planning`` count what the planner did while this
+    step's action ran (``action`` seconds from send to observation). ``delivery`` is
+    robot send -> learner receipt of the observation (same host only).
     """
 
     step: int
@@ -110,6 +111,9 @@ class StepMetrics:
     delivery: float | None
     updates: int
     reward: float
+    log_time: float | None = None
+    agent_time: float | None = None
+    send_time: float | None = None
 
 
 @dataclass
@@ -233,27 +237,36 @@ class RealTimeLearner:
         last_ckpt = max([c.step for c in log.checkpoints()], default=0)
         completed = log.count()
         prev_received: float | None = None
-        pending_metrics: StepMetrics | None = None
+        prev: tuple[Any, ...] | None = None  # the last interaction, turned into metrics in idle time
+        t_logged = t_observed = 0.0
         clock = time.perf_counter
         while completed < cfg.interactions:
             if resend is not None:
                 step, action, state = resend.step, resend.a, resend.s
                 resend = None
                 prev_received = None
+                t_acted = t_intent = clock()
             else:
                 if state is None:
                     state = self._reset()
                     prev_received = None
                 action = agent.act(state)
+                t_acted = clock()
                 log.begin_step(step, self._episode, state, action, boot=self._robot_ctx[0],
                                robot_episode=self._robot_ctx[1])
+                t_intent = clock()
             robot.send_action(step, action)
             sent = clock()
-            latency = None if prev_received is None else sent - prev_received
             # ---- idle time: book-keeping first, then planning until the result ----
-            if pending_metrics is not None:
-                self._emit(pending_metrics)
-                pending_metrics = None
+            if prev is not None:
+                if prev_received is None:
+                    timing: tuple[float | None, ...] = (None, None, None, None)
+                else:
+                    timing = (sent - prev_received,
+                              (t_logged - prev_received) + (t_intent - t_acted),
+                              (t_observed - t_logged) + (t_acted - t_observed), sent - t_intent)
+                self._emit(self._metrics(prev, timing))
+                prev = None
             if step % 50 == 0:
                 log.maintain()  # WAL checkpoint, off the decision path
             if cfg.manage_gc and step % cfg.gc_every == 0:
@@ -272,39 +285,48 @@ class RealTimeLearner:
                 continue
             # ---- the observation is here: commit, learn, decide (the latency path) ----
             log.complete_step(step, result.reward, result.obs, result.terminated, result.truncated)
+            t_logged = clock()
             agent.observe(state, action, result.reward, result.obs, result.terminated)
+            t_observed = clock()
             prev_received = result.received
             self._robot_ctx = (result.boot, result.episode)
             completed += 1
-            action_s = result.received - sent
-            pending_metrics = StepMetrics(
-                step=step, episode=self._episode, latency=latency, backups=backups,
-                planning=planning, action=action_s,
-                utilisation=planning / action_s if action_s > 0 else 0.0,
-                delivery=None if result.robot_sent is None else result.received - result.robot_sent,
-                updates=int(agent.updates), reward=result.reward,
-            )
-            summary.interactions += 1
-            summary.backups += backups
-            summary.backups_per_action.append(backups)
-            summary.utilisation.append(pending_metrics.utilisation)
-            if latency is not None:
-                summary.latencies.append(latency)
+            prev = (step, self._episode, backups, planning, result.received - sent, result)
             if result.terminated or result.truncated:
                 summary.episodes += 1
                 summary.targets += int(result.terminated and result.reward > 0)
                 state = None
+                prev_received = None
             else:
                 state = result.obs
             step += 1
-        if pending_metrics is not None:
-            self._emit(pending_metrics)
+        if prev is not None:
+            self._emit(self._metrics(prev, (None, None, None, None)))
         log.save_checkpoint(agent, step, acted=False)
         log.prune_checkpoints(cfg.keep_checkpoints)
         summary.total_interactions = log.count()
         summary.updates = int(agent.updates)
         summary.resent = int(getattr(robot, "resent", 0))
         return summary
+
+    def _metrics(self, prev: tuple[Any, ...], timing: tuple[float | None, ...]) -> StepMetrics:
+        step, episode, backups, planning, action_s, result = prev
+        latency, log_s, agent_s, send_s = timing
+        m = StepMetrics(
+            step=step, episode=episode, latency=latency, backups=backups, planning=planning,
+            action=action_s, utilisation=planning / action_s if action_s > 0 else 0.0,
+            delivery=None if result.robot_sent is None else result.received - result.robot_sent,
+            updates=int(self.agent.updates), reward=result.reward,
+            log_time=log_s, agent_time=agent_s, send_time=send_s,
+        )
+        summary = self.summary
+        summary.interactions += 1
+        summary.backups += backups
+        summary.backups_per_action.append(backups)
+        summary.utilisation.append(m.utilisation)
+        if latency is not None:
+            summary.latencies.append(latency)
+        return m
 
     def _emit(self, metrics: StepMetrics) -> None:
         if self.metrics_file is not None:
@@ -428,6 +450,22 @@ def resume_agent(log: ExperienceLog, make: Callable[[], Any],
     agent = make() if ckpt is None else load(ckpt.path)
     replayed = replay_into(agent, log, ckpt)
     return agent, replayed, ckpt
+
+
+def warm_up(make: Callable[[], Any], n_states: int, n_actions: int) -> None:
+    """Exercise a throw-away agent from ``make`` so every numba kernel is compiled or
+    loaded from its cache before the first real decision (the first call of a kernel
+    can take milliseconds)."""
+    scratch = make()
+    state = 0
+    for k in range(3 * n_actions):
+        action = scratch.act(state)
+        nxt = (state + 1 + k) % n_states
+        scratch.observe(state, action, -1.0 if k % 3 == 0 else 0.0, nxt, k == 3 * n_actions - 1)
+        scratch.plan(max_updates=50)
+        scratch.plan(deadline=time.perf_counter() + 1e-4)
+        state = nxt
+    scratch.greedy_action(0)
 
 
 def open_metrics(directory: Path) -> TextIO:

@@ -124,12 +124,16 @@ def sample_layout(rng: np.random.Generator, params: CupFinderParams) -> Layout:
     rt = params.target_radius
     for _ in range(MAX_TRIES):
         boxes: list[tuple[float, float, float, float]] = []
-        while len(boxes) < params.n_obstacles:
+        for _ in range(MAX_TRIES):
+            if len(boxes) == params.n_obstacles:
+                break
             cx, cy = rng.uniform(s / 2, L - s / 2, size=2)
             box = (cx - s / 2, cy - s / 2, cx + s / 2, cy + s / 2)
             if all(box[0] >= b[2] or box[2] <= b[0] or box[1] >= b[3] or box[3] <= b[1]
                    for b in boxes):
                 boxes.append(box)
+        if len(boxes) < params.n_obstacles:
+            continue
         obstacles = np.array(boxes, dtype=np.float64).reshape(-1, 4)
         tx, ty = rng.uniform(rt, L - rt, size=2)
         if _clearance(tx, ty, obstacles) < rt:

@@ -11,6 +11,7 @@ there (``pip install pygame``, the ``human`` extra).
 from __future__ import annotations
 
 import math
+import os
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -135,6 +136,7 @@ class HumanWindow:
     """A pygame window that shows RGB frames at (at most) ``fps`` frames per second."""
 
     def __init__(self, width: int, height: int, fps: int = 8, title: str = "qorl CupFinder") -> None:
+        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
         try:
             import pygame
         except ImportError as exc:  # pragma: no cover - depends on the installation
@@ -144,8 +146,7 @@ class HumanWindow:
                 "pygame is not installed; run `pip install pygame` (or `pip install qorl[human]`)"
             ) from exc
         self._pygame: Any = pygame
-        pygame.init()
-        pygame.display.init()
+        pygame.display.init()  # display only: no audio device needed
         self._screen = pygame.display.set_mode((width, height))
         pygame.display.set_caption(title)
         self._clock = pygame.time.Clock()
@@ -161,4 +162,3 @@ class HumanWindow:
 
     def close(self) -> None:
         self._pygame.display.quit()
-        self._pygame.quit()

@@ -1,0 +1,243 @@
+"""Agents: the contract, a hand-computed Q-learning update, learning small tasks,
+same-seed determinism, save/load round trips, bad input."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import qorl
+from qorl.agents.base import Agent
+from qorl.agents.model_based import ModelBasedAgent
+from qorl.agents.q_learning import QLearningAgent
+from qorl.agents.registry import DEFAULT_TAU, METHODS, make_agent
+from qorl.training import evaluate_greedy, train
+
+#: FrozenLake 4x4: Phi = 6 - Manhattan distance to the goal (15).
+FROZEN_PHI = np.array([6.0 - (abs(3 - s // 4) + abs(3 - s % 4)) for s in range(16)])
+
+
+def frozen_lake() -> gym.Env:
+    return gym.make("FrozenLake-v1", is_slippery=False)
+
+
+def agent_for(method: str, n_states: int, n_actions: int, seed: int, phi: np.ndarray | None = None) -> Agent:
+    potential = (FROZEN_PHI if phi is None else phi) if method == "ps+de+tr" else None
+    return make_agent(method, n_states, n_actions, seed=seed, potential=potential)
+
+
+def test_registry_names_and_defaults() -> None:
+    assert METHODS == ("q", "dyna", "ps", "ps+de", "ps+de+tr")
+    q = make_agent("Q-Learning", 4, 2, seed=0)
+    assert isinstance(q, QLearningAgent) and q.alpha == 0.3 and q.gamma == 0.95
+    assert q.explorer.tau == DEFAULT_TAU
+    dyna = make_agent("DYNA", 4, 2)
+    assert isinstance(dyna, ModelBasedAgent) and dyna.planner_name == "vi"
+    assert dyna.planner.theta == 1e-4 and dyna.exploration_name == "boltzmann"
+    de = make_agent("PS+DE", 4, 2)
+    assert isinstance(de, ModelBasedAgent) and de.planner_name == "ps"
+    assert de.explorer.epsilon == 0.02 and de.explorer.nu == 0.1  # type: ignore[union-attr]
+    tr = make_agent("ps+de+tr", 4, 2, potential=np.zeros(4))
+    assert isinstance(tr, ModelBasedAgent) and tr.shaping is not None
+    assert qorl.make_agent is make_agent
+
+
+def test_registry_errors() -> None:
+    with pytest.raises(ValueError, match="q, dyna, ps, ps\\+de, ps\\+de\\+tr"):
+        make_agent("sarsa", 4, 2)
+    with pytest.raises(ValueError, match="potential"):
+        make_agent("ps+de+tr", 4, 2)
+    with pytest.raises(ValueError, match="potential"):
+        make_agent("ps", 4, 2, potential=np.zeros(4))
+    with pytest.raises(ValueError, match="alpha"):
+        make_agent("ps", 4, 2, alpha=0.1)
+    with pytest.raises(ValueError, match="tau"):
+        make_agent("q", 4, 2, tau=0.0)
+    with pytest.raises(ValueError, match="gamma"):
+        make_agent("ps", 4, 2, gamma=1.5)
+    with pytest.raises(ValueError, match="theta"):
+        make_agent("dyna", 4, 2, theta=-1.0)
+    with pytest.raises(ValueError, match="n_states"):
+        make_agent("ps", 0, 2)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_agent_contract(method: str) -> None:
+    agent = agent_for(method, 16, 4, seed=0)
+    assert (agent.n_states, agent.n_actions) == (16, 4)
+    assert agent.q.shape == (16, 4) and agent.q.dtype == np.float64 and not agent.q.any()
+    assert agent.steps == 0 and agent.updates == 0
+    a = agent.act(3)
+    assert 0 <= a < 4 and agent.steps == 1
+    assert agent.greedy_action(3) == 0  # all zero: lowest index
+    agent.observe(3, a, 1.0, 4, False)
+    done = agent.plan(max_updates=10)
+    assert isinstance(done, int) and 0 <= done <= 10
+    assert agent.updates == (1 if method == "q" else done)
+    with pytest.raises(ValueError):
+        agent.q[0, 0] = 1.0
+
+
+def test_q_learning_update_by_hand() -> None:
+    agent = QLearningAgent(3, 2, alpha=0.5, gamma=0.9, seed=0)
+    agent.observe(1, 0, 2.0, 2, True)  # terminal: Q = 0 + 0.5 (2 - 0) = 1
+    assert agent.q[1, 0] == pytest.approx(1.0)
+    agent.observe(0, 1, 1.0, 1, False)  # Q = 0 + 0.5 (1 + 0.9 * 1 - 0) = 0.95
+    assert agent.q[0, 1] == pytest.approx(0.95)
+    agent.observe(0, 1, 0.0, 1, False)  # Q = 0.95 + 0.5 (0 + 0.9 - 0.95) = 0.925
+    assert agent.q[0, 1] == pytest.approx(0.925)
+    assert agent.updates == 3 and agent.plan(max_updates=100) == 0
+
+
+def test_model_based_agent_applies_shaping_to_the_model() -> None:
+    phi = np.array([1.0, 3.0, 10.0])
+    agent = make_agent("ps+de+tr", 3, 1, gamma=0.5, potential=phi, seed=0)
+    assert isinstance(agent, ModelBasedAgent)
+    agent.observe(0, 0, 1.0, 1, False)  # r + 0.5 * 3 - 1 = 1.5
+    agent.observe(1, 0, 0.0, 2, True)  # 0 + 0 - 3 = -3 (Phi(terminal) = 0)
+    assert agent.model.transitions(0, 0)[2].tolist() == [1.5]
+    assert agent.model.transitions(1, 0)[2].tolist() == [-3.0]
+    agent.plan()
+    assert agent.q[0, 0] == pytest.approx(1.5 + 0.5 * -3.0)
+
+
+def test_ps_agent_promotes_on_act_and_observe() -> None:
+    agent = make_agent("ps", 3, 2, seed=0)
+    assert isinstance(agent, ModelBasedAgent)
+    a = agent.act(1)
+    assert agent.planner.priority(1, a) == np.inf  # type: ignore[union-attr]
+    agent.plan()  # (1, a) not observed yet: dropped, no backup
+    assert agent.updates == 0
+    agent.observe(1, a, 1.0, 2, True)
+    assert agent.planner.priority(1, a) == np.inf  # type: ignore[union-attr]
+    assert agent.plan(max_updates=1) == 1 and agent.q[1, a] == 1.0
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_learns_frozen_lake(method: str, seed: int) -> None:
+    """Stated level: after 2000 interactions the greedy policy reaches the goal of the
+    non-slippery 4x4 FrozenLake in the optimal 6 steps."""
+    env = frozen_lake()
+    agent = agent_for(method, 16, 4, seed)
+    records = train(agent, env, interactions=2000, seed=seed)
+    assert records and records[-1].interactions <= 2000
+    result = evaluate_greedy(agent, env, [0], max_actions=100)[0]
+    assert result.terminated and result.total_reward == 1.0 and result.actions == 6
+
+
+@pytest.mark.parametrize("method", METHODS[1:])
+def test_model_based_learn_cliff_walking(method: str) -> None:
+    """Stated level: after 2000 interactions the greedy policy walks the optimal 13-step
+    path along the cliff (return -13). Q-learning is not expected to get there this fast."""
+    env = gym.make("CliffWalking-v1", max_episode_steps=500)
+    phi = np.array([-(abs(11 - s % 12) + abs(3 - s // 12)) / 4.0 for s in range(48)])
+    agent = agent_for(method, 48, 4, seed=0, phi=phi)
+    train(agent, env, interactions=2000, seed=0)
+    result = evaluate_greedy(agent, env, [0], max_actions=100)[0]
+    assert result.terminated and result.actions == 13 and result.total_reward == -13.0
+
+
+def run_steps(agent: Agent, env: gym.Env, n: int, state: int) -> tuple[list[int], int]:
+    """Drive ``agent`` for ``n`` steps from ``state`` (env already reset); return actions, last state."""
+    actions = []
+    for _ in range(n):
+        a = agent.act(state)
+        s2, r, term, trunc, _ = env.step(a)
+        agent.observe(state, a, float(r), int(s2), bool(term))
+        agent.plan(max_updates=2000)
+        actions.append(a)
+        state = int(s2) if not (term or trunc) else int(env.reset()[0])
+    return actions, state
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_same_seed_same_trajectory(method: str) -> None:
+    runs = []
+    for _ in range(2):
+        env = gym.make("FrozenLake-v1", is_slippery=True)
+        agent = agent_for(method, 16, 4, seed=7)
+        records = train(agent, env, interactions=600, seed=3)
+        runs.append(([(r.interactions, r.total_reward, r.value_updates) for r in records], agent.q.copy()))
+    assert runs[0][0] == runs[1][0]
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_save_load_continues_identically(method: str, tmp_path: Path) -> None:
+    env = gym.make("FrozenLake-v1", is_slippery=True)
+    agent = agent_for(method, 16, 4, seed=11)
+    state = int(env.reset(seed=5)[0])
+    _, state = run_steps(agent, env, 300, state)
+    path = tmp_path / "agent.qorl"
+    agent.save(path)
+    loaded = qorl.load_agent(path)
+    assert type(loaded) is type(agent)
+    np.testing.assert_array_equal(loaded.q, agent.q)
+    assert (loaded.steps, loaded.updates) == (agent.steps, agent.updates)
+    env_copy = copy.deepcopy(env)
+    a1, _ = run_steps(agent, env, 300, state)
+    a2, _ = run_steps(loaded, env_copy, 300, state)
+    assert a1 == a2
+    np.testing.assert_array_equal(loaded.q, agent.q)
+    assert loaded.updates == agent.updates and loaded.steps == agent.steps
+
+
+def test_load_rejects_corrupt_and_foreign_files(tmp_path: Path) -> None:
+    junk = tmp_path / "junk.qorl"
+    junk.write_bytes(b"\x00garbage" * 10)
+    with pytest.raises(ValueError, match="junk.qorl"):
+        qorl.load_agent(junk)
+    foreign = tmp_path / "foreign.npz"
+    np.savez(foreign, x=np.zeros(3))
+    with pytest.raises(ValueError, match="foreign.npz"):
+        qorl.load_agent(foreign)
+    with pytest.raises(ValueError, match="missing.qorl"):
+        qorl.load_agent(tmp_path / "missing.qorl")
+    # a real file with a damaged array
+    good = tmp_path / "good.qorl"
+    make_agent("ps", 4, 2, seed=0).save(good)
+    with np.load(good) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["planner.q"] = np.zeros((3, 3))
+    bad = tmp_path / "bad.qorl"
+    with open(bad, "wb") as f:
+        np.savez(f, **arrays)
+    with pytest.raises(ValueError, match="bad.qorl"):
+        qorl.load_agent(bad)
+    arrays = {k: v for k, v in arrays.items() if k != "planner.q"}
+    arrays["header"] = np.array(str(arrays["header"]).replace('"version": 1', '"version": 99'))
+    with open(bad, "wb") as f:
+        np.savez(f, **arrays)
+    with pytest.raises(ValueError, match="version 99"):
+        qorl.load_agent(bad)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_bad_experience_raises_and_leaves_agent_untouched(method: str, tmp_path: Path) -> None:
+    agent = agent_for(method, 16, 4, seed=0)
+    agent.observe(0, 1, 0.5, 4, False)
+    agent.plan()
+    before_q = agent.q.copy()
+    before = (agent.steps, agent.updates)
+    model_before = agent.model.state_dict() if isinstance(agent, ModelBasedAgent) else None
+    for args, word in [((16, 0, 0.0, 1, False), "state"), ((0, 4, 0.0, 1, False), "action"),
+                       ((0, 0, float("nan"), 1, False), "reward"), ((0, 0, float("inf"), 1, False), "reward"),
+                       ((0, 0, 0.0, -1, False), "next_state"), ((0, 0, 0.0, 1, None), "terminated")]:
+        with pytest.raises(ValueError, match=word):
+            agent.observe(*args)
+    with pytest.raises(ValueError, match="state"):
+        agent.act(-1)
+    with pytest.raises(ValueError, match="max_updates"):
+        agent.plan(max_updates=-5)
+    np.testing.assert_array_equal(agent.q, before_q)
+    assert (agent.steps, agent.updates) == before
+    if model_before is not None:
+        assert isinstance(agent, ModelBasedAgent)
+        after = agent.model.state_dict()
+        for key in model_before:
+            np.testing.assert_array_equal(model_before[key], after[key])
