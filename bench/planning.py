@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import heapq
+import os
 import platform
 import statistics
 import time
@@ -150,13 +151,16 @@ def measure(n_states: int, n_actions: int, budget: int, python_budget: int, repe
         dt = time.perf_counter() - t0
         rates.append(done / dt)
         counts.append(done)
-    planner_bytes = sum(a.nbytes for a in (ps._q, ps._v, ps._v_ref, ps._heap_sa, ps._heap_key, ps._pos))
+    planner_bytes = sum(a.nbytes for a in (ps._q, ps._v, ps._v_ref, ps._heap_sa, ps._heap_key, ps._pos, ps._sa_key))
     py = PythonPS(n_states, n_actions, exps)
     t0 = time.perf_counter()
     py_done = py.plan(python_budget)
     py_dt = time.perf_counter() - t0
-    # the two implementations must agree on what they computed (same pop order is not
-    # guaranteed on ties, so compare the first backups' values loosely via totals)
+    if not py.heap and ps.queue_length == 0:  # both finished: they must agree (SPEC bound, both sides)
+        gap = float(np.abs(np.array(py.q) - ps.q).max())
+        limit = 2 * 2 * GAMMA * THETA / (1 - GAMMA)
+        print(f"# {label}: both planners ran to an empty queue; max |Q_python - Q_qorl| = {gap:.2e} "
+              f"(<= {limit:.2e} required: {'ok' if gap <= limit else 'FAILED'})")
     return Result(label, n_states * n_actions, model.n_transitions, max(rates), counts[int(np.argmax(rates))],
                   py_done / py_dt, py_done, model.nbytes / model.n_transitions,
                   planner_bytes / (n_states * n_actions))
@@ -180,8 +184,8 @@ def agent_pattern(repeats: int) -> float:
     return best
 
 
-def deadline_overshoot(samples: int) -> tuple[float, float]:
-    """(median, p99) microseconds that plan(deadline=now + 1 ms) returns after the deadline."""
+def deadline_overshoot(samples: int) -> tuple[float, float, float]:
+    """(median, p90, p99) microseconds that plan(deadline=now + 1 ms) returns after the deadline."""
     model, _ = build_model(189, 6, seed=3)
     ps = PrioritizedSweeping(model, GAMMA, 0.0)
     over = []
@@ -192,7 +196,7 @@ def deadline_overshoot(samples: int) -> tuple[float, float]:
         ps.plan(deadline=deadline)
         over.append((time.perf_counter() - deadline) * 1e6)
     over.sort()
-    return statistics.median(over), over[int(0.99 * (len(over) - 1))]
+    return statistics.median(over), over[int(0.9 * (len(over) - 1))], over[int(0.99 * (len(over) - 1))]
 
 
 def main() -> None:
@@ -202,6 +206,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"# bench/planning.py  {time.strftime('%Y-%m-%d %H:%M:%S %Z')}  python {platform.python_version()}"
           f"  {platform.processor() or platform.machine()}")
+    print(f"# load average at the start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
     print(f"# gamma={GAMMA} theta={THETA}; models: 2-4 successors per pair, 5% terminal, N(0,1) rewards")
     cases = [(189, 6, 2_000_000, 100_000, "189 x 6 (robot)"), (2_000, 5, 2_000_000, 100_000, "10^4 pairs"),]
     if not args.quick:
@@ -215,8 +220,10 @@ def main() -> None:
               f"{r.python_rate:>17.3e} {r.qorl_rate / r.python_rate:>6.1f}x {r.model_bytes_per_transition:>19.1f} "
               f"{r.planner_bytes_per_pair:>15.1f}")
     print(f"agent pattern (189 x 6, update + promote + plan(max_updates=2000)): {agent_pattern(3):.3e} backups/s")
-    med, p99 = deadline_overshoot(2000)
-    print(f"deadline overshoot (189 x 6, plan(deadline=now+1ms), 2000 calls): median {med:.1f} us, p99 {p99:.1f} us")
+    med, p90, p99 = deadline_overshoot(2000)
+    print(f"deadline overshoot (189 x 6, plan(deadline=now+1ms), 2000 calls): median {med:.1f} us, "
+          f"p90 {p90:.1f} us, p99 {p99:.1f} us")
+    print(f"# load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
 
 
 if __name__ == "__main__":

@@ -39,7 +39,26 @@ _LAZY: dict[str, str] = {
     "load_agent": "qorl.agents.persistence",
 }
 
-__all__ = sorted([*_LAZY, "register_envs", "__version__"])
+__all__ = [
+    "Agent",
+    "BoltzmannExploration",
+    "DirectedExploration",
+    "EpsilonGreedy",
+    "METHODS",
+    "ModelBasedAgent",
+    "PotentialShaping",
+    "PotentialShapingWrapper",
+    "PrioritizedSweeping",
+    "QLearningAgent",
+    "TabularModel",
+    "ValueIteration",
+    "__version__",
+    "boltzmann_probabilities",
+    "load_agent",
+    "make_agent",
+    "register_envs",
+    "shaping_term",
+]
 
 
 def __getattr__(name: str) -> Any:

@@ -162,9 +162,15 @@ def test_same_seed_same_trajectory(method: str) -> None:
         env = gym.make("FrozenLake-v1", is_slippery=True)
         agent = agent_for(method, 16, 4, seed=7)
         records = train(agent, env, interactions=600, seed=3)
-        runs.append(([(r.interactions, r.total_reward, r.value_updates) for r in records], agent.q.copy()))
-    assert runs[0][0] == runs[1][0]
-    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+        actions, _ = run_steps(agent, env, 200, int(env.reset(seed=4)[0]))
+        runs.append(([(r.interactions, r.total_reward, r.value_updates) for r in records], actions,
+                     agent.q.copy()))
+    assert runs[0][0] == runs[1][0] and runs[0][1] == runs[1][1]
+    np.testing.assert_array_equal(runs[0][2], runs[1][2])
+    other = agent_for(method, 16, 4, seed=8)  # a different seed does differ
+    env = gym.make("FrozenLake-v1", is_slippery=True)
+    train(other, env, interactions=600, seed=3)
+    assert run_steps(other, env, 200, int(env.reset(seed=4)[0]))[0] != runs[0][1]
 
 
 @pytest.mark.parametrize("method", METHODS)

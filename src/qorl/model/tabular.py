@@ -66,7 +66,7 @@ class TabularModel:
     of the non-terminal records leading to each s' (a compressed snapshot plus a
     linked list of recent records, see :mod:`qorl.model._kernels`). Memory is
     ``O(n_states * n_actions + n_transitions)``: 48 bytes per record of capacity,
-    28 per state-action pair, 12 per state; never ``n_states**2 * n_actions``.
+    24 per state-action pair, 12 per state; never ``n_states**2 * n_actions``.
 
     Parameters
     ----------

@@ -47,7 +47,8 @@ def row_max(q: np.ndarray, s: int) -> float:
 
 # ---------------------------------------------------------------- priority queue
 # An indexed 4-ary max-heap: heap_sa[i] is the pair at position i, heap_key[i] its
-# priority, pos[sa] its position or -1. Children of i are 4i+1 .. 4i+4 (shallower
+# priority, pos[sa] its position or -1, sa_key[sa] its priority or 0 if not queued
+# (priorities are > 0; one random read of sa_key decides most promotions). Children of i are 4i+1 .. 4i+4 (shallower
 # than a binary heap: about 20% faster pops on the robot-sized model).
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def sift_up(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray,
@@ -97,24 +98,30 @@ def sift_down(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def promote(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, size_arr: np.ndarray,
-            sa: int, key: float, above_equal: bool) -> None:
-    """Insert ``sa`` with priority ``key``, or raise its priority to ``key`` if higher."""
-    i = pos[sa]
-    if i < 0:
+def promote(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, sa_key: np.ndarray,
+            size_arr: np.ndarray, sa: int, key: float, above_equal: bool) -> None:
+    """Insert ``sa`` with priority ``key`` > 0, or raise its priority to ``key`` if higher.
+
+    ``sa_key[sa]`` is the priority of a queued pair and 0 for one not queued.
+    """
+    cur = sa_key[sa]
+    if cur == 0.0:
         i = size_arr[0]
-        size_arr[0] += 1
-        sift_up(heap_sa, heap_key, pos, i, sa, key, above_equal)
-    elif key > heap_key[i] or (above_equal and key == heap_key[i]):
-        sift_up(heap_sa, heap_key, pos, i, sa, key, above_equal)
+        size_arr[0] = i + 1
+    elif key > cur or (above_equal and key == cur):
+        i = pos[sa]
+    else:
+        return
+    sa_key[sa] = key
+    sift_up(heap_sa, heap_key, pos, i, sa, key, above_equal)
 
 
 # ---------------------------------------------------------- prioritized sweeping
 @numba.njit(cache=True, error_model="numpy")
 def prioritized_sweeping(
     q: np.ndarray, v: np.ndarray, v_ref: np.ndarray,
-    heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, size_arr: np.ndarray,
-    edges: np.ndarray, sa_count: np.ndarray, sa_reward_sum: np.ndarray,
+    heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, sa_key: np.ndarray,
+    size_arr: np.ndarray, edges: np.ndarray, sa_count: np.ndarray, sa_reward_sum: np.ndarray,
     succ_head: np.ndarray, pred_head: np.ndarray, pred_ptr: np.ndarray,
     pred_sa: np.ndarray, pred_prob: np.ndarray,
     gamma: float, theta: float, max_updates: int,
@@ -133,10 +140,10 @@ def prioritized_sweeping(
         # pop the top pair
         sa = heap_sa[0]
         pos[sa] = -1
+        sa_key[sa] = 0.0
         size -= 1
         if size > 0:
             sift_down(heap_sa, heap_key, pos, 0, heap_sa[size], heap_key[size], size)
-        size_arr[0] = size
         n = sa_count[sa]
         if n == 0:
             continue
@@ -165,22 +172,30 @@ def prioritized_sweeping(
         for j in range(pred_ptr[sp], pred_ptr[sp + 1]):  # the predecessor snapshot
             psa = pred_sa[j]
             prio = pred_prob[j] * change
-            if prio > 0.0:
-                i = pos[psa]
-                if i < 0:
-                    i = size_arr[0]
-                    size_arr[0] = i + 1
-                    sift_up(heap_sa, heap_key, pos, i, psa, prio, False)
-                elif prio > heap_key[i]:
-                    sift_up(heap_sa, heap_key, pos, i, psa, prio, False)
+            cur = sa_key[psa]
+            if prio > cur:  # also means prio > 0: queue it, or increase its key
+                sa_key[psa] = prio
+                if cur == 0.0:
+                    i = size
+                    size += 1
+                else:
+                    i = pos[psa]
+                sift_up(heap_sa, heap_key, pos, i, psa, prio, False)
         e = pred_head[sp]  # records added since the snapshot
         while e >= 0:
             psa = edges[e, SA]
             prio = edges[e, COUNT] / sa_count[psa] * change
-            if prio > 0.0:
-                promote(heap_sa, heap_key, pos, size_arr, psa, prio, False)
+            cur = sa_key[psa]
+            if prio > cur:
+                sa_key[psa] = prio
+                if cur == 0.0:
+                    i = size
+                    size += 1
+                else:
+                    i = pos[psa]
+                sift_up(heap_sa, heap_key, pos, i, psa, prio, False)
             e = edges[e, PRED]
-        size = size_arr[0]
+    size_arr[0] = size
     return done
 
 

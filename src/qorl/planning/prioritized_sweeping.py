@@ -92,10 +92,11 @@ class PrioritizedSweeping:
         self._heap_sa: Int32Array = np.zeros(n_s * n_a, dtype=np.int32)
         self._heap_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
         self._pos: Int32Array = np.full(n_s * n_a, -1, dtype=np.int32)
+        self._sa_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
         self._size = np.zeros(1, dtype=np.int64)
         self._updates = 0
         for sa in model.observed[: model.n_observed]:
-            k.promote(self._heap_sa, self._heap_key, self._pos, self._size, int(sa), np.inf, False)
+            k.promote(self._heap_sa, self._heap_key, self._pos, self._sa_key, self._size, int(sa), np.inf, False)
 
     # ------------------------------------------------------------------ state
     @property
@@ -127,7 +128,7 @@ class PrioritizedSweeping:
         """Put (s, a) at the very top of the queue (priority +inf, ahead of equals)."""
         s = check_index("state", s, self.model.n_states)
         a = check_index("action", a, self.model.n_actions)
-        k.promote(self._heap_sa, self._heap_key, self._pos, self._size,
+        k.promote(self._heap_sa, self._heap_key, self._pos, self._sa_key, self._size,
                   s * self.model.n_actions + a, np.inf, True)
 
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
@@ -141,7 +142,7 @@ class PrioritizedSweeping:
         """
         budget, stop_at = check_budget(max_updates, deadline)
         m = self.model
-        args = (self._q, self._v, self._v_ref, self._heap_sa, self._heap_key, self._pos, self._size,
+        args = (self._q, self._v, self._v_ref, self._heap_sa, self._heap_key, self._pos, self._sa_key, self._size,
                 m.edges, m.sa_count, m.sa_reward_sum, m.succ_head, m.pred_head, m.pred_ptr,
                 m.pred_sa, m.pred_prob, self.gamma, self.theta)
         done = 0
@@ -187,6 +188,8 @@ class PrioritizedSweeping:
         self._heap_key[:size] = heap_key
         self._pos[:] = -1
         self._pos[heap_sa] = np.arange(size, dtype=np.int32)
+        self._sa_key[:] = 0.0
+        self._sa_key[heap_sa] = heap_key
         self._size[0] = size
         self._updates = int(np.asarray(state["updates"]).reshape(-1)[0])
 

@@ -132,6 +132,13 @@ class CupFinderParams:
             raise ValueError(f"sonar_detects_target must be a bool, got {self.sonar_detects_target!r}")
         if not math.isfinite(self.camera_horizon_row):
             raise ValueError(f"camera_horizon_row must be finite, got {self.camera_horizon_row!r}")
+        if self.n_obstacles * self.obstacle_size**2 > 0.5 * self.arena_size**2:
+            raise ValueError(
+                f"n_obstacles={self.n_obstacles} squares of {self.obstacle_size} m cover more "
+                f"than half of the {self.arena_size} m arena"
+            )
+        if self.obstacle_size >= self.arena_size:
+            raise ValueError(f"obstacle_size must be below arena_size, got {self.obstacle_size!r}")
         inflated = self.robot_radius + self.safety_margin
         if self.arena_size <= 2 * inflated + 2 * self.target_radius:
             raise ValueError(f"arena_size {self.arena_size!r} is too small for the robot")
