@@ -14,6 +14,8 @@ The learner is ``ps+de+tr`` with the durable SQLite log. In one run it measures:
    2000 backups, then choose and send -- the robot waits meanwhile; same robot, log
    and agent settings, ``--short`` interactions;
 3. the same anytime loop with ``synchronous=FULL`` (an fsync per commit);
+   3b. anytime vs serial once more with the Dyna baseline (value-iteration sweeps,
+   which, unlike PS, rarely run out of work);
 4. the paper's run: ``--long`` interactions of anytime learning (time-scaled), with its
    total number of value updates; then ``--real`` more interactions at the *unscaled*
    0.4 s per action continuing from the same agent (resume), to measure how many
@@ -70,8 +72,9 @@ class Server:
             self.proc.wait()
 
 
-def _agent(seed: int) -> Any:
-    return qorl.make_agent("ps+de+tr", 189, 6, seed=seed, potential=potential_table())
+def _agent(seed: int, method: str = "ps+de+tr") -> Any:
+    potential = potential_table() if method.endswith("+tr") else None
+    return qorl.make_agent(method, 189, 6, seed=seed, potential=potential)
 
 
 def _stats(name: str, latencies: list[float], backups: list[int], util: list[float],
@@ -122,11 +125,11 @@ class _SwitchCounter:
 
 
 def run_anytime(address: str, log_dir: Path, n: int, seed: int, *, sync: str = "NORMAL",
-                resume: bool = False) -> tuple[dict[str, float], Any, list[StepMetrics]]:
+                resume: bool = False, method: str = "ps+de+tr") -> tuple[dict[str, float], Any, list[StepMetrics]]:
     robot = RemoteRobot(address, timeout=2.0)
     switches = _SwitchCounter(robot)
     log = ExperienceLog(log_dir, synchronous=sync)
-    agent, replayed, _ = resume_agent(log, lambda: _agent(seed), qorl.load_agent)
+    agent, replayed, _ = resume_agent(log, lambda: _agent(seed, method), qorl.load_agent)
     if resume and replayed:
         agent.plan(max_updates=2000 * replayed, deadline=time.perf_counter() + 5)
     metrics: list[StepMetrics] = []
@@ -138,7 +141,8 @@ def run_anytime(address: str, log_dir: Path, n: int, seed: int, *, sync: str = "
     wall = time.perf_counter() - t0
     robot.close()
     log.close()
-    row = _stats(f"anytime ({sync.lower()})", summary.latencies, summary.backups_per_action,
+    label = f"anytime ({sync.lower()})" if method == "ps+de+tr" else f"anytime {method}"
+    row = _stats(label, summary.latencies, summary.backups_per_action,
                  summary.utilisation, [m.action for m in metrics])
     row.update(wall=wall, updates=float(agent.updates), episodes=float(summary.episodes),
                targets=float(summary.targets))
@@ -163,11 +167,12 @@ def run_anytime(address: str, log_dir: Path, n: int, seed: int, *, sync: str = "
     return row, agent, metrics
 
 
-def run_serial(address: str, log_dir: Path, n: int, seed: int, budget: int = 2000) -> dict[str, float]:
+def run_serial(address: str, log_dir: Path, n: int, seed: int, budget: int = 2000,
+               method: str = "ps+de+tr") -> dict[str, float]:
     """The blocking baseline: observe, plan ``budget`` backups, then act; idle while moving."""
     robot = RemoteRobot(address, timeout=2.0)
     log = ExperienceLog(log_dir)
-    agent = _agent(seed)
+    agent = _agent(seed, method)
     latencies: list[float] = []
     backups: list[int] = []
     action_s: list[float] = []
@@ -196,7 +201,8 @@ def run_serial(address: str, log_dir: Path, n: int, seed: int, budget: int = 200
         state = None if result.terminated or result.truncated else result.obs
     robot.close()
     log.close()
-    return _stats(f"serial PS ({budget} blocking)", latencies, backups, [], action_s)
+    name = "PS" if method == "ps+de+tr" else method
+    return _stats(f"serial {name} ({budget} blocking)", latencies, backups, [], action_s)
 
 
 def main() -> None:
@@ -227,6 +233,12 @@ def main() -> None:
             print(f"  ratio backups/action anytime / serial: {anytime['backups'] / serial['backups']:.2f}; "
                   f"p99 latency serial / anytime: {serial['p99'] / anytime['p99']:.1f}x; "
                   f"p99 FULL / NORMAL: {full['p99'] / anytime['p99']:.1f}x")
+            print(f"\n3b. the same comparison for Dyna (value-iteration sweeps), {args.short} each:")
+            dyna_any, _, _ = run_anytime(server.address, root / "dyna-any", args.short, args.seed,
+                                         method="dyna")
+            dyna_ser = run_serial(server.address, root / "dyna-ser", args.short, args.seed, method="dyna")
+            print(f"  ratio backups/action anytime / serial: {dyna_any['backups'] / dyna_ser['backups']:.2f}; "
+                  f"p50 latency serial / anytime: {dyna_ser['p50'] / dyna_any['p50']:.1f}x")
             print(f"\n4. the paper's run: {args.long} interactions at {action_ms:.1f} ms/action:")
             long_dir = root / "long"
             longrun, agent, metrics = run_anytime(server.address, long_dir, args.long, args.seed)

@@ -56,7 +56,7 @@ def test_converges_to_naive_fixed_point(planner: type, case: tuple) -> None:
     p = planner(model, gamma, theta)
     p.plan()
     assert np.abs(p.q - q_star).max() <= bound(planner, gamma, theta)
-    assert p.plan() == 0 or planner is ValueIteration  # PS: queue empty -> nothing left
+    assert p.plan() == 0  # PS: queue empty; VI: converged -> nothing left to do
 
 
 @given(mdps(), st.integers(1, 7))

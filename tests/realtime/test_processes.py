@@ -136,8 +136,16 @@ def test_a_robot_restart_mid_run_is_survived(tmp_path: Path,
     before = _trace_tuples(_trace(first.trace))
     after = _trace_tuples(_trace(second.trace))
     assert len(after) > 0
-    # the log is what the first robot reported, then what the second one did
-    assert _as_trace(rows) == before + after
+    # the log is what the first robot reported, then what the second one did. The
+    # robot writes its trace line as it hands the reply to ZeroMQ, so if it was killed
+    # in between, its last traced step never reached the learner, which then voided it
+    # and used the step index for the second robot's first action.
+    logged = _as_trace(rows)
+    voided = {step for step, kind, _ in events if kind == "void"}
+    if logged[: len(before)] != before:
+        assert before[-1][0] in voided
+        before = before[:-1]
+    assert logged == before + after
     assert len({e.boot for e in rows}) == 2
     if any(kind == "void" for _, kind, _ in events):
         assert "starting a new episode" in err

@@ -130,3 +130,20 @@ def test_observation_range_needs_the_space_size() -> None:
     assert decode_reply(_obs(obs=500)).obs == 500  # type: ignore[union-attr]
     with pytest.raises(ProtocolError):
         decode_reply(_obs(obs=500), n_observations=189)
+
+
+def test_every_example_in_the_protocol_document_is_valid() -> None:
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text()
+    blocks = re.findall(r"```json\n(.*?)```", doc, flags=re.S)
+    kinds = []
+    for block in blocks:
+        frame = " ".join(block.split()).encode()
+        body = json.loads(frame)
+        message = (decode_request(frame) if body["type"] in ("hello", "reset", "act")
+                   else decode_reply(frame, n_observations=189))
+        kinds.append(message.type)
+        assert json.loads(encode(message)) == body  # nothing lost or added by a round trip
+    assert kinds == ["hello", "reset", "act", "welcome", "observation", "error"]

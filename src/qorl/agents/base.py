@@ -7,10 +7,13 @@ Algorithm 1:
     a = agent.act(s)                     # exploration policy; PS promotes (s, a)
     ... execute a on the robot / env ...
     agent.plan(deadline=...)             # anytime planning while the robot moves
-    agent.observe(s, a, r, s2, terminated)   # learn from the experience
+    agent.observe(s, a, r, s2, terminated)   # model update; PS promotes (s, a) again
     agent.plan(max_updates=budget)       # (simulation) the per-step planning budget
 
 Everything here is a *stateful shell*; numeric work happens in numba kernels.
+Promoting (s, a) again after the model update is the one change to the paper's
+ordering: it makes the new experience the first thing the next ``plan`` backs up
+(see :class:`qorl.agents.model_based.ModelBasedAgent`).
 """
 
 from __future__ import annotations

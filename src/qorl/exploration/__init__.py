@@ -1,1 +1,1 @@
-"""qorl.exploration."""
+"""qorl.exploration: action selection (Boltzmann, directed exploration, epsilon-greedy)."""

@@ -1,1 +1,1 @@
-"""qorl.model."""
+"""qorl.model: the learned world model (:class:`~qorl.model.tabular.TabularModel`)."""

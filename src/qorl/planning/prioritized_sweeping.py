@@ -95,8 +95,14 @@ class PrioritizedSweeping:
         self._sa_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
         self._size = np.zeros(1, dtype=np.int64)
         self._updates = 0
-        for sa in model.observed[: model.n_observed]:
-            k.promote(self._heap_sa, self._heap_key, self._pos, self._sa_key, self._size, int(sa), np.inf, False)
+        # queue every pair already observed, in first-seen order (equal keys form a heap)
+        observed = model.observed[: model.n_observed]
+        n_obs = observed.shape[0]
+        self._heap_sa[:n_obs] = observed
+        self._heap_key[:n_obs] = np.inf
+        self._pos[observed] = np.arange(n_obs, dtype=np.int32)
+        self._sa_key[observed] = np.inf
+        self._size[0] = n_obs
 
     # ------------------------------------------------------------------ state
     @property

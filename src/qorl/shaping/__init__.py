@@ -1,1 +1,1 @@
-"""qorl.shaping."""
+"""qorl.shaping: the potential-based transformed reward (in agents, or as a Gymnasium wrapper)."""
