@@ -171,6 +171,7 @@ def run_serial(address: str, log_dir: Path, n: int, seed: int, budget: int = 200
                method: str = "ps+de+tr") -> dict[str, float]:
     """The blocking baseline: observe, plan ``budget`` backups, then act; idle while moving."""
     robot = RemoteRobot(address, timeout=2.0)
+    switches = _SwitchCounter(robot)
     log = ExperienceLog(log_dir)
     agent = _agent(seed, method)
     latencies: list[float] = []
@@ -202,7 +203,10 @@ def run_serial(address: str, log_dir: Path, n: int, seed: int, budget: int = 200
     robot.close()
     log.close()
     name = "PS" if method == "ps+de+tr" else method
-    return _stats(f"serial {name} ({budget} blocking)", latencies, backups, [], action_s)
+    row = _stats(f"serial {name} ({budget} blocking)", latencies, backups, [], action_s)
+    flags = np.asarray(list(switches.preempted.values()))
+    print(f"  {'':<26} OS preempted the learner during {flags.mean():.1%} of decisions", flush=True)
+    return row
 
 
 def main() -> None:
@@ -239,6 +243,8 @@ def main() -> None:
             dyna_ser = run_serial(server.address, root / "dyna-ser", args.short, args.seed, method="dyna")
             print(f"  ratio backups/action anytime / serial: {dyna_any['backups'] / dyna_ser['backups']:.2f}; "
                   f"p50 latency serial / anytime: {dyna_ser['p50'] / dyna_any['p50']:.1f}x")
+            if args.long <= 0:
+                return
             print(f"\n4. the paper's run: {args.long} interactions at {action_ms:.1f} ms/action:")
             long_dir = root / "long"
             longrun, agent, metrics = run_anytime(server.address, long_dir, args.long, args.seed)

@@ -15,6 +15,7 @@ from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
 from qorl.agents.registry import DEFAULT_TAU, METHODS, make_agent
+from qorl.planning.prioritized_sweeping import PrioritizedSweeping
 from qorl.training import evaluate_greedy, train
 
 #: FrozenLake 4x4: Phi = 6 - Manhattan distance to the goal (15).
@@ -142,14 +143,14 @@ def test_model_based_learn_cliff_walking(method: str) -> None:
     assert result.terminated and result.actions == 13 and result.total_reward == -13.0
 
 
-def run_steps(agent: Agent, env: gym.Env, n: int, state: int) -> tuple[list[int], int]:
+def run_steps(agent: Agent, env: gym.Env, n: int, state: int, budget: int = 2000) -> tuple[list[int], int]:
     """Drive ``agent`` for ``n`` steps from ``state`` (env already reset); return actions, last state."""
     actions = []
     for _ in range(n):
         a = agent.act(state)
         s2, r, term, trunc, _ = env.step(a)
         agent.observe(state, a, float(r), int(s2), bool(term))
-        agent.plan(max_updates=2000)
+        agent.plan(max_updates=budget)
         actions.append(a)
         state = int(s2) if not (term or trunc) else int(env.reset()[0])
     return actions, state
@@ -193,6 +194,45 @@ def test_save_load_continues_identically(method: str, tmp_path: Path) -> None:
     assert loaded.updates == agent.updates and loaded.steps == agent.steps
 
 
+def _full_state(agent: Agent) -> dict[str, np.ndarray]:
+    """Every array the agent saves, plus its RNG state, for exact comparisons."""
+    arrays = dict(agent._arrays())  # type: ignore[attr-defined]
+    arrays["rng"] = np.array(str(agent.rng.bit_generator.state))  # type: ignore[attr-defined]
+    return arrays
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_save_load_mid_queue_continues_identically(method: str, tmp_path: Path) -> None:
+    """Saved with planning unfinished (PS: a non-empty queue; VI: mid-sweep) and with
+    directed-exploration counters in use; the loaded agent matches the original in
+    every saved array after each of 150 further steps of 3 backups each."""
+    env = gym.make("CliffWalking-v1", is_slippery=True, max_episode_steps=100)  # -1 per step
+    phi = np.array([-(abs(11 - s % 12) + abs(3 - s // 12)) / 4.0 for s in range(48)])
+    agent = agent_for(method, 48, 4, seed=21, phi=phi)
+    _, state = run_steps(agent, env, 200, int(env.reset(seed=2)[0]), budget=3)
+    if isinstance(agent, ModelBasedAgent):
+        if isinstance(agent.planner, PrioritizedSweeping):
+            assert agent.planner.queue_length > 0  # saved mid-queue
+        else:
+            assert 0 < agent.planner._pos < agent.model.n_observed  # saved mid-sweep
+        if agent.exploration_name == "directed":
+            assert agent.explorer.step == 200 and agent.explorer.counts.sum() == 200  # type: ignore[union-attr]
+    path = tmp_path / "mid.qorl"
+    agent.save(path)
+    loaded = qorl.load_agent(path)
+    env_copy = copy.deepcopy(env)
+    for _ in range(150):
+        before = _full_state(agent)
+        assert before.keys() == _full_state(loaded).keys()
+        for key, value in _full_state(loaded).items():
+            np.testing.assert_array_equal(value, before[key], err_msg=key)
+        a1, state1 = run_steps(agent, env, 1, state, budget=3)
+        a2, state2 = run_steps(loaded, env_copy, 1, state, budget=3)
+        assert a1 == a2 and state1 == state2
+        state = state1
+    assert (loaded.steps, loaded.updates) == (agent.steps, agent.updates)
+
+
 def test_load_rejects_corrupt_and_foreign_files(tmp_path: Path) -> None:
     junk = tmp_path / "junk.qorl"
     junk.write_bytes(b"\x00garbage" * 10)
@@ -221,6 +261,63 @@ def test_load_rejects_corrupt_and_foreign_files(tmp_path: Path) -> None:
         np.savez(f, **arrays)
     with pytest.raises(ValueError, match="version 99"):
         qorl.load_agent(bad)
+
+
+def _self_loop(edges: np.ndarray) -> np.ndarray:
+    out = edges.copy()
+    out[0, 4] = 0  # column SUCC: record 0 is its own successor (a cycle)
+    return out
+
+
+def _stale_probability(p: np.ndarray) -> np.ndarray:
+    out = p.copy()
+    out[0] *= 0.5
+    return out
+
+
+CORRUPTIONS: list[tuple[str, object]] = [
+    ("model.sa_count", lambda v: v - 2),  # negative counts
+    ("model.edge_reward_sum", lambda v: np.where(np.arange(v.size) == 0, np.nan, v)),
+    ("model.sa_reward_sum", lambda v: v + np.inf),
+    ("model.edges", _self_loop),  # would hang the planner's kernels
+    ("model.pred_prob", _stale_probability),
+    ("model.observed", lambda v: v[::-1][:-1]),  # one observed pair missing
+    ("model.version", lambda v: v * 0 - 1),
+    ("planner.updates", lambda v: v * 0 - 3),
+    ("planner.heap_key", lambda v: v[::-1] * 0 - 1.0),
+    ("explorer.step", lambda v: v * 0 - 1),
+    ("explorer.counts", lambda v: v * 0),  # counts that contradict last_tried
+    ("counters", lambda v: v * 0 - 1),
+    ("potential", None),  # dropped: the loaded agent would silently learn unshaped
+]
+
+
+@pytest.mark.parametrize(("key", "mutate"), CORRUPTIONS, ids=[c[0] for c in CORRUPTIONS])
+def test_load_rejects_damaged_arrays(key: str, mutate: object, tmp_path: Path) -> None:
+    """A file whose zip checksums are fine but whose arrays contradict each other."""
+    agent = make_agent("ps+de+tr", 30, 3, seed=0, potential=np.arange(30.0))
+    rng = np.random.default_rng(0)
+    for _ in range(300):  # a random stream of experiences: ~300 distinct records
+        s = int(rng.integers(30))
+        agent.observe(s, agent.act(s), float(rng.normal()), int(rng.integers(30)), bool(rng.random() < 0.1))
+        agent.plan(max_updates=3)
+    assert isinstance(agent, ModelBasedAgent) and agent.planner.queue_length > 0  # type: ignore[union-attr]
+    assert int(agent.model._sizes[2]) > 0  # a CSR predecessor snapshot exists
+    good = tmp_path / "good.qorl"
+    agent.save(good)
+    with np.load(good) as data:
+        arrays = {k: data[k] for k in data.files}
+    assert key in arrays
+    if mutate is None:
+        del arrays[key]
+    else:
+        arrays[key] = mutate(arrays[key])  # type: ignore[operator]
+    bad = tmp_path / "damaged.qorl"
+    with open(bad, "wb") as f:
+        np.savez(f, **arrays)
+    with pytest.raises(ValueError, match="damaged.qorl"):
+        qorl.load_agent(bad)
+    np.testing.assert_array_equal(qorl.load_agent(good).q, agent.q)
 
 
 @pytest.mark.parametrize("method", METHODS)

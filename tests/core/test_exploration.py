@@ -28,6 +28,15 @@ def test_boltzmann_is_stable_for_any_scale_and_tau() -> None:
     np.testing.assert_allclose(p, [0.5, 0.5, 0.0])
     np.testing.assert_allclose(boltzmann_probabilities(np.array([5.0, -7.0]), np.inf), [0.5, 0.5])
     assert np.isfinite(boltzmann_probabilities(np.array([1e308, -1e308]), 1e-3)).all()
+    # Q - max Q overflows to -inf here; the true gap over tau is still used
+    extremes = np.array([1e308, -1e308])
+    np.testing.assert_allclose(boltzmann_probabilities(extremes, 1e-3), [1.0, 0.0])
+    np.testing.assert_allclose(boltzmann_probabilities(extremes, 1e308), [1 / (1 + math.exp(-2.0)),
+                                                                         math.exp(-2.0) / (1 + math.exp(-2.0))])
+    np.testing.assert_allclose(boltzmann_probabilities(extremes, np.inf), [0.5, 0.5])
+    rng = np.random.default_rng(0)
+    picks = [BoltzmannExploration(np.inf).select(extremes, 0, rng) for _ in range(400)]
+    assert 150 < sum(picks) < 250  # uniform, not stuck on one action
 
 
 @pytest.mark.parametrize("tau", [0.0, -1.0, float("nan"), "1"])

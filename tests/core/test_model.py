@@ -135,3 +135,72 @@ def test_predecessor_index_across_snapshot_rebuilds() -> None:
                 np.testing.assert_allclose(p, [counts[x, y, target] / n[x, y] for x, y in expect])
     assert rebuilt  # the snapshot was built at least once
     assert 0 < int(m._sizes[3]) < m.n_transitions  # and some records are recent again
+
+
+@pytest.mark.parametrize(
+    ("column", "bad", "message"),
+    [
+        (0, 7, r"state must be in \[0, 5\), got state\[2\] = 7"),
+        (1, -1, r"action must be in \[0, 2\), got action\[2\] = -1"),
+        (2, np.inf, r"reward must be finite, got reward\[2\] = inf"),
+        (2, np.nan, r"reward must be finite, got reward\[2\] = nan"),
+        (3, 5, r"next_state must be in \[0, 5\), got next_state\[2\] = 5"),
+    ],
+)
+def test_batch_with_one_bad_element_in_the_middle_leaves_the_model_unchanged(
+        column: int, bad: float, message: str) -> None:
+    m = TabularModel(5, 2)
+    m.update_batch([0, 1, 2, 3], [0, 1, 0, 1], [0.5, -1.0, 2.0, 0.0], [1, 2, 3, 4],
+                   [False, False, True, False])
+    before = m.state_dict()
+    columns: list[list] = [[0, 1, 2, 3, 4], [1, 1, 0, 0, 1], [1.0, 1.0, 1.0, 1.0, 1.0],
+                           [4, 3, 2, 1, 0], [False, False, False, True, False]]
+    columns[column][2] = bad  # the middle element of five; the others are valid
+    arrays = [np.array(c) for c in columns]
+    with pytest.raises(ValueError, match=message):
+        m.update_batch(*arrays)
+    after = m.state_dict()
+    assert before.keys() == after.keys()
+    for key in before:
+        np.testing.assert_array_equal(before[key], after[key], err_msg=key)
+    assert m.version == 4 and m.n_experiences == 4
+    # the same batch with the bad element fixed goes in whole
+    arrays[column][2] = columns[column][1] if column != 2 else 1.0
+    m.update_batch(*arrays)
+    assert m.version == 9 and m.n_experiences == 9
+
+
+def test_batch_rejects_non_bool_terminal_and_non_integer_indices_unchanged() -> None:
+    m = TabularModel(3, 2)
+    m.update(0, 0, 1.0, 1, False)
+    before = m.state_dict()
+    with pytest.raises(ValueError, match="terminal must be a bool array, got dtype int64"):
+        m.update_batch([0, 1, 2], [0, 0, 0], [0.0, 0.0, 0.0], [1, 1, 1], np.array([0, 1, 0]))
+    with pytest.raises(ValueError, match="state must be an integer array, got dtype float64"):
+        m.update_batch([0, 1.5, 2], [0, 0, 0], [0.0, 0.0, 0.0], [1, 1, 1], [False] * 3)
+    with pytest.raises(ValueError, match=r"reward must be an array of real numbers, got dtype <U1"):
+        m.update_batch([0, 1, 2], [0, 0, 0], ["a", "b", "c"], [1, 1, 1], [False] * 3)
+    for key, value in m.state_dict().items():
+        np.testing.assert_array_equal(before[key], value, err_msg=key)
+
+
+def test_memory_grows_with_distinct_transitions_only() -> None:
+    """Repeating known transitions costs no memory; each new one costs one record
+    (48 bytes of capacity, doubled when full), independent of n_states."""
+    rng = np.random.default_rng(2)
+    for n_states in (100, 10_000):
+        m = TabularModel(n_states, 4)
+        base = m.nbytes
+        assert base == 64 * 48 + n_states * 4 * 24 + n_states * 12 + 8 + 32  # 64 records + per-pair + per-state
+        s = rng.integers(0, n_states, 1000)
+        a = rng.integers(0, 4, 1000)
+        s2 = rng.integers(0, n_states, 1000)
+        m.update_batch(s, a, np.zeros(1000), s2, np.zeros(1000, dtype=bool))
+        grown = m.nbytes
+        n_records = m.n_transitions
+        capacity = m.edges.shape[0]
+        assert n_records >= 990 and capacity < 2 * n_records  # doubling: < 2x the records
+        assert grown - base == (capacity - 64) * 48
+        for _ in range(3):  # the same 1000 experiences again: new counts, no new records
+            m.update_batch(s, a, np.ones(1000), s2, np.zeros(1000, dtype=bool))
+        assert m.nbytes == grown and m.n_transitions == n_records

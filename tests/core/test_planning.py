@@ -258,3 +258,32 @@ def test_ps_on_a_larger_model_with_index_rebuilds(interleaved: bool) -> None:
     assert int(model._sizes[2]) > 0
     q_star = naive_value_iteration(*dense_model(n_states, n_actions, exps), gamma)
     assert np.abs(ps.q - q_star).max() <= bound(PrioritizedSweeping, gamma, theta)
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_deadline_stops_a_plan_that_would_never_end_and_resumes_exactly(planner: type) -> None:
+    """gamma = 1 on a rewarding 2-cycle: values grow forever, so only the deadline stops
+    ``plan``. Each call stops after a whole backup; the backups done by the deadline-bound
+    calls equal, bit for bit, the same number done in one budgeted call; with both a
+    budget and a deadline, the budget binds first when it is smaller."""
+    def cycle() -> TabularModel:
+        m = TabularModel(2, 2)
+        m.update(0, 0, 1.0, 1, False)
+        m.update(1, 0, 1.0, 0, False)
+        m.update(1, 1, 0.5, 1, False)
+        return m
+
+    p = planner(cycle(), gamma=1.0, theta=0.0)
+    counts = [p.plan(deadline=time.perf_counter() + 0.005) for _ in range(3)]
+    assert all(c > 0 for c in counts) and p.updates == sum(counts)
+    if planner is PrioritizedSweeping:
+        assert p.queue_length > 0  # stopped by the clock, not by an empty queue
+    else:
+        assert not p.converged
+    ref = planner(cycle(), gamma=1.0, theta=0.0)
+    assert ref.plan(max_updates=sum(counts)) == sum(counts)
+    np.testing.assert_array_equal(p.q, ref.q)
+    assert p.plan(max_updates=7, deadline=time.perf_counter() + 3600.0) == 7
+    assert ref.plan(max_updates=7) == 7
+    np.testing.assert_array_equal(p.q, ref.q)
+    assert p.q[0, 0] > 10.0  # it really kept going (V grows by about 1 per cycle)

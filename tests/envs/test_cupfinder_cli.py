@@ -47,3 +47,15 @@ def test_watch_writes_a_gif(tmp_path: Path) -> None:
 def test_watch_rejects_unknown_method() -> None:
     result = qorl("watch", "--method", "sarsa", "--interactions", "5", "--display", "gif")
     assert result.returncode == 2 and "method" in result.stderr
+
+
+def test_watch_rejects_a_gif_it_could_not_write_before_training(tmp_path: Path) -> None:
+    result = qorl("watch", "--interactions", "3", "--every", "4", "--display", "gif",
+                  "--output", str(tmp_path / "w.gif"))
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.strip() == ("qorl watch: error: --interactions 3 is below --every 4: "
+                                     "the GIF would have no frames")
+    missing = tmp_path / "no" / "such" / "dir" / "w.gif"
+    result = qorl("watch", "--interactions", "30", "--display", "gif", "--output", str(missing))
+    assert result.returncode == 2 and result.stdout == ""
+    assert f"directory {str(missing.parent)!r} does not exist" in result.stderr

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env, env_render_passive_checker
 
 import qorl  # noqa: F401  (registers the env)
-from qorl.envs.cupfinder import CupFinderEnv, CupFinderParams, decode, encode
+from qorl.envs.cupfinder import CupFinderEnv, CupFinderParams, Layout, decode, encode
 from qorl.envs.cupfinder.observation import NOT_SEEN, SONAR_BUMP, SONAR_FAR, SONAR_NEAR
 
 from ._scenes import EXACT, cup_position_for_cell, layout, percept
@@ -154,7 +155,7 @@ def test_all_189_observations_are_reachable_in_principle() -> None:
     assert produced == set(range(189))
 
 
-def test_a_long_random_run_visits_most_observations() -> None:
+def test_a_long_random_run_visits_most_observations(record_property: Callable[[str, object], None]) -> None:
     env = CupFinderEnv()
     rng = np.random.default_rng(0)
     obs, _ = env.reset(seed=0)
@@ -174,7 +175,8 @@ def test_a_long_random_run_visits_most_observations() -> None:
             visited.add(obs)
             k = 0
     # measured: 174 distinct observations in these 100k steps (184 in 200k: bench/env.py)
-    assert len(visited) >= 165
+    record_property("visited_observations", len(visited))  # reported in the JUnit XML
+    assert len(visited) >= 165, f"a random run of 100,000 steps visited only {len(visited)} of 189"
     # a "far" front reading rarely precedes a bump (prototype: 9 % with a +-30 deg cone)
     assert forward_from_far_bumped / forward_from_far < 0.12
 
@@ -199,3 +201,20 @@ def test_human_render_in_a_dummy_window(monkeypatch: pytest.MonkeyPatch) -> None
     assert window._screen.get_size() == (800, 480)
     env.close()
     assert env.unwrapped._renderer is None  # type: ignore[attr-defined]
+
+
+def test_a_malformed_hand_built_layout_is_rejected() -> None:
+    env = CupFinderEnv()
+    good = layout([(1.4, 1.7, 1.7, 2.0)], (2.0, 1.4), (1.0, 1.5, 0.0))
+    env.reset(seed=0, options={"layout": good})
+    bad = [
+        (Layout(good.obstacles, np.array([2.0]), good.start), r"target must be a finite array of shape \(2,\)"),
+        (Layout(good.obstacles, good.target, np.array([1.0, np.nan, 0.0])), "start must be a finite array"),
+        (Layout(np.zeros((1, 3)), good.target, good.start), r"obstacles must be a finite array of shape \(n, 4\)"),
+        (Layout(np.array([[1.7, 1.7, 1.4, 2.0]]), good.target, good.start), "xmin < xmax"),
+    ]
+    for scene, message in bad:
+        with pytest.raises(ValueError, match=message):
+            env.reset(seed=0, options={"layout": scene})
+    with pytest.raises(ValueError, match="must be a Layout, got dict"):
+        env.reset(options={"layout": {"target": (1, 1)}})

@@ -156,9 +156,9 @@ class ModelBasedAgent(Agent):
         self.planner.model = self.model
         self.planner.load_state_dict(part("planner."))
         self.explorer.load_state_dict(part("explorer."))
-        counters = arrays["counters"].reshape(-1)
-        if counters.shape != (1,):
-            raise ValueError("agent counters have the wrong shape")
+        counters = arrays["counters"]
+        if counters.shape != (1,) or counters[0] < 0:
+            raise ValueError(f"agent counters must be one step count >= 0, got {counters!r}")
         self._steps = int(counters[0])
 
     def __repr__(self) -> str:

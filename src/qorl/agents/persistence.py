@@ -47,6 +47,7 @@ def save_agent(agent: Agent, path: str | Path) -> None:
         "n_actions": agent.n_actions,
         "config": agent._config(),
         "rng": agent.rng.bit_generator.state,
+        "potential": agent.shaping is not None,
     }
     arrays = agent._arrays()
     arrays["header"] = np.array(json.dumps(header))
@@ -93,6 +94,10 @@ def load_agent(path: str | Path) -> Agent:
     try:
         config = dict(header["config"])
         potential = arrays.get("potential")
+        shaped = header.get("potential", potential is not None)  # absent from early files
+        if shaped != (potential is not None):
+            raise ValueError(f"the header says potential={shaped!r} but the file "
+                             f"{'lacks' if shaped else 'holds'} the potential array")
         agent = cls(int(header["n_states"]), int(header["n_actions"]), potential=potential, seed=0,
                     **config)
         agent._restore(arrays)

@@ -130,8 +130,8 @@ class QLearningAgent(Agent):
 
     def _restore(self, arrays: dict[str, np.ndarray]) -> None:
         q = arrays["q"]
-        counters = arrays["counters"].reshape(-1)
-        if q.shape != self._q.shape or not np.isfinite(q).all() or counters.shape != (2,):
+        counters = arrays["counters"]
+        if q.shape != self._q.shape or not np.isfinite(q).all() or counters.shape != (2,) or (counters < 0).any():
             raise ValueError("Q-learning state has the wrong shapes or non-finite values")
         self._q[:] = q
         self._updates, self._steps = int(counters[0]), int(counters[1])

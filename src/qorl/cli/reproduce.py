@@ -72,11 +72,13 @@ def parse_methods(text: str | None) -> list[str] | None:
 
 def add_common_options(parser: argparse.ArgumentParser, *, runs: int, out: str) -> None:
     """Options shared by `reproduce` and `sweep` (numbers are validated in ``run``)."""
+    from qorl.experiments.config import DEFAULT_INTERACTIONS
+
     parser.add_argument("--runs", default=str(runs), help=f"runs per method (default {runs})")
     parser.add_argument(
         "--interactions",
         default=None,
-        help="real interactions per run (default: qorl.experiments.config.DEFAULT_INTERACTIONS)",
+        help=f"real interactions per run (default {DEFAULT_INTERACTIONS})",
     )
     parser.add_argument(
         "--methods",

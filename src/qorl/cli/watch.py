@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 from typing import Any
 
 from qorl.cli import CliError
@@ -67,6 +68,13 @@ def run(args: argparse.Namespace) -> int:
         display = "window" if _pygame_window_available() else "gif"
     elif display == "window" and not _pygame_window_available():
         raise CliError("--display window needs pygame and a display (pip install pygame)")
+    if display == "gif":  # fail before training, not after it
+        if args.interactions < args.every:
+            raise CliError(f"--interactions {args.interactions} is below --every {args.every}: "
+                           f"the GIF would have no frames")
+        folder = Path(args.output).resolve().parent
+        if not folder.is_dir():
+            raise CliError(f"--output {args.output!r}: directory {str(folder)!r} does not exist")
     extra: dict[str, Any] = {"potential": potential_table()} if method == "ps+de+tr" else {}
     agent = make_agent(method, N_STATES, N_ACTIONS, seed=args.seed, **extra)
     env = gym.make("qorl/CupFinder-v0", render_mode="human" if display == "window" else "rgb_array")
@@ -89,8 +97,6 @@ def run(args: argparse.Namespace) -> int:
     finally:
         env.close()
     if display == "gif":
-        if not frames:
-            raise CliError("no frames captured (fewer interactions than --every)")
         from PIL import Image
 
         images = [Image.fromarray(frame) for frame in frames]

@@ -33,11 +33,13 @@ layout has negligible probability (continuous random positions).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -233,8 +235,10 @@ class ExperimentConfig:
 
     def run_fingerprint(self, method: str) -> str:
         """Hash of every setting that affects run results of ``method`` (not ``runs``,
-        not the other methods): a finished run is reused on resume only if it matches."""
+        not the other methods) and of the simulation code (:func:`code_fingerprint`):
+        a finished run is reused on resume only if it matches."""
         data = self.to_dict()
+        data["code"] = code_fingerprint()
         data.pop("runs")
         data["methods"] = [self.method(method).to_dict()]
         for key in ("criterion_window", "criterion_factor", "heldout_factor", "heldout_success"):
@@ -272,6 +276,38 @@ class ExperimentConfig:
     def replace(self, **changes: Any) -> ExperimentConfig:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+
+#: The parts of qorl whose source determines a run's numbers (paths under ``qorl/``).
+_SIMULATION_CODE: tuple[str, ...] = (
+    "agents",
+    "model",
+    "planning",
+    "exploration",
+    "shaping",
+    "envs",
+    "training.py",
+    "_types.py",
+    "experiments/config.py",
+    "experiments/runner.py",
+)
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """Hash of the source of the simulation code (agents, model, planners,
+    exploration, shaping, environments, the training loop, the runner), so that runs
+    made by other code are never resumed as if they were current."""
+    root = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for part in _SIMULATION_CODE:
+        path = root / part
+        files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
+        for file in files:
+            if file.is_file():
+                digest.update(str(file.relative_to(root)).encode("utf-8"))
+                digest.update(file.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def select_methods(names: Sequence[str] | None) -> tuple[MethodSpec, ...]:

@@ -8,6 +8,19 @@ import numba
 import numpy as np
 
 
+@numba.njit(cache=True, inline="always")
+def scaled_gap(value: float, m: float, tau: float) -> float:
+    """(value - m) / tau for value <= m, also when value - m overflows to -inf.
+
+    Then value and m are huge with opposite signs, and value / tau - m / tau is exact
+    enough and never NaN (tau = inf gives 0: the uniform distribution).
+    """
+    d = value - m
+    if d > -math.inf:
+        return d / tau
+    return value / tau - m / tau
+
+
 @numba.njit(cache=True)
 def boltzmann_into(values: np.ndarray, tau: float, out: np.ndarray) -> None:
     """out[a] = exp((values[a] - max) / tau) / sum: the max is subtracted first, so the
@@ -18,7 +31,7 @@ def boltzmann_into(values: np.ndarray, tau: float, out: np.ndarray) -> None:
             m = values[i]
     total = 0.0
     for i in range(values.shape[0]):
-        w = math.exp((values[i] - m) / tau)
+        w = math.exp(scaled_gap(values[i], m, tau))
         out[i] = w
         total += w
     for i in range(values.shape[0]):
@@ -34,12 +47,12 @@ def boltzmann_sample(values: np.ndarray, tau: float, u: float) -> int:
             m = values[i]
     total = 0.0
     for i in range(values.shape[0]):
-        total += math.exp((values[i] - m) / tau)
+        total += math.exp(scaled_gap(values[i], m, tau))
     target = u * total
     acc = 0.0
     last = 0
     for i in range(values.shape[0]):
-        w = math.exp((values[i] - m) / tau)
+        w = math.exp(scaled_gap(values[i], m, tau))
         if w > 0.0:
             last = i
             acc += w

@@ -113,7 +113,8 @@ class DirectedExploration:
         shape = (self.n_states, self.n_actions)
         if counts.shape != shape or last.shape != shape or step.shape != (1,):
             raise ValueError("exploration state has the wrong shapes")
-        if (counts < 0).any() or (last < -1).any() or (last >= step[0]).any():
+        if step[0] < 0 or (counts < 0).any() or (last < -1).any() or (last >= step[0]).any() \
+                or ((counts == 0) != (last == -1)).any():
             raise ValueError("exploration state is inconsistent")
         self.counts[:] = counts
         self.last_tried[:] = last

@@ -93,12 +93,16 @@ def add_experiences(
     next_states: np.ndarray,
     terminals: np.ndarray,
     n_actions: int,
-) -> None:
-    """Add experiences to the counts, in order; ``sizes`` is updated.
+    start: int,
+) -> int:
+    """Add experiences ``start, start + 1, ...`` to the counts, in order; ``sizes`` is updated.
 
-    The caller guarantees capacity for ``len(states)`` new edge rows.
+    Stops before the first experience that needs a new edge row when the edge arrays
+    are full, and returns its index (``len(states)`` when all were added): the caller
+    grows the arrays and calls again from there, so capacity follows the number of
+    distinct records, never the batch size.
     """
-    for i in range(states.shape[0]):
+    for i in range(start, states.shape[0]):
         sa = states[i] * n_actions + actions[i]
         s2 = next_states[i]
         t = 1 if terminals[i] else 0
@@ -108,6 +112,8 @@ def add_experiences(
                 break
             e = edges[e, SUCC]
         if e < 0:
+            if sizes[N_EDGES] >= edges.shape[0]:
+                return i
             e = sizes[N_EDGES]
             sizes[N_EDGES] += 1
             edges[e, NEXT] = s2
@@ -141,3 +147,70 @@ def add_experiences(
             f = edges[f, SUCC]
         if sizes[N_RECENT] > 64 and sizes[N_RECENT] > sizes[N_SNAPSHOT] // 8:
             rebuild_predecessors(edges, sa_count, pred_head, pred_ptr, pred_sa, pred_prob, edge_slot, sizes)
+    return states.shape[0]
+
+
+@numba.njit(cache=True)
+def check_structure(
+    edges: np.ndarray, succ_head: np.ndarray, pred_head: np.ndarray, sa_count: np.ndarray,
+    pred_ptr: np.ndarray, pred_sa: np.ndarray, pred_prob: np.ndarray, edge_slot: np.ndarray,
+    sizes: np.ndarray,
+) -> int:
+    """0 if the linked lists and the predecessor index of a loaded model are consistent.
+
+    Otherwise a positive code saying what is wrong. The caller has checked shapes and
+    that every index lies in range; this walks every list (each record visited once,
+    so a corrupt cycle cannot hang it) and checks what the other kernels rely on:
+    each record lies in its own pair's successor list, the counts add up to n(s, a),
+    each non-terminal record is either in the CSR snapshot (with its current
+    probability) or in the recent list of its next state, and terminal records in
+    neither.
+    """
+    n_edges = sizes[N_EDGES]
+    n_snapshot = sizes[N_SNAPSHOT]
+    seen = np.zeros(n_edges, dtype=np.uint8)  # 1: in a successor list, 2: also a recent predecessor
+    for sa in range(succ_head.shape[0]):
+        total = 0
+        e = succ_head[sa]
+        while e >= 0:
+            if seen[e] != 0 or edges[e, SA] != sa:
+                return 1  # a record in two lists, a cycle, or in a foreign pair's list
+            seen[e] = 1
+            total += edges[e, COUNT]
+            e = edges[e, SUCC]
+        if total != sa_count[sa]:
+            return 2  # the record counts do not add up to n(s, a)
+    for e in range(n_edges):
+        if seen[e] == 0:
+            return 3  # a record in no successor list
+        if edges[e, TERM] != 0 and edges[e, TERM] != 1:
+            return 4
+    recent = 0
+    for s in range(pred_head.shape[0]):
+        e = pred_head[s]
+        while e >= 0:
+            if seen[e] != 1 or edges[e, NEXT] != s or edges[e, TERM] != 0 or edge_slot[e] >= 0:
+                return 5  # a bad or repeated recent predecessor record
+            seen[e] = 2
+            recent += 1
+            e = edges[e, PRED]
+    if recent != sizes[N_RECENT]:
+        return 6
+    covered = np.zeros(n_snapshot, dtype=np.uint8)
+    for e in range(n_edges):
+        j = edge_slot[e]
+        if edges[e, TERM] == 1 or seen[e] == 2:
+            if j != -1:
+                return 7  # a terminal or recent record with a snapshot slot
+            continue
+        s2 = edges[e, NEXT]
+        sa = edges[e, SA]
+        if j < pred_ptr[s2] or j >= pred_ptr[s2 + 1] or covered[j] != 0 or pred_sa[j] != sa:
+            return 8  # a snapshot record in the wrong slot
+        if pred_prob[j] != edges[e, COUNT] / sa_count[sa]:
+            return 9  # a stale snapshot probability
+        covered[j] = 1
+    for j in range(n_snapshot):
+        if covered[j] == 0:
+            return 10  # a snapshot slot of no record
+    return 0

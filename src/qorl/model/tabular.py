@@ -167,16 +167,25 @@ class TabularModel:
         r = check_reward(r)
         if not isinstance(terminal, (bool, np.bool_)):
             raise ValueError(f"terminal must be a bool, got {terminal!r}")
-        self._reserve(1)
-        k.add_experiences(
-            self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
-            self.sa_count, self.sa_reward_sum, self.observed, self.pred_ptr, self.pred_sa,
-            self.pred_prob, self.edge_slot, self._sizes,
-            np.array([s], dtype=np.int64), np.array([a], dtype=np.int64),
-            np.array([r], dtype=np.float64), np.array([s_next], dtype=np.int64),
-            np.array([bool(terminal)]), self.n_actions,
-        )
+        self._add(np.array([s], dtype=np.int64), np.array([a], dtype=np.int64),
+                  np.array([r], dtype=np.float64), np.array([s_next], dtype=np.int64),
+                  np.array([bool(terminal)]))
         self.version += 1
+
+    def _add(self, states: IntArray, actions: IntArray, rewards: FloatArray, nexts: IntArray,
+             terminals: BoolArray) -> None:
+        """Hand validated experiences to the kernel, growing the edge arrays when it asks."""
+        i = 0
+        while True:
+            i = k.add_experiences(
+                self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
+                self.sa_count, self.sa_reward_sum, self.observed, self.pred_ptr, self.pred_sa,
+                self.pred_prob, self.edge_slot, self._sizes,
+                states, actions, rewards, nexts, terminals, self.n_actions, i,
+            )
+            if i >= states.shape[0]:
+                return
+            self._reserve(1)  # full: double the capacity and continue where it stopped
 
     def update_batch(self, s: Any, a: Any, r: Any, s_next: Any, terminal: Any) -> None:
         """Add many experiences at once (1-D arrays of equal length), in order.
@@ -207,13 +216,7 @@ class TabularModel:
             raise ValueError(f"terminal must be a bool array, got dtype {arrays[4].dtype}")
         if n == 0:
             return
-        self._reserve(n)
-        k.add_experiences(
-            self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
-            self.sa_count, self.sa_reward_sum, self.observed, self.pred_ptr, self.pred_sa,
-            self.pred_prob, self.edge_slot, self._sizes,
-            states, actions, rewards, nexts, arrays[4].astype(np.bool_), self.n_actions,
-        )
+        self._add(states, actions, rewards, nexts, arrays[4].astype(np.bool_))
         self.version += n
 
     @staticmethod
@@ -337,10 +340,34 @@ class TabularModel:
                 ok = bool(ptr[0] == 0 and ptr[-1] == n_snap and (np.diff(ptr) >= 0).all()
                           and ((state["edge_slot"] >= -1) & (state["edge_slot"] < n_snap)).all()
                           and ((state["pred_sa"] >= 0) & (state["pred_sa"] < n_sa)).all())
-        except (KeyError, AttributeError, IndexError) as exc:
+            if ok:  # counts, rewards and the bookkeeping the kernels trust
+                observed = np.asarray(state["observed"])
+                ok = bool(
+                    (state["sa_count"] >= 0).all()
+                    and np.isfinite(rsum).all() and np.isfinite(state["sa_reward_sum"]).all()
+                    and np.isfinite(state["pred_prob"]).all()
+                    and np.array_equal(np.sort(observed), np.flatnonzero(state["sa_count"] > 0))
+                    and 0 <= int(sizes[3]) <= n_e and int(state["version"][0]) >= 0
+                )
+            if ok:
+                code = k.check_structure(
+                    np.ascontiguousarray(edges, dtype=np.int32),
+                    np.ascontiguousarray(state["succ_head"], dtype=np.int32),
+                    np.ascontiguousarray(state["pred_head"], dtype=np.int32),
+                    np.ascontiguousarray(state["sa_count"], dtype=np.int64),
+                    np.ascontiguousarray(state["pred_ptr"], dtype=np.int64),
+                    np.ascontiguousarray(state["pred_sa"], dtype=np.int32),
+                    np.ascontiguousarray(state["pred_prob"], dtype=np.float64),
+                    np.ascontiguousarray(state["edge_slot"], dtype=np.int32),
+                    np.ascontiguousarray(sizes, dtype=np.int64),
+                )
+                if code:
+                    raise ValueError(f"model state is inconsistent (record lists or predecessor "
+                                     f"index, check {code} of qorl.model._kernels.check_structure)")
+        except (KeyError, AttributeError, IndexError, TypeError) as exc:
             raise ValueError(f"model state is incomplete or malformed: {exc!r}") from exc
         if not ok:
-            raise ValueError("model state is inconsistent (shapes, dtypes or indices out of range)")
+            raise ValueError("model state is inconsistent (shapes, dtypes, counts or indices out of range)")
         model._reserve(n_e)
         model.edges[:n_e] = edges
         model.edge_reward_sum[:n_e] = rsum

@@ -186,6 +186,9 @@ class PrioritizedSweeping:
             raise ValueError("planner state has an invalid priority queue")
         if not (np.isfinite(q).all() and np.isfinite(v_ref).all()):
             raise ValueError("planner state holds non-finite values")
+        updates = np.asarray(state["updates"])
+        if updates.shape != (1,) or updates.dtype.kind not in "iu" or int(updates[0]) < 0:
+            raise ValueError(f"planner state has an invalid update count {updates!r}")
         self._q[:] = q
         self._v[:] = q.max(axis=1)
         self._v_ref[:] = v_ref
@@ -197,7 +200,7 @@ class PrioritizedSweeping:
         self._sa_key[:] = 0.0
         self._sa_key[heap_sa] = heap_key
         self._size[0] = size
-        self._updates = int(np.asarray(state["updates"]).reshape(-1)[0])
+        self._updates = int(updates[0])
 
     def __repr__(self) -> str:
         return (f"PrioritizedSweeping(gamma={self.gamma}, theta={self.theta}, "

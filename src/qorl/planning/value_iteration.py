@@ -138,6 +138,8 @@ class ValueIteration:
             raise ValueError("planner state has the wrong shapes")
         if not np.isfinite(q).all() or not 0 <= counters[0] <= self.model.n_observed:
             raise ValueError("planner state is inconsistent with the model")
+        if counters[3] < 0 or min(counters[1], counters[2]) < -1 or not (sweep_max[0] >= 0.0 and np.isfinite(sweep_max[0])):
+            raise ValueError(f"planner state has invalid counters {counters.tolist()} or sweep_max {sweep_max[0]!r}")
         self._q[:] = q
         self._v[:] = q.max(axis=1)
         self._pos = int(counters[0])

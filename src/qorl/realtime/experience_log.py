@@ -291,7 +291,10 @@ class ExperienceLog:
 
         The files are written into a temporary directory that is renamed into place
         (atomic on POSIX) before the checkpoint row is committed, so a crash at any
-        moment leaves either no checkpoint or a complete one.
+        moment leaves either no checkpoint or a complete one. Like the log's commits,
+        the files are fsynced only with ``synchronous="FULL"``; with NORMAL they
+        survive a crash of the process, not of the OS (an fsync can take longer
+        than a time-scaled action on a busy disk).
         """
         self.checkpoint_dir.mkdir(exist_ok=True)
         final = self.checkpoint_dir / f"step-{int(step):08d}"
@@ -299,16 +302,19 @@ class ExperienceLog:
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir()
         agent.save(tmp / "agent.npz")
-        for child in tmp.iterdir():
-            with open(child, "rb") as fh:
-                os.fsync(fh.fileno())
+        durable = self.synchronous == "FULL"  # NORMAL: process-crash safety needs no fsync
+        if durable:
+            for child in tmp.iterdir():
+                with open(child, "rb") as fh:
+                    os.fsync(fh.fileno())
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)
-        fd = os.open(self.checkpoint_dir, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        if durable:
+            fd = os.open(self.checkpoint_dir, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
         self._db.execute(
             "INSERT OR REPLACE INTO checkpoints(step, path, updates, acted, created) VALUES (?, ?, ?, ?, ?)",
             (int(step), final.name, int(agent.updates), int(bool(acted)), time.time()),

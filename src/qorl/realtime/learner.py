@@ -41,6 +41,10 @@ from qorl.realtime.experience_log import Checkpoint, ExperienceLog, Intent
 from qorl.realtime.robot import Robot, RobotNeedsReset, StepResult
 
 
+#: Longest single blocking wait on the robot when the planner has nothing to do (s).
+_IDLE_WAIT = 0.05
+
+
 @dataclass(frozen=True)
 class RealTimeConfig:
     """Settings of the real-time loop.
@@ -197,10 +201,17 @@ class RealTimeLearner:
             else:
                 t0 = clock()
                 done = agent.plan(max_updates=budget, deadline=t0 + slice_s)
+                if done == 0:
+                    # 0 can also mean "the deadline passed before the first chunk" (the
+                    # process was preempted); one unbounded backup tells them apart
+                    done = agent.plan(max_updates=1)
                 planning += clock() - t0
                 backups += done
-            if done == 0:  # nothing to plan (queue empty or budget used): wait on the robot
-                result = robot.poll(slice_s)
+            if done == 0:
+                # Nothing to plan (queue empty or budget used) and no new work can appear
+                # before the observation: block on the robot, which wakes the moment the
+                # observation arrives (fewer wake-ups than polling in slices).
+                result = robot.poll(_IDLE_WAIT)
                 if result is not None:
                     return result, backups, planning
 
@@ -267,8 +278,8 @@ class RealTimeLearner:
                               (t_observed - t_logged) + (t_acted - t_observed), sent - t_intent)
                 self._emit(self._metrics(prev, timing))
                 prev = None
-            if step % 50 == 0:
-                log.maintain()  # WAL checkpoint, off the decision path
+            if step % 500 == 0:
+                log.maintain()  # WAL checkpoint (fsyncs), off the decision path
             if cfg.manage_gc and step % cfg.gc_every == 0:
                 gc.collect()
             if step - last_ckpt >= cfg.checkpoint_every:

@@ -68,8 +68,10 @@ class PotentialShaping:
             if table.ndim != 1 or table.size == 0:
                 raise ValueError(f"potential must be a 1-D array (one value per state) or a callable, "
                                  f"got shape {table.shape}")
-            if not np.isfinite(table).all():
-                raise ValueError("potential must be finite everywhere, got non-finite values")
+            bad = np.flatnonzero(~np.isfinite(table))
+            if bad.size:
+                i = int(bad[0])
+                raise ValueError(f"potential must be finite everywhere, got potential[{i}] = {table[i].item()!r}")
             self._fn = None
             self._table = table.copy()
 

@@ -176,8 +176,8 @@ class CupFinderEnv(gym.Env[int, int]):
         layout = options.get("layout") if options else None
         if layout is None:
             layout = sample_layout(self.np_random, self.params)
-        elif not isinstance(layout, Layout):
-            raise ValueError(f"options['layout'] must be a Layout, got {type(layout).__name__}")
+        else:
+            _check_layout(layout)  # the kernels index these arrays unchecked
         self._layout = layout
         self._obstacles = np.ascontiguousarray(layout.obstacles, dtype=np.float64).reshape(-1, 4)
         self._target = np.ascontiguousarray(layout.target, dtype=np.float64)
@@ -254,3 +254,20 @@ class CupFinderEnv(gym.Env[int, int]):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _check_layout(layout: object) -> None:
+    """ValueError unless ``layout`` is a :class:`Layout` of finite arrays of the right shapes."""
+    if not isinstance(layout, Layout):
+        raise ValueError(f"options['layout'] must be a Layout, got {type(layout).__name__}")
+    for name, shape in (("obstacles", (-1, 4)), ("target", (2,)), ("start", (3,))):
+        arr = np.asarray(getattr(layout, name))
+        ok = arr.dtype.kind in "iuf" and arr.ndim == len(shape) and all(
+            want in (-1, got) for want, got in zip(shape, arr.shape, strict=True))
+        if not ok or not np.isfinite(arr).all():
+            raise ValueError(f"options['layout'].{name} must be a finite array of shape "
+                             f"{'(n, 4)' if name == 'obstacles' else shape}, got {arr!r}")
+    boxes = np.asarray(layout.obstacles, dtype=np.float64)
+    if (boxes[:, 2] <= boxes[:, 0]).any() or (boxes[:, 3] <= boxes[:, 1]).any():
+        raise ValueError(f"options['layout'].obstacles rows must be (xmin, ymin, xmax, ymax) with "
+                         f"xmin < xmax and ymin < ymax, got {boxes!r}")
