@@ -1,0 +1,16 @@
+import sys, time; sys.path.insert(0, '/tmp/diag/snap')
+import qorl, qorl.training, gymnasium as gym, numpy as np
+print(qorl.__file__)
+from qorl.envs.cupfinder import potential_table, evaluate_policy
+env = gym.make("qorl/CupFinder-v0")
+print(env, env.spec.max_episode_steps)
+t=time.time()
+ag = qorl.make_agent("ps+de+tr", n_states=189, n_actions=6, seed=0, potential=potential_table())
+recs = qorl.training.train(ag, env, interactions=1000, max_updates_per_step=2000, seed=0)
+print('train', time.time()-t, len(recs), ag.updates)
+t=time.time()
+tab = np.argmax(ag.q, axis=1).astype(np.int64)
+r = evaluate_policy(tab, [10**6+i for i in range(50)])
+print('eval', time.time()-t, r.mean_actions, r.success_rate)
+r2 = evaluate_policy(ag.greedy_action, [10**6+i for i in range(50)])
+print(r2.mean_actions, r2.success_rate)
