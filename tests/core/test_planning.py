@@ -287,3 +287,21 @@ def test_deadline_stops_a_plan_that_would_never_end_and_resumes_exactly(planner:
     assert ref.plan(max_updates=7) == 7
     np.testing.assert_array_equal(p.q, ref.q)
     assert p.q[0, 0] > 10.0  # it really kept going (V grows by about 1 per cycle)
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_thousands_of_one_backup_resumes_equal_one_uninterrupted_plan(planner: type) -> None:
+    """A larger model (40 x 3, 1200 experiences, predecessor snapshot rebuilt): resuming
+    after every single backup, thousands of times, ends bit-identical to one plan()."""
+    rng = np.random.default_rng(8)
+    exps = [(int(rng.integers(40)), int(rng.integers(3)), float(rng.normal()), int(rng.integers(40)),
+             bool(rng.random() < 0.05)) for _ in range(1200)]
+    whole = planner(build(40, 3, exps), 0.95, 1e-6)
+    total = whole.plan()
+    pieces = planner(build(40, 3, exps), 0.95, 1e-6)
+    calls = 0
+    while pieces.plan(max_updates=1) == 1:
+        calls += 1
+    assert calls == total > 2000
+    np.testing.assert_array_equal(pieces.q, whole.q)
+    assert pieces.updates == whole.updates == total

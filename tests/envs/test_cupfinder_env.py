@@ -89,8 +89,9 @@ def test_parameter_overrides_through_make() -> None:
         gym.make("qorl/CupFinder-v0", perception="lidar")
     with pytest.raises(ValueError, match="sonar_cone"):
         CupFinderParams(sonar_cone=-1.0)
-    with pytest.raises(ValueError, match="action"):
-        env.step(6)
+    for bad in (6, -1, 1.5, "a", None, True):
+        with pytest.raises(ValueError, match=r"action must be an int in \[0, 6\), got "):
+            env.step(bad)
 
 
 def test_truncation_by_time_limit() -> None:

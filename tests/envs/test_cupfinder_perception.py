@@ -28,7 +28,9 @@ def test_geometry_and_camera_agree_on_random_layouts() -> None:
             if geometric != NOT_SEEN or pipeline != NOT_SEEN:
                 seen += 1
                 same_seen += geometric == pipeline
-    # measured: 100 % of 3000 (seeds 0..149); both are the same ray casting of the cup
+    # measured: 2994 of 3000 (seeds 0..149), 269 of the 275 with the cup in view; both are
+    # the same ray casting of the cup, and the 6 misses are cup images too small for the
+    # pipeline's solid 3 x 3 core (qorl.vision.pipeline.CORE_SIZE)
     assert seen > 200  # enough frames with the cup in view to mean something
     assert same / total >= 0.95
     assert same_seen / seen >= 0.90

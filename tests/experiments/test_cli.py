@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from qorl.experiments.config import ExperimentConfig, select_methods
+from qorl.experiments.reproduction import load_experiment
 from qorl.experiments.runner import EPISODE_COLUMNS, EVALUATION_COLUMNS
 
 SMALL = [
@@ -96,6 +97,13 @@ def test_small_reproduction_writes_every_file(tmp_path: Path) -> None:
     assert list(evals[0]) == ["method", "run", *EVALUATION_COLUMNS]
     # evaluations at 150 and 300 interactions for each of the 4 runs
     assert sorted(int(r["interactions"]) for r in evals) == [150] * 4 + [300] * 4
+
+    # the folder can be re-analysed without rerunning
+    loaded_config, results, reference = load_experiment(out)
+    assert loaded_config == config and len(results) == 4
+    assert sum(len(r.episodes) for r in results) == len(rows)
+    assert reference["mean_actions"] == summary["scripted_controller"]["mean_actions"]
+    assert summary["criterion_sensitivity"][0]["window"] == 20
 
 
 def test_resume_after_interruption_skips_finished_runs(tmp_path: Path) -> None:

@@ -20,6 +20,7 @@ from typing import Any
 import gymnasium
 import zmq
 
+from qorl.realtime.experience_log import Experience
 from qorl.realtime.sim_server import SimServer
 
 PYTHON = sys.executable
@@ -130,3 +131,16 @@ def wait_for(predicate: Callable[[], bool], timeout: float, what: str) -> None:
             return
         time.sleep(0.02)
     raise AssertionError(f"timed out waiting for {what}")
+
+
+def check_chained(rows: list[Experience], events: list[tuple[int | None, str, str]]) -> None:
+    """Steps 0..n-1 once each; within an episode s2 -> next s; episodes change only at an end."""
+    assert [e.step for e in rows] == list(range(len(rows)))
+    restarts = {step for step, kind, _ in events if kind in ("void", "new-episode")}
+    for prev, nxt in zip(rows, rows[1:], strict=False):
+        if nxt.episode == prev.episode:
+            assert prev.s2 == nxt.s, f"step {nxt.step} does not start where step {prev.step} ended"
+            assert not (prev.terminated or prev.truncated)
+        else:
+            assert nxt.episode > prev.episode
+            assert prev.terminated or prev.truncated or nxt.step in restarts

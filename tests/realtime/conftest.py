@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from _realtime_helpers import FakeRobot, ServerProcess, ThreadServer, free_port, frozen_lake
+
+from ._realtime_helpers import FakeRobot, ServerProcess, ThreadServer, free_port, frozen_lake
 
 
 @pytest.fixture

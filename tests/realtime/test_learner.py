@@ -10,7 +10,7 @@ import pytest
 
 import qorl
 from qorl.envs.cupfinder.observation import potential_table
-from qorl.realtime.experience_log import Experience, ExperienceLog
+from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import (
     RealTimeConfig,
     RealTimeLearner,
@@ -20,22 +20,11 @@ from qorl.realtime.learner import (
 )
 from qorl.realtime.robot import SimulatedRobot
 
+from ._realtime_helpers import check_chained
+
 
 def _agent(seed: int = 0) -> Any:
     return qorl.make_agent("ps+de+tr", 189, 6, seed=seed, potential=potential_table())
-
-
-def check_chained(rows: list[Experience], events: list[tuple[int | None, str, str]]) -> None:
-    """Steps 0..n-1 once each; within an episode s2 -> next s; episodes change only at an end."""
-    assert [e.step for e in rows] == list(range(len(rows)))
-    restarts = {step for step, kind, _ in events if kind in ("void", "new-episode")}
-    for prev, nxt in zip(rows, rows[1:], strict=False):
-        if nxt.episode == prev.episode:
-            assert prev.s2 == nxt.s, f"step {nxt.step} does not start where step {prev.step} ended"
-            assert not (prev.terminated or prev.truncated)
-        else:
-            assert nxt.episode > prev.episode
-            assert prev.terminated or prev.truncated or nxt.step in restarts
 
 
 def test_learning_proceeds_and_everything_is_logged(tmp_path: Path) -> None:

@@ -17,12 +17,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _realtime_helpers import PYTHON, FakeRobot, ServerProcess, free_port, learn_cmd, wait_for
-from test_learner import check_chained
 
 import qorl
 from qorl.realtime.experience_log import Experience, ExperienceLog
 from qorl.realtime.protocol import decode_request
+
+from ._realtime_helpers import (
+    PYTHON,
+    FakeRobot,
+    ServerProcess,
+    check_chained,
+    free_port,
+    learn_cmd,
+    wait_for,
+)
 
 
 def _count(log_dir: Path) -> int:

@@ -10,7 +10,6 @@ from typing import Any
 
 import pytest
 import zmq
-from _realtime_helpers import FakeRobot, ThreadServer, free_port, frozen_lake
 
 from qorl.realtime.protocol import Act, Hello, Welcome, decode_reply, decode_request, encode
 from qorl.realtime.robot import (
@@ -22,6 +21,8 @@ from qorl.realtime.robot import (
     StepResult,
 )
 from qorl.realtime.zmq_robot import RemoteRobot, RobotProtocolError, validate_address
+
+from ._realtime_helpers import FakeRobot, ThreadServer, free_port, frozen_lake
 
 # FrozenLake 4x4, not slippery: start 0; 0=left 1=down 2=right 3=up; hole at 5, goal 15.
 RIGHT, DOWN = 2, 1

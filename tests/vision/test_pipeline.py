@@ -132,3 +132,69 @@ def test_colour_range_and_frame_validation() -> None:
     cv2.circle(frame, (20, 20), 6, (230, 20, 20), -1)
     assert frame_to_cell(frame, red) == 0
     assert frame_to_cell(frame, YELLOW) == NOT_SEEN
+
+
+def test_simulator_frame_under_noise_dim_light_and_distractors() -> None:
+    """The env's own camera frame (cup 0.5 m straight ahead: cell 12), degraded as a real
+    camera frame would be, still gives cell 12; with the cup hidden, the distractors alone
+    give NOT_SEEN."""
+    from qorl.envs.cupfinder import CupFinderEnv, Layout
+
+    def frame_with(target: tuple[float, float]) -> np.ndarray:
+        env = CupFinderEnv()
+        scene = Layout(obstacles=np.zeros((0, 4)), target=np.array(target), start=np.array([1.0, 1.5, 0.0]))
+        env.reset(seed=0, options={"layout": scene})
+        return env.camera_frame()
+
+    rng = np.random.default_rng(5)
+
+    def degrade(frame: np.ndarray) -> np.ndarray:
+        out = frame.astype(np.float64) * 0.6 + rng.normal(0.0, 12.0, frame.shape)  # dim and noisy
+        out = np.clip(out, 0, 255).astype(np.uint8)
+        cv2.rectangle(out, (5, 70), (30, 100), (255, 128, 0), -1)     # orange box
+        cv2.circle(out, (140, 90), 9, (170, 255, 0), -1)              # yellow-green ball
+        cv2.rectangle(out, (120, 20), (150, 40), (220, 30, 30), -1)   # red sign
+        return out
+
+    clean = frame_with((1.5, 1.5))
+    assert frame_to_cell(clean) == 12
+    assert frame_to_cell(degrade(clean)) == 12
+    behind = frame_with((0.5, 1.5))  # the cup behind the robot
+    assert frame_to_cell(behind) == NOT_SEEN
+    assert frame_to_cell(degrade(behind)) == NOT_SEEN
+
+
+def test_noise_alone_is_never_a_target() -> None:
+    """Frames without a cup stay NOT_SEEN under heavy pixel noise, also dimmed: on the
+    simulator's beige floor (hue close to yellow) noise makes yellow speckle clusters of a
+    few pixels that pass the area and fill tests; the solid 3 x 3 core rejects them."""
+    from qorl.envs.cupfinder import CupFinderEnv, Layout
+
+    env = CupFinderEnv()
+    rng = np.random.default_rng(11)
+    frames = [scene(cup=None)]
+    for heading in np.linspace(-np.pi, np.pi, 12, endpoint=False):
+        # the cup far behind the robot: frames of floor, walls and obstacles only
+        start = np.array([2.0, 1.5, heading])
+        target = np.array([2.0 - 0.8 * np.cos(heading), 1.5 - 0.8 * np.sin(heading)])
+        boxes = np.array([[0.6, 0.4, 0.9, 0.7], [0.5, 2.2, 0.8, 2.5]])
+        env.reset(seed=0, options={"layout": Layout(obstacles=boxes, target=target, start=start)})
+        frames.append(env.camera_frame())
+    raw_speckle = 0
+    for frame in frames:
+        assert frame_to_cell(frame) == NOT_SEEN
+        for gain, sigma in ((1.0, 20.0), (0.6, 12.0), (0.45, 10.0)):
+            noisy = np.clip(frame * gain + rng.normal(0.0, sigma, frame.shape), 0, 255).astype(np.uint8)
+            assert frame_to_cell(noisy) == NOT_SEEN
+            raw_speckle += int(colour_mask(noisy).sum() > 0)
+    assert raw_speckle > len(frames)  # the noise does make target-coloured pixels
+
+
+def test_a_cluster_without_a_solid_core_is_not_a_target() -> None:
+    frame = scene(cup=None)
+    frame[60:62, 50:80] = (240, 205, 25)  # a 2-pixel-high yellow bar: dense, but no 3 x 3 block
+    assert frame_to_cell(frame) == NOT_SEEN
+    frame[60:63, 50:53] = (240, 205, 25)  # one 3 x 3 block makes the whole bar the target
+    detection = detect_target(frame)
+    assert detection is not None and detection.area == 2 * 30 + 3
+    assert frame_to_cell(frame) == grid_cell(detection.u, detection.v, 160, 120)

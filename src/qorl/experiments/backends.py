@@ -226,20 +226,26 @@ def _run_local(
             done(k, _execute_job(job))
         return
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context)
+    try:
         pending: dict[Future[RunResult], int] = {
             pool.submit(_execute_job, job): k for k, job in zip(indices, jobs, strict=True)
         }
-        try:
-            while pending:
-                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    k = pending.pop(future)
-                    done(k, future.result())
-        except BaseException:
-            for future in pending:
-                future.cancel()
-            raise
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                k = pending.pop(future)
+                done(k, future.result())
+    except BaseException:
+        # Interrupted or a run failed: drop queued runs, stop the workers now (their
+        # unfinished runs have no done marker and are redone on resume).
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        raise
+    else:
+        pool.shutdown(wait=True)
 
 
 def _run_ray(

@@ -40,7 +40,6 @@ import numpy as np
 from qorl.realtime.experience_log import Checkpoint, ExperienceLog, Intent
 from qorl.realtime.robot import Robot, RobotNeedsReset, StepResult
 
-
 #: Longest single blocking wait on the robot when the planner has nothing to do (s).
 _IDLE_WAIT = 0.05
 
@@ -161,6 +160,7 @@ class RealTimeLearner:
         config: loop settings.
         on_step: called with each :class:`StepMetrics` (in the idle time).
         metrics_file: optional text stream receiving one JSON line per interaction.
+        say: receives one-line notices (resend, voided step, new episode).
     """
 
     def __init__(self, robot: Robot, agent: Any, log: ExperienceLog, config: RealTimeConfig,

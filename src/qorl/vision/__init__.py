@@ -6,6 +6,7 @@ only when a frame is processed.
 
 from qorl.vision.colour import YELLOW, ColourRange, colour_mask
 from qorl.vision.pipeline import (
+    CORE_SIZE,
     GRID_COLS,
     GRID_ROWS,
     NOT_SEEN,
@@ -16,6 +17,7 @@ from qorl.vision.pipeline import (
 )
 
 __all__ = [
+    "CORE_SIZE",
     "GRID_COLS",
     "GRID_ROWS",
     "NOT_SEEN",

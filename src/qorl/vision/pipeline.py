@@ -9,9 +9,12 @@ Steps, usable unchanged on a real camera frame of any size:
 
 1. :func:`qorl.vision.colour.colour_mask`: HSV threshold -> binary mask;
 2. 8-connected components of the mask (``cv2.connectedComponentsWithStats``);
-3. a component is a *dense cluster* if it has at least ``min_area`` pixels and fills at
-   least ``min_fill`` of its bounding box (isolated noise pixels and sparse speckle
-   fail); the densest cluster is the one with the most pixels among those;
+3. a component is a *dense cluster* if it has at least ``min_area`` pixels, fills at
+   least ``min_fill`` of its bounding box, and contains at least one solid
+   :data:`CORE_SIZE` x :data:`CORE_SIZE` block of target pixels (isolated noise pixels,
+   sparse speckle and the few-pixel clusters that sensor noise makes on a floor whose
+   hue is close to the target's all fail); the densest cluster is the one with the most
+   pixels among those. Its centroid and area are those of the whole component;
 4. its centroid (continuous pixel coordinates, pixel i covering [i, i + 1)) falls in
    cell ``5 * row + col`` of the regular grid (row 0 at the top); no cluster ->
    ``NOT_SEEN`` (20).
@@ -29,6 +32,15 @@ from qorl.vision.colour import YELLOW, ColourRange, as_rgb_frame, colour_mask
 GRID_COLS = 5
 GRID_ROWS = 4
 NOT_SEEN = GRID_COLS * GRID_ROWS
+
+#: Side of the solid block of target pixels a dense cluster must contain. Measured on the
+#: simulator's camera frames (beige floor, hue 19 of the yellow band 18-38): with Gaussian
+#: pixel noise of sigma 20, or sigma 12 at 60 % brightness, the area and fill tests alone
+#: let noise speckle pass as "the cup" in about 65 % of the frames without a cup; with the
+#: 3 x 3 core, in none of them. The cost: a cup image narrower or lower than 3 pixels (far
+#: away and mostly hidden or clipped; 6 of 3000 random simulator frames) is not seen.
+CORE_SIZE = 3
+_CORE = np.ones((CORE_SIZE, CORE_SIZE), dtype=np.uint8)
 
 
 @dataclass(frozen=True)
@@ -71,14 +83,18 @@ def detect_target(
     mask = colour_mask(as_rgb_frame(frame), colour)
     if cv2.countNonZero(mask) < min_area:  # nothing to cluster (most frames)
         return None
-    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    # pixels whose whole CORE_SIZE x CORE_SIZE neighbourhood is target-coloured
+    core = cv2.erode(mask, _CORE, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    has_core = np.zeros(n, dtype=np.bool_)
+    has_core[labels[core > 0]] = True
     best = -1
     best_area = 0
     for k in range(1, n):
         area = int(stats[k, cv2.CC_STAT_AREA])
         w = int(stats[k, cv2.CC_STAT_WIDTH])
         h = int(stats[k, cv2.CC_STAT_HEIGHT])
-        if area >= min_area and area >= min_fill * w * h and area > best_area:
+        if has_core[k] and area >= min_area and area >= min_fill * w * h and area > best_area:
             best, best_area = k, area
     if best < 0:
         return None

@@ -193,8 +193,11 @@ class CupFinderEnv(gym.Env[int, int]):
         """Execute one of the six actions; see the class docstring."""
         if self._layout is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        a = int(action)
-        if not 0 <= a < N_ACTIONS or a != action:
+        try:
+            a = int(action)
+        except (TypeError, ValueError):
+            a = -1
+        if isinstance(action, (bool, np.bool_)) or not 0 <= a < N_ACTIONS or a != action:
             raise ValueError(f"action must be an int in [0, 6), got {action!r}")
         row = self._next_noise_row()
         reward, terminated, bump = move(self._pose, a, self._obstacles, self._target,

@@ -1,0 +1,1 @@
+"""Tests of qorl.realtime: protocol, robots, experience log, real-time loop, processes."""
