@@ -344,3 +344,24 @@ def test_bad_experience_raises_and_leaves_agent_untouched(method: str, tmp_path:
         after = agent.model.state_dict()
         for key in model_before:
             np.testing.assert_array_equal(model_before[key], after[key])
+
+
+@pytest.mark.parametrize("method", ["q", "dyna", "ps", "ps+de"])
+def test_record_action_reproduces_the_side_effects_of_act(method: str) -> None:
+    """record_action(s, a) does what act(s) does, minus drawing the choice."""
+    acting = qorl.make_agent(method, n_states=5, n_actions=3, seed=7)
+    replaying = qorl.make_agent(method, n_states=5, n_actions=3, seed=7)
+    rng_state = replaying.rng.bit_generator.state
+    for s in [0, 1, 1, 4, 2, 0]:
+        a = acting.act(s)
+        replaying.record_action(s, a)
+        acting.observe(s, a, 0.5, (s + 1) % 5, False)
+        replaying.observe(s, a, 0.5, (s + 1) % 5, False)
+    assert replaying.steps == acting.steps == 6
+    assert replaying.rng.bit_generator.state == rng_state  # no random number drawn
+    for key, value in acting.explorer.state_dict().items():
+        np.testing.assert_array_equal(replaying.explorer.state_dict()[key], value)
+    assert acting.plan() == replaying.plan()
+    np.testing.assert_array_equal(acting.q, replaying.q)
+    with pytest.raises(ValueError, match="action"):
+        replaying.record_action(0, 3)

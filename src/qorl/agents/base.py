@@ -58,6 +58,17 @@ class Agent(abc.ABC):
     def act(self, state: int) -> int: ...
 
     @abc.abstractmethod
+    def record_action(self, state: int, action: int) -> None:
+        """Account for ``action`` having been taken in ``state`` without choosing it.
+
+        Does every side effect of :meth:`act` except drawing the choice: the step
+        counter advances, the exploration counters record (s, a), and a Prioritized
+        Sweeping planner promotes (s, a). ``act(s)`` is ``select`` followed by
+        ``record_action(s, a)``; a replay of logged experience (the real-time
+        learner's resume) calls it with the logged action.
+        """
+
+    @abc.abstractmethod
     def greedy_action(self, state: int) -> int: ...
 
     @abc.abstractmethod

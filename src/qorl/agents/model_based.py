@@ -91,11 +91,18 @@ class ModelBasedAgent(Agent):
     def act(self, state: int) -> int:
         s = check_index("state", state, self.n_states)
         a = self.explorer.select(self.planner._q[s], s, self.rng)
+        self._record(s, a)
+        return a
+
+    def record_action(self, state: int, action: int) -> None:
+        self._record(check_index("state", state, self.n_states),
+                     check_index("action", action, self.n_actions))
+
+    def _record(self, s: int, a: int) -> None:
         self.explorer.record(s, a)
         self._steps += 1
         if isinstance(self.planner, PrioritizedSweeping):
             self.planner.promote(s, a)
-        return a
 
     def greedy_action(self, state: int) -> int:
         return c.greedy(self.planner._q[check_index("state", state, self.n_states)])

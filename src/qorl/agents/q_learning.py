@@ -71,9 +71,16 @@ class QLearningAgent(Agent):
     def act(self, state: int) -> int:
         s = check_index("state", state, self.n_states)
         a = self.explorer.select(self._q[s], s, self.rng)
+        self._record(s, a)
+        return a
+
+    def record_action(self, state: int, action: int) -> None:
+        self._record(check_index("state", state, self.n_states),
+                     check_index("action", action, self.n_actions))
+
+    def _record(self, s: int, a: int) -> None:
         self.explorer.record(s, a)
         self._steps += 1
-        return a
 
     def greedy_action(self, state: int) -> int:
         return c.greedy(self._q[check_index("state", state, self.n_states)])

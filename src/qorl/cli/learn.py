@@ -66,19 +66,10 @@ def _make_agent(method: str, n_states: int, n_actions: int, seed: int) -> Any:
     if method.endswith("+tr"):
         if n_states != 189:
             raise CliError(f"--method {method} needs CupFinder's 189 observations (robot has {n_states})")
-        kwargs["potential"] = _potential_table()
+        from qorl.envs.cupfinder import potential_table
+
+        kwargs["potential"] = potential_table()
     return qorl.make_agent(method, n_states, n_actions, **kwargs)
-
-
-def _potential_table() -> Any:
-    """CupFinder's Phi per observation (``qorl.envs.cupfinder.potential_table``)."""
-    import importlib
-
-    package = importlib.import_module("qorl.envs.cupfinder")
-    table = getattr(package, "potential_table", None)
-    if table is None:
-        table = importlib.import_module("qorl.envs.cupfinder.observation").potential_table
-    return table()
 
 
 class _Display:

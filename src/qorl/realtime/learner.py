@@ -417,29 +417,16 @@ def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -
 def record_action(agent: Any, state: int, action: int) -> None:
     """Tell ``agent`` that ``action`` was taken in ``state`` (replay of a logged ``act``).
 
-    ``act`` has three side effects besides drawing the choice: the exploration
-    strategy records (s, a) (visit count and recency, for directed exploration), the
-    step counter advances, and Prioritized Sweeping promotes (s, a) to the top of its
-    queue. Replay must reproduce them for the *logged* action without drawing a
-    random number. Order of preference:
-
-    1. ``agent.record_action(s, a)`` if the agent provides it;
-    2. qorl's own agents: ``agent.explorer.record(s, a)``, ``agent._steps += 1`` and
-       ``agent.planner.promote(s, a)`` when it has a planner with ``promote``;
-    3. otherwise ``agent.act(state)`` with its choice ignored (counter advances;
-       recency is credited to the sampled action -- documented as inexact).
+    ``act`` has side effects besides drawing the choice (the step counter, directed
+    exploration's visit and recency counters, Prioritized Sweeping's promotion of
+    (s, a)); replay reproduces them for the *logged* action without drawing a random
+    number, through :meth:`qorl.agents.base.Agent.record_action`. An agent without
+    that method gets ``act(state)`` with its choice ignored (the counter advances,
+    but recency is credited to the sampled action -- inexact, documented).
     """
     method = getattr(agent, "record_action", None)
     if callable(method):
         method(state, action)
-        return
-    explorer = getattr(agent, "explorer", None)
-    if explorer is not None and callable(getattr(explorer, "record", None)) and hasattr(agent, "_steps"):
-        explorer.record(int(state), int(action))
-        agent._steps += 1
-        planner = getattr(agent, "planner", None)
-        if planner is not None and callable(getattr(planner, "promote", None)):
-            planner.promote(int(state), int(action))
         return
     agent.act(state)
 
