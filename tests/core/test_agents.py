@@ -365,3 +365,26 @@ def test_record_action_reproduces_the_side_effects_of_act(method: str) -> None:
     np.testing.assert_array_equal(acting.q, replaying.q)
     with pytest.raises(ValueError, match="action"):
         replaying.record_action(0, 3)
+
+
+def test_q_init_sets_untried_values_and_shaping_equivalence() -> None:
+    """q_init fixes the value of never-tried pairs; with q_init = -Phi the shaped agent
+    plans exactly the values of the unshaped one minus Phi (Ng et al. 1999; Wiewiora 2003)."""
+    phi = np.array([0.0, 2.0, 5.0, 1.0])
+    plain = make_agent("ps+de", n_states=4, n_actions=2, seed=0)
+    shaped = make_agent("ps+de+tr", n_states=4, n_actions=2, seed=0, potential=phi, q_init=-phi)
+    experiences = [(0, 0, 0.0, 1, False), (1, 1, 0.0, 2, False), (2, 0, 1.0, 3, True),
+                   (1, 0, -1.0, 1, False), (0, 1, 0.0, 2, False)]
+    for s, a, r, s2, term in experiences:
+        for agent in (plain, shaped):
+            agent.observe(s, a, r, s2, term)
+            agent.plan()
+    np.testing.assert_allclose(shaped.q, plain.q - phi[:, None], atol=1e-3)
+    # never-tried pairs keep their initial value
+    assert shaped.q[3, 0] == -1.0 and plain.q[3, 1] == 0.0
+    q = make_agent("q", n_states=4, n_actions=2, q_init=1.0)
+    assert np.all(q.q == 1.0)
+    with pytest.raises(ValueError, match="q_init"):
+        make_agent("ps", n_states=4, n_actions=2, q_init=np.zeros(3))
+    with pytest.raises(ValueError, match="q_init"):
+        make_agent("dyna", n_states=4, n_actions=2, q_init=float("nan"))

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from qorl._types import FloatArray, SeedLike, as_generator
 from qorl.agents import _common as c
@@ -61,6 +62,12 @@ class ModelBasedAgent(Agent):
         Directed exploration (paper: 0.02, 0.1).
     potential:
         Optional Phi (array over states or callable), tabulated once at construction.
+    q_init:
+        Initial Q (scalar, per-state array or full table; default 0). Never-tried
+        pairs keep it, so it sets the optimism about untried actions. With a
+        potential, Q = 0 means the *untransformed* values start at Phi(s) (shaping is
+        equivalent to initialising Q with Phi: Wiewiora 2003); ``q_init=-Phi`` undoes
+        that. See docs/investigations/transformed-reward-optimism.md.
     seed:
         Seed or Generator for the exploration's randomness.
     """
@@ -68,7 +75,8 @@ class ModelBasedAgent(Agent):
     def __init__(self, n_states: int, n_actions: int, *, planner: str = "ps",
                  exploration: str = "boltzmann", gamma: float = 0.95, theta: float = 1e-4,
                  tau: float | None = None, epsilon: float = 0.02, nu: float = 0.1,
-                 potential: Potential | None = None, seed: SeedLike = None) -> None:
+                 potential: Potential | None = None, q_init: float | npt.ArrayLike = 0.0,
+                 seed: SeedLike = None) -> None:
         self.n_states = c.check_size("n_states", n_states)
         self.n_actions = c.check_size("n_actions", n_actions)
         if planner not in PLANNERS:
@@ -78,9 +86,9 @@ class ModelBasedAgent(Agent):
         self.model = TabularModel(self.n_states, self.n_actions)
         self.planner: PrioritizedSweeping | ValueIteration
         if planner == "ps":
-            self.planner = PrioritizedSweeping(self.model, gamma, theta)
+            self.planner = PrioritizedSweeping(self.model, gamma, theta, q_init)
         else:
-            self.planner = ValueIteration(self.model, gamma, theta)
+            self.planner = ValueIteration(self.model, gamma, theta, q_init)
         self.gamma = self.planner.gamma
         self.explorer = c.make_exploration(exploration, self.n_states, self.n_actions,
                                            tau=c.resolve_tau(tau), epsilon=epsilon, nu=nu)

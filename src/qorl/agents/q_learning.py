@@ -14,12 +14,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from qorl._types import FloatArray, SeedLike, as_generator
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
 from qorl.model.tabular import check_index
-from qorl.planning._common import check_budget, check_gamma
+from qorl.planning._common import check_budget, check_gamma, initial_q
 from qorl.shaping.potential import Potential
 
 
@@ -42,16 +43,19 @@ class QLearningAgent(Agent):
         Directed-exploration parameters (paper: 0.02, 0.1); unused by Boltzmann.
     potential:
         Optional shaping potential Phi (array or callable over states).
+    q_init:
+        Initial Q (scalar, per-state array or full table; default 0).
     seed:
         Seed or Generator for the exploration's randomness.
 
-    Q starts at 0. ``observe`` does one update and counts one value update;
+    Q starts at ``q_init`` (0 by default). ``observe`` does one update and counts one value update;
     ``plan`` does nothing and returns 0.
     """
 
     def __init__(self, n_states: int, n_actions: int, *, alpha: float = 0.3, gamma: float = 0.95,
                  tau: float | None = None, exploration: str = "boltzmann", epsilon: float = 0.02,
-                 nu: float = 0.1, potential: Potential | None = None, seed: SeedLike = None) -> None:
+                 nu: float = 0.1, potential: Potential | None = None,
+                 q_init: float | npt.ArrayLike = 0.0, seed: SeedLike = None) -> None:
         self.n_states = c.check_size("n_states", n_states)
         self.n_actions = c.check_size("n_actions", n_actions)
         if isinstance(alpha, bool) or not isinstance(alpha, (int, float, np.integer, np.floating)) \
@@ -64,7 +68,7 @@ class QLearningAgent(Agent):
                                            tau=c.resolve_tau(tau), epsilon=epsilon, nu=nu)
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
-        self._q: FloatArray = np.zeros((self.n_states, self.n_actions), dtype=np.float64)
+        self._q: FloatArray = initial_q(q_init, self.n_states, self.n_actions)
         self._updates = 0
         self._steps = 0
 

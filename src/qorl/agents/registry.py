@@ -39,8 +39,8 @@ _ALIASES: dict[str, str] = {
     "ps+de+tr": "ps+de+tr", "ps-de-tr": "ps+de+tr",
 }
 
-_Q_OVERRIDES = {"alpha", "exploration", "epsilon", "nu"}
-_MB_OVERRIDES = {"theta", "epsilon", "nu", "planner", "exploration"}
+_Q_OVERRIDES = {"alpha", "exploration", "epsilon", "nu", "q_init"}
+_MB_OVERRIDES = {"theta", "epsilon", "nu", "planner", "exploration", "q_init"}
 
 
 def canonical_method(method: str) -> str:
@@ -57,7 +57,8 @@ def make_agent(method: str, n_states: int, n_actions: int, *, seed: SeedLike = N
     """Create the learner ``method`` (see :data:`METHODS`) with the paper's defaults.
 
     ``overrides`` may set ``alpha`` (q), ``theta`` (dyna, ps*), ``epsilon`` and ``nu``
-    (directed exploration), or ``planner`` / ``exploration`` to build a variant.
+    (directed exploration), ``q_init`` (initial Q, default 0), or ``planner`` /
+    ``exploration`` to build a variant.
     ``potential`` (Phi over states) is required by ``ps+de+tr`` and refused by the
     other methods. Unknown names or overrides raise ValueError.
     """

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 
 #: Backups per kernel call when a deadline is given: the clock is read between
 #: chunks (numba cannot read it), so this bounds the overshoot past the deadline
@@ -51,3 +52,29 @@ def check_budget(max_updates: object, deadline: object) -> tuple[int, float | No
     if math.isnan(d):
         raise ValueError(f"deadline must be None or a time.perf_counter() value, got {deadline!r}")
     return budget, d
+
+
+def initial_q(q_init: object, n_states: int, n_actions: int) -> npt.NDArray[np.float64]:
+    """The initial Q table: a finite scalar, a per-state ``(n_states,)`` array (every
+    action of s starts at ``q_init[s]``) or a full ``(n_states, n_actions)`` array.
+
+    Q of a pair that was never tried keeps this value (a planner backs up only
+    observed pairs), so ``q_init`` sets how optimistic the agent is about untried
+    actions. Raises ValueError naming the bad value.
+    """
+    if isinstance(q_init, bool):
+        raise ValueError(f"q_init must be a finite number or an array of them, got {q_init!r}")
+    try:
+        arr = np.asarray(q_init, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"q_init must be a finite number or an array of them, got {q_init!r}") from None
+    if arr.ndim == 0:
+        arr = np.full((n_states, n_actions), float(arr))
+    elif arr.shape == (n_states,):
+        arr = np.repeat(arr[:, None], n_actions, axis=1)
+    elif arr.shape != (n_states, n_actions):
+        raise ValueError(f"q_init must be a scalar or of shape ({n_states},) or ({n_states}, {n_actions}), "
+                         f"got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"q_init must be finite, got {q_init!r}")
+    return np.ascontiguousarray(arr, dtype=np.float64).copy()

@@ -9,11 +9,12 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import numpy.typing as npt
 
 from qorl._types import FloatArray, Int32Array
 from qorl.model.tabular import TabularModel, check_index
 from qorl.planning import _kernels as k
-from qorl.planning._common import DEADLINE_CHUNK, check_budget, check_gamma, check_theta
+from qorl.planning._common import DEADLINE_CHUNK, check_budget, check_gamma, check_theta, initial_q
 
 
 class PrioritizedSweeping:
@@ -37,7 +38,7 @@ class PrioritizedSweeping:
     held the max before the backup and dropped below another action, V(sp) changed
     but the condition is false, and the predecessors keep stale values forever.
     Small sub-theta changes of V(sp) can also add up. The fix: the planner keeps
-    ``V_ref(sp)``, the value of V(sp) when it was last propagated (initially 0), and
+    ``V_ref(sp)``, the value of V(sp) when it was last propagated (initially max_a q_init(sp, a)), and
     when the paper's condition is false it still propagates if
     ``|V(sp) - V_ref(sp)| > theta``, with change = |V(sp) - V_ref(sp)|. Whenever a
     propagation happens V_ref(sp) is set to V(sp). Every propagation of the paper's
@@ -56,7 +57,7 @@ class PrioritizedSweeping:
         || Q - Q* ||_inf <= 2 gamma theta / (1 - gamma),
 
     where Q* is the fixed point of the model's Bellman operator (unobserved pairs stay
-    at their initial 0). This needs every observed pair to have been backed up since
+    at their initial q_init). This needs every observed pair to have been backed up since
     its model last changed: the constructor queues all pairs already in the model,
     and whoever updates the model must call :meth:`promote` for the updated pair
     (the agents do).
@@ -70,6 +71,10 @@ class PrioritizedSweeping:
     theta:
         Priority threshold >= 0 (paper: 1e-4). With theta = 0 or gamma = 1 an
         unbudgeted ``plan()`` need not terminate; pass a budget or a deadline.
+    q_init:
+        Initial Q: a scalar (default 0, as the paper implies), a per-state array or a
+        full table (see :func:`qorl.planning._common.initial_q`). Never-tried pairs
+        keep it; the bound below then holds with Q* computed from the same values.
 
     Attributes
     ----------
@@ -79,16 +84,17 @@ class PrioritizedSweeping:
         Cumulative number of full expected backups.
     """
 
-    def __init__(self, model: TabularModel, gamma: float = 0.95, theta: float = 1e-4) -> None:
+    def __init__(self, model: TabularModel, gamma: float = 0.95, theta: float = 1e-4,
+                 q_init: float | npt.ArrayLike = 0.0) -> None:
         if not isinstance(model, TabularModel):
             raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
         self.model = model
         self.gamma = check_gamma(gamma)
         self.theta = check_theta(theta)
         n_s, n_a = model.n_states, model.n_actions
-        self._q: FloatArray = np.zeros((n_s, n_a), dtype=np.float64)
-        self._v: FloatArray = np.zeros(n_s, dtype=np.float64)
-        self._v_ref: FloatArray = np.zeros(n_s, dtype=np.float64)
+        self._q: FloatArray = initial_q(q_init, n_s, n_a)
+        self._v: FloatArray = self._q.max(axis=1)
+        self._v_ref: FloatArray = self._v.copy()
         self._heap_sa: Int32Array = np.zeros(n_s * n_a, dtype=np.int32)
         self._heap_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
         self._pos: Int32Array = np.full(n_s * n_a, -1, dtype=np.int32)

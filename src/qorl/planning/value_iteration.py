@@ -9,11 +9,12 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import numpy.typing as npt
 
 from qorl._types import FloatArray
 from qorl.model.tabular import TabularModel
 from qorl.planning import _kernels as k
-from qorl.planning._common import DEADLINE_CHUNK, check_budget, check_gamma, check_theta
+from qorl.planning._common import DEADLINE_CHUNK, check_budget, check_gamma, check_theta, initial_q
 
 
 class ValueIteration:
@@ -38,7 +39,7 @@ class ValueIteration:
 
         || Q - Q* ||_inf <= gamma theta / (1 - gamma),
 
-    with Q* the fixed point of the model's Bellman operator (unobserved pairs at 0).
+    with Q* the fixed point of the model's Bellman operator (unobserved pairs at q_init).
 
     Parameters
     ----------
@@ -50,16 +51,23 @@ class ValueIteration:
         Convergence threshold >= 0 on the largest change of a sweep (default 1e-4,
         the paper's PS threshold). theta = 0 means "until a sweep changes nothing";
         with gamma = 1 an unbudgeted ``plan()`` need not terminate.
+    q_init:
+        Initial Q: a scalar (default 0), a per-state array or a full table (see
+        :func:`qorl.planning._common.initial_q`); never-tried pairs keep it.
+    q_init:
+        Initial Q: a scalar (default 0), a per-state array or a full table (see
+        :func:`qorl.planning._common.initial_q`); never-tried pairs keep it.
     """
 
-    def __init__(self, model: TabularModel, gamma: float = 0.95, theta: float = 1e-4) -> None:
+    def __init__(self, model: TabularModel, gamma: float = 0.95, theta: float = 1e-4,
+                 q_init: float | npt.ArrayLike = 0.0) -> None:
         if not isinstance(model, TabularModel):
             raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
         self.model = model
         self.gamma = check_gamma(gamma)
         self.theta = check_theta(theta)
-        self._q: FloatArray = np.zeros((model.n_states, model.n_actions), dtype=np.float64)
-        self._v: FloatArray = np.zeros(model.n_states, dtype=np.float64)
+        self._q: FloatArray = initial_q(q_init, model.n_states, model.n_actions)
+        self._v: FloatArray = self._q.max(axis=1)
         self._pos = 0  # next index into model.observed
         self._sweep_max = 0.0  # largest change in the current sweep so far
         self._sweep_version = -1  # model version the current sweep started on
