@@ -24,12 +24,15 @@ from qorl.shaping.potential import Potential
 #: The methods of the paper, in the order of its Fig. 2 (each adds to the previous).
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
 
-#: Boltzmann temperature shared by all methods. PROVISIONAL: the paper gives no
-#: value. 0.05 was picked by hand so that Q differences of a few hundredths (a
-#: reward of 1 discounted over tens of steps) already bias the choice, and the
-#: directed-exploration bonus (0.02 sqrt(m/n), ~0.1-0.5 for rarely tried actions)
-#: matters against it. The experiments part replaces it with a swept value.
-DEFAULT_TAU: float = 0.05
+#: Boltzmann temperature shared by all methods (the paper gives none). 0.02 comes
+#: from a sweep on CupFinder, ``qorl sweep --grid tau=0.01,0.02,0.03,0.05,0.1
+#: --runs 5 --interactions 20000``, with the rule fixed beforehand: the most
+#: training episodes completed, averaged over the five methods. 0.01 (151.2) and
+#: 0.02 (148.3) tied within noise, and larger values were clearly worse (0.05: 126.9,
+#: 0.1: 118.7). The tie-break, chosen after seeing the numbers, was the
+#: training-curve criterion, met in 23 of 25 runs at 0.02 against 16 at 0.01. The
+#: sweep is in docs/experiments.md, "Choosing tau".
+DEFAULT_TAU: float = 0.02
 
 _ALIASES: dict[str, str] = {
     "q": "q", "q-learning": "q", "qlearning": "q", "q_learning": "q",

@@ -43,7 +43,7 @@ class DirectedExploration:
         Stand-in for n = 0, in (0, 1) (paper: 0.1; 0 would make the bonus infinite).
     tau:
         Boltzmann temperature > 0; None means :data:`qorl.agents.registry.DEFAULT_TAU`
-        (provisional, the paper gives no value).
+        (0.02, from a sweep; the paper gives no value).
 
     Each :meth:`select` draws exactly one ``rng.random()``.
     """
