@@ -28,3 +28,10 @@ def as_generator(seed: int | np.random.SeedSequence | np.random.Generator | None
     if isinstance(seed, (int, np.integer)) and seed < 0:
         raise ValueError(f"seed must be non-negative, got {seed!r}")
     return np.random.Generator(np.random.PCG64(seed))
+
+
+def read_only(array: FloatArray) -> FloatArray:
+    """A read-only view of ``array`` (how planners and agents expose their Q table)."""
+    view = array.view()
+    view.flags.writeable = False
+    return view

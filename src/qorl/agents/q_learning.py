@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from qorl._types import FloatArray, SeedLike, as_generator
+from qorl._types import FloatArray, SeedLike, as_generator, read_only
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
 from qorl.model.tabular import check_index
@@ -105,9 +105,7 @@ class QLearningAgent(Agent):
 
     @property
     def q(self) -> FloatArray:
-        view = self._q.view()
-        view.flags.writeable = False
-        return view
+        return read_only(self._q)
 
     @property
     def updates(self) -> int:

@@ -29,11 +29,12 @@ import json
 import os
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import IO, Any
 
 from qorl.experiments.config import ExperimentConfig, MethodSpec, run_seed_sequence
+from qorl.training import EpisodeRecord, train
 
 EPISODE_COLUMNS: tuple[str, ...] = (
     "episode",
@@ -54,26 +55,9 @@ EVALUATION_COLUMNS: tuple[str, ...] = (
 )
 
 
-@dataclass(frozen=True)
-class EpisodeRow:
-    """One finished training episode (cumulative counts are at the episode's end)."""
-
-    episode: int
-    """0-based index of the episode in its run."""
-    interactions: int
-    """Real interactions of the run so far (including this episode)."""
-    actions: int
-    """Actions in this episode: actions-to-target if ``terminated``; the cap if truncated."""
-    total_reward: float
-    """Sum of the environment's (untransformed) rewards in this episode."""
-    terminated: bool
-    """The target was reached."""
-    truncated: bool
-    """The episode hit the time limit (or the interaction budget ran out)."""
-    value_updates: int
-    """Cumulative value updates of the agent so far."""
-    wall_seconds: float
-    """Cumulative training wall time so far, held-out evaluations excluded."""
+#: A finished training episode is stored as the training loop's own record, except
+#: that ``wall_seconds`` excludes the time spent in held-out evaluations.
+EpisodeRow = EpisodeRecord
 
 
 @dataclass(frozen=True)
@@ -342,8 +326,6 @@ def run_one(
     The result depends only on ``config`` (minus ``runs``), ``method`` and
     ``run_index``.
     """
-    from qorl.training import train
-
     spec = config.method(method)
     fingerprint = config.run_fingerprint(method)
     agent_seed, env_seed = run_seed_sequence(config.master_seed, method, run_index).spawn(2)
@@ -377,17 +359,8 @@ def run_one(
         if config.eval_every and interactions % config.eval_every == 0:
             evaluate(interactions)
 
-    def on_episode(record: Any) -> None:
-        row = EpisodeRow(
-            episode=int(record.episode),
-            interactions=int(record.interactions),
-            actions=int(record.actions),
-            total_reward=float(record.total_reward),
-            terminated=bool(record.terminated),
-            truncated=bool(record.truncated),
-            value_updates=int(record.value_updates),
-            wall_seconds=max(0.0, float(record.wall_seconds) - eval_clock[0]),
-        )
+    def on_episode(record: EpisodeRecord) -> None:
+        row = replace(record, wall_seconds=max(0.0, record.wall_seconds - eval_clock[0]))
         episodes.append(row)
         if writers:
             writers["episodes"].write(row)

@@ -11,7 +11,7 @@ import time
 import numpy as np
 import numpy.typing as npt
 
-from qorl._types import FloatArray
+from qorl._types import FloatArray, read_only
 from qorl.model.tabular import TabularModel
 from qorl.planning import _kernels as k
 from qorl.planning._common import DEADLINE_CHUNK, check_budget, check_gamma, check_theta, initial_q
@@ -77,9 +77,7 @@ class ValueIteration:
     @property
     def q(self) -> FloatArray:
         """The current Q table (read-only view)."""
-        view = self._q.view()
-        view.flags.writeable = False
-        return view
+        return read_only(self._q)
 
     @property
     def updates(self) -> int:
