@@ -15,7 +15,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import gymnasium
 import zmq
@@ -41,9 +41,10 @@ def frozen_lake() -> Any:
 class ThreadServer:
     """A SimServer running in a background thread of the test process."""
 
-    def __init__(self, env: Any, *, time_scale: float = 40.0, seed: int = 0) -> None:
+    def __init__(self, env: Any, *, time_scale: float = 40.0, seed: int = 0,
+                 trace: TextIO | None = None) -> None:
         self.address = f"tcp://127.0.0.1:{free_port()}"
-        self.server = SimServer(self.address, env=env, time_scale=time_scale, seed=seed)
+        self.server = SimServer(self.address, env=env, time_scale=time_scale, seed=seed, trace=trace)
         self._stop = False
         self.thread = threading.Thread(target=self.server.serve,
                                        kwargs={"should_stop": lambda: self._stop}, daemon=True)
