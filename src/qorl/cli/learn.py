@@ -161,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
         if args.resume and method != meta.get("method", method):
             raise CliError(f"--method {method} differs from the logged run's {meta['method']}")
         try:
-            robot = RemoteRobot(args.robot, timeout=args.timeout, retries=args.retries)
+            robot = RemoteRobot(args.robot, timeout=args.timeout, retries=args.retries, notify=say)
         except RobotError as exc:
             raise CliError(str(exc)) from None
         if meta and (robot.n_observations, robot.n_actions) != (meta["n_observations"], meta["n_actions"]):

@@ -131,6 +131,7 @@ class RunSummary:
     backups: int = 0
     voided: int = 0
     resent: int = 0
+    ignored: int = 0
     latencies: list[float] = field(default_factory=list)
     backups_per_action: list[int] = field(default_factory=list)
     utilisation: list[float] = field(default_factory=list)
@@ -146,7 +147,8 @@ class RunSummary:
         return (f"{self.interactions} interactions this run ({self.total_interactions} in the log), "
                 f"{self.episodes} episodes ended, {self.targets} reached the target; "
                 f"decision latency {lat}; {bpa:.0f} backups/action, idle-time utilisation {util:.0%}; "
-                f"{self.updates} value updates in total; {self.voided} voided intents")
+                f"{self.updates} value updates in total; {self.voided} voided intents; "
+                f"{self.resent} requests re-sent, {self.ignored} late or duplicate replies ignored")
 
 
 class RealTimeLearner:
@@ -318,6 +320,7 @@ class RealTimeLearner:
         summary.total_interactions = log.count()
         summary.updates = int(agent.updates)
         summary.resent = int(getattr(robot, "resent", 0))
+        summary.ignored = int(getattr(robot, "ignored", 0))
         return summary
 
     def _metrics(self, prev: tuple[Any, ...], timing: tuple[float | None, ...]) -> StepMetrics:

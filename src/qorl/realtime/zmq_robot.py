@@ -19,6 +19,7 @@ in ``restarts``.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -87,10 +88,13 @@ class RemoteRobot(Robot):
         address: ZeroMQ endpoint of the robot, e.g. ``tcp://127.0.0.1:5555``.
         timeout: seconds to wait for an answer beyond the action time, per attempt.
         retries: how many times a request is re-sent before giving up.
+        notify: receives a one-line notice for every re-sent request (None: silent;
+            the count is in ``resent`` either way).
     """
 
     def __init__(self, address: str, *, timeout: float = 2.0, retries: int = 5,
-                 context: zmq.Context[Any] | None = None) -> None:
+                 context: zmq.Context[Any] | None = None,
+                 notify: Callable[[str], None] | None = None) -> None:
         self.address = validate_address(address)
         if not (isinstance(timeout, (int, float)) and timeout > 0):
             raise ValueError(f"timeout must be a number > 0, got {timeout!r}")
@@ -98,6 +102,7 @@ class RemoteRobot(Robot):
             raise ValueError(f"retries must be an int >= 0, got {retries!r}")
         self.timeout = float(timeout)
         self.retries = retries
+        self._notify = notify
         self._ctx = context or zmq.Context.instance()
         self._sock = self._ctx.socket(zmq.DEALER)
         self._sock.setsockopt(zmq.LINGER, 0)
@@ -182,9 +187,11 @@ class RemoteRobot(Robot):
             except ProtocolError as exc:
                 self._out = None
                 raise RobotProtocolError(exc.code, f"robot {self.address} sent a bad message: {exc}") from None
-            if reply.seq != out.request.seq:
+            if reply.seq != out.request.seq and not (isinstance(reply, Error) and reply.seq is None):
                 self.ignored += 1
                 continue
+            # an error with seq null answers a request the robot could not read: with at
+            # most one request outstanding it is this one (never dropped as "late")
             return reply
 
     def _wait_reply(self, timeout: float | None) -> Any:
@@ -208,6 +215,9 @@ class RemoteRobot(Robot):
                 self._sock.send(out.frame)  # same frame, same seq: idempotent retry
                 out.attempts += 1
                 self.resent += 1
+                if self._notify is not None:
+                    self._notify(f"{self._describe(out)} within {out.patience:.1f} s; re-sending "
+                                 f"(attempt {out.attempts} of {self.retries + 1})")
                 out.next_retry = now + out.patience
             if end is not None and now >= end:
                 return None
