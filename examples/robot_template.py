@@ -3,7 +3,8 @@
 Run this on the robot (or on the computer wired to it); run the learner anywhere::
 
     python examples/robot_template.py --bind tcp://0.0.0.0:5555 --camera 0
-    qorl learn --robot tcp://ROBOT-IP:5555 --method ps+de+tr --interactions 4000 --log runs/robot1
+    qorl learn --robot tcp://ROBOT-IP:5555 --method ps+de+tr --interactions 4000 \
+        --log runs/robot1 --reset-timeout 300
 
 Fill in the four hardware hooks of :class:`Hardware` (``read_sonar``, ``grab_frame``,
 ``execute`` and ``bumped``) for your robot; everything else -- the protocol
@@ -31,13 +32,15 @@ from qorl.envs.cupfinder.observation import (
     encode,
 )
 from qorl.realtime.sim_server import SimServer, main_print
-from qorl.vision import NOT_SEEN, frame_to_cell
+from qorl.vision import NOT_SEEN, YELLOW, ColourRange, frame_to_cell
 
 #: Sonar thresholds of the paper (metres, measured from the robot's surface).
 BUMP_M = 0.16  # the 15 cm safety margin, counted as "bump" at the margin itself
 NEAR_M = 0.30
 #: Truncate an episode after this many actions (as the simulator does).
 MAX_ACTIONS = 500
+#: The cup's colour (OpenCV HSV box); tune it on your cup and lighting, docs/hardware.md.
+COLOUR: ColourRange = YELLOW
 
 
 def quantize(distance_m: float) -> int:
@@ -115,7 +118,7 @@ class FakeHardware(Hardware):
         pass
 
 
-class RobotEnv(gymnasium.Env[int, int]):
+class RobotEnv(gymnasium.Env[Any, Any]):
     """The real robot as a Gymnasium env: ``step`` blocks for the motion (~0.4 s).
 
     Observation = encode(front sonar, back sonar, visual cell) in 0..188, exactly as
@@ -131,7 +134,7 @@ class RobotEnv(gymnasium.Env[int, int]):
     def _observe(self) -> int:
         front = quantize(self.hw.read_sonar("front"))
         back = quantize(self.hw.read_sonar("back"))
-        cell = frame_to_cell(self.hw.grab_frame())  # qorl.vision: 0..19 or NOT_SEEN (20)
+        cell = frame_to_cell(self.hw.grab_frame(), COLOUR)  # qorl.vision: 0..19 or NOT_SEEN (20)
         assert 0 <= cell <= NOT_SEEN
         return encode(front, back, cell)
 

@@ -104,7 +104,7 @@ def silent_listener() -> Iterator[int]:
 
 def test_tcp_listener_that_is_not_ray_fails_in_bounded_time(silent_listener: int) -> None:
     with pytest.raises(ConnectionError, match="cannot reach the Ray cluster") as info:
-        check_ray_address(f"127.0.0.1:{silent_listener}", timeout=2.0, probe_timeout=8.0)
+        check_ray_address(f"127.0.0.1:{silent_listener}", timeout=2.0, probe_timeout=4.0)
     assert "\n" not in str(info.value)
 
 

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from qorl.experiments.config import ExperimentConfig, select_methods
+from qorl.experiments.config import METHOD_ORDER, PAPER_METHODS, ExperimentConfig
 from qorl.experiments.reproduction import load_experiment
-from qorl.experiments.runner import EPISODE_COLUMNS, EVALUATION_COLUMNS
+from qorl.experiments.runner import EPISODE_COLUMNS, EVALUATION_COLUMNS, run_paths
 
 SMALL = [
     "--methods", "q,ps+de+tr",
@@ -47,10 +47,18 @@ def _rows(path: Path, drop: str) -> list[dict[str, str]]:
 
 
 def test_small_reproduction_writes_every_file(tmp_path: Path) -> None:
+    # the default methods (all five), with the progress bar on
     out = tmp_path / "res"
-    proc = _qorl("reproduce", *SMALL, "--workers", "2", "--out", str(out))
+    args = [a for a in SMALL if a not in ("--methods", "q,ps+de+tr", "--no-progress")]
+    proc = _qorl("reproduce", *args, "--workers", "2", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
-    assert "| q |" in proc.stdout and "| ps+de+tr |" in proc.stdout
+    for name in METHOD_ORDER:
+        assert f"| {name} |" in proc.stdout
+    assert "runs: 100%" in proc.stderr and "10/10" in proc.stderr  # the tqdm bar over runs
+    for name in METHOD_ORDER:
+        for run_index in (0, 1):
+            for path in run_paths(out, name, run_index).values():
+                assert path.is_file(), path
 
     for name in ("fig2b.png", "fig2c.png", "heldout.png"):
         data = (out / name).read_bytes()
@@ -58,7 +66,7 @@ def test_small_reproduction_writes_every_file(tmp_path: Path) -> None:
 
     config = ExperimentConfig.from_dict(json.loads((out / "config.json").read_text()))
     assert config == ExperimentConfig(
-        methods=select_methods(["q", "ps+de+tr"]),
+        methods=PAPER_METHODS,
         runs=2,
         interactions=300,
         eval_every=150,
@@ -68,7 +76,7 @@ def test_small_reproduction_writes_every_file(tmp_path: Path) -> None:
     )
 
     summary = json.loads((out / "summary.json").read_text())
-    assert list(summary["methods"]) == ["q", "ps+de+tr"]
+    assert list(summary["methods"]) == ["q", "dyna", "ps", "ps+de", "ps+de+tr"]
     for m in summary["methods"].values():
         for key in (
             "interactions_to_criterion",
@@ -77,30 +85,45 @@ def test_small_reproduction_writes_every_file(tmp_path: Path) -> None:
             "wall_seconds",
         ):
             assert "mean" in m[key] and len(m[key]["per_run"]) == 2, key
-    # Q-learning makes exactly one value update per interaction
+        assert all(w > 0 for w in m["wall_seconds"]["per_run"])
+        criterion = m["interactions_to_criterion"]
+        reached = [v for v in criterion["per_run"] if v is not None]
+        assert criterion["reached"] == len(reached)
+        assert criterion["mean"] == (sum(reached) / len(reached) if reached else None)
+    # Q-learning makes exactly one value update per interaction; the planners more (PS
+    # only once a reward has been seen, so not necessarily in every 300-step run)
     assert summary["methods"]["q"]["total_value_updates"]["per_run"] == [300, 300]
-    assert all(u > 300 for u in summary["methods"]["ps+de+tr"]["total_value_updates"]["per_run"])
+    for name in ("dyna", "ps", "ps+de", "ps+de+tr"):
+        updates = summary["methods"][name]["total_value_updates"]["per_run"]
+        assert min(updates) >= 300 and max(updates) > 300, name
+    # the final actions-to-target are the last held-out evaluation of each run
+    with (out / "runs" / "ps" / "run_001.evaluations.csv").open(newline="") as fh:
+        last = list(csv.DictReader(fh))[-1]
+    assert int(last["interactions"]) == 300
+    assert summary["methods"]["ps"]["final_actions_to_target"]["per_run"][1] == float(
+        last["mean_actions"]
+    )
 
     with (out / "episodes.csv").open(newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert list(rows[0]) == ["method", "run", *EPISODE_COLUMNS]
     assert {(r["method"], r["run"]) for r in rows} <= {
-        ("q", "0"), ("q", "1"), ("ps+de+tr", "0"), ("ps+de+tr", "1")
-    }  # fmt: skip
+        (m, run) for m in METHOD_ORDER for run in ("0", "1")
+    }
     assert rows, "no training episode finished in any run"
-    for method in ("q", "ps+de+tr"):
+    for method in METHOD_ORDER:
         for run in ("0", "1"):
             inter = [int(r["interactions"]) for r in rows if (r["method"], r["run"]) == (method, run)]
             assert inter == sorted(inter) and all(0 < i <= 300 for i in inter)
     with (out / "evaluations.csv").open(newline="") as fh:
         evals = list(csv.DictReader(fh))
     assert list(evals[0]) == ["method", "run", *EVALUATION_COLUMNS]
-    # evaluations at 150 and 300 interactions for each of the 4 runs
-    assert sorted(int(r["interactions"]) for r in evals) == [150] * 4 + [300] * 4
+    # evaluations at 150 and 300 interactions for each of the 10 runs
+    assert sorted(int(r["interactions"]) for r in evals) == [150] * 10 + [300] * 10
 
     # the folder can be re-analysed without rerunning
     loaded_config, results, reference = load_experiment(out)
-    assert loaded_config == config and len(results) == 4
+    assert loaded_config == config and len(results) == 10
     assert sum(len(r.episodes) for r in results) == len(rows)
     assert reference["mean_actions"] == summary["scripted_controller"]["mean_actions"]
     assert summary["criterion_sensitivity"][0]["window"] == 20
@@ -146,6 +169,14 @@ def test_resume_after_interruption_skips_finished_runs(tmp_path: Path) -> None:
     assert _rows(interrupted / "evaluations.csv", "eval_seconds") == _rows(
         fresh / "evaluations.csv", "eval_seconds"
     )
+    assert _deterministic_summary(interrupted) == _deterministic_summary(fresh)
+
+
+def _deterministic_summary(out: Path) -> dict[str, object]:
+    summary = json.loads((out / "summary.json").read_text())
+    for m in summary["methods"].values():
+        del m["wall_seconds"], m["eval_seconds"]
+    return summary
 
 
 def _free_port() -> int:
@@ -175,7 +206,7 @@ def test_bad_input_one_line_exit_2(tmp_path: Path, extra: list[str], needle: str
     extra = [
         e.replace("PORT", str(_free_port())).replace("FILE", str(blocker)) for e in extra
     ]
-    args = ["--out", str(tmp_path / "out"), "--no-progress", *extra]
+    args = ["--out", str(tmp_path / "out"), *extra]  # progress bar on: still one line
     for command in ("reproduce", "sweep"):
         grid = ["--grid", "tau=0.1"] if command == "sweep" else []
         proc = _qorl(command, *grid, *args, timeout=60)
@@ -186,32 +217,73 @@ def test_bad_input_one_line_exit_2(tmp_path: Path, extra: list[str], needle: str
     assert not (tmp_path / "out" / "runs").exists()
 
 
-def test_sweep_grid_and_bad_grid(tmp_path: Path) -> None:
+def test_sweep_grid_seeds_resume_and_bad_grid(tmp_path: Path) -> None:
     out = tmp_path / "sweep"
-    proc = _qorl(
+    args = [
         "sweep",
         "--grid", "tau=0.05,0.2",
+        "--grid", "alpha=0.3,0.5",
         "--methods", "q",
-        "--runs", "1",
-        "--interactions", "200",
+        "--runs", "2",
+        "--interactions", "600",
         "--eval-every", "0",
         "--eval-layouts", "3",
-        "--no-progress",
-        "--workers", "1",
+        "--workers", "2",
         "--out", str(out),
-    )  # fmt: skip
+    ]  # fmt: skip
+    proc = _qorl(*args)
     assert proc.returncode == 0, proc.stderr
+    assert "8/8" in proc.stderr  # the progress bar: 4 points x 2 seeds
+    assert "4 points x 2 runs (0 resumed from disk)" in proc.stdout
     with (out / "sweep.csv").open(newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert [(r["tau"], r["method"]) for r in rows] == [("0.05", "q"), ("0.2", "q")]
-    assert all(r["value_updates_mean"] == "200.0" for r in rows)
-    for point in ("tau=0.05", "tau=0.2"):
+    assert [(r["tau"], r["alpha"], r["method"]) for r in rows] == [
+        ("0.05", "0.3", "q"), ("0.05", "0.5", "q"), ("0.2", "0.3", "q"), ("0.2", "0.5", "q")
+    ]  # fmt: skip
+    assert all(r["runs"] == "2" and r["value_updates_mean"] == "600.0" for r in rows)
+    assert "| tau | alpha | method |" in proc.stdout  # the summary table is printed
+    episodes = {}
+    for point in ("tau=0.05_alpha=0.3", "tau=0.05_alpha=0.5", "tau=0.2_alpha=0.3"):
         config = json.loads((out / point / "config.json").read_text())
-        assert config["tau"] == float(point.split("=")[1])
-        assert (out / point / "summary.json").exists()
+        assert config["tau"] == float(point.split("_")[0].split("=")[1])
+        assert config["methods"][0]["agent_kwargs"] == {"alpha": float(point.split("=")[-1])}
+        summary = json.loads((out / point / "summary.json").read_text())
+        assert len(summary["methods"]["q"]["interactions_to_criterion"]["per_run"]) == 2
+        episodes[point] = _rows(out / point / "episodes.csv", "wall_seconds")
+    assert len({json.dumps(e) for e in episodes.values()}) == 3  # the points differ
 
-    bad = _qorl("sweep", "--grid", "epsilon=0.1", "--methods", "q", "--out", str(out / "x"))
-    assert bad.returncode == 2 and "applies to none of the methods" in bad.stderr
-    assert len(bad.stderr.strip().splitlines()) == 1
-    bad = _qorl("sweep", "--grid", "tau", "--out", str(out / "y"))
-    assert bad.returncode == 2 and "--grid expects KEY=V1,V2" in bad.stderr
+    # rerunning the sweep resumes every run and gives the same table
+    done = {p: p.stat().st_mtime_ns for p in out.glob("*/runs/q/*.done.json")}
+    assert len(done) == 8
+    table = (out / "sweep.md").read_text()
+    again = _qorl(*args, "--no-progress")
+    assert again.returncode == 0, again.stderr
+    assert "(8 resumed from disk)" in again.stdout
+    assert {p: p.stat().st_mtime_ns for p in done} == done
+    assert (out / "sweep.md").read_text() == table
+
+    for bad_args, needle in (
+        (["--grid", "epsilon=0.1", "--methods", "q"], "applies to none of the methods"),
+        (["--grid", "tau"], "--grid expects KEY=V1,V2"),
+        (["--grid", "tau=0.1,0.10"], "a value is given twice"),
+        (["--grid", "tau=0.1,x"], "'x' is not a number"),
+    ):
+        bad = _qorl("sweep", *bad_args, "--out", str(tmp_path / "bad"))
+        assert bad.returncode == 2 and needle in bad.stderr, bad.stderr
+        assert len(bad.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.ray
+def test_cli_ray_backend_equals_local(tmp_path: Path) -> None:
+    # `--backend ray` without --address starts (and shuts down) a local Ray with
+    # --workers CPUs inside the command; its records equal the local backend's.
+    pytest.importorskip("ray")
+    args = [*SMALL, "--workers", "2"]
+    local = _qorl("reproduce", *args, "--out", str(tmp_path / "local"))
+    assert local.returncode == 0, local.stderr
+    remote = _qorl("reproduce", *args, "--backend", "ray", "--out", str(tmp_path / "ray"))
+    assert remote.returncode == 0, remote.stderr
+    for name, drop in (("episodes.csv", "wall_seconds"), ("evaluations.csv", "eval_seconds")):
+        assert _rows(tmp_path / "ray" / name, drop) == _rows(tmp_path / "local" / name, drop)
+    assert _deterministic_summary(tmp_path / "ray") == _deterministic_summary(tmp_path / "local")

@@ -61,7 +61,7 @@ class FakeRobot:
 
     def __init__(self, reply: Callable[[bytes], list[bytes]]) -> None:
         self.address = f"tcp://127.0.0.1:{free_port()}"
-        self.sock = zmq.Context.instance().socket(zmq.ROUTER)
+        self.sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.ROUTER)
         self.sock.setsockopt(zmq.LINGER, 0)
         self.sock.bind(self.address)
         self.reply = reply

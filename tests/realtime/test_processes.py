@@ -95,12 +95,18 @@ def test_kill9_of_the_learner_then_resume_loses_and_duplicates_nothing(
         tmp_path: Path, server_process: Callable[..., ServerProcess]) -> None:
     srv = server_process()
     log_dir = tmp_path / "run"
-    for kill_at in (25, 47):  # two crashes at different moments of the run
+    # three crashes wherever SIGKILL lands (test_crash_points.py covers each point of the
+    # loop deterministically)
+    for kill_at in (25, 47, 63):
         extra = ("--resume",) if kill_at != 25 else ("--checkpoint-every", "20")
         proc = subprocess.Popen(learn_cmd(srv.address, log_dir, 500, *extra),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+        def reached(k: int = kill_at) -> bool:
+            return _count(log_dir) >= k
+
         try:
-            wait_for(lambda k=kill_at: _count(log_dir) >= k, 60, f"{kill_at} logged interactions")
+            wait_for(reached, 60, f"{kill_at} logged interactions")
         finally:
             os.kill(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
@@ -165,8 +171,13 @@ def test_an_address_that_does_not_answer(tmp_path: Path) -> None:
                  "--timeout", "0.2", "--retries", "1", "--progress", "none"])
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1
-    assert f"robot {address} did not answer hello after 2 attempts" in lines[0]
+    # the retry is announced, then the failure is one line naming the address
+    assert lines[0] == (f"[learn] robot {address} did not answer hello within 0.2 s; "
+                        "re-sending (attempt 2 of 2)")
+    assert len(lines) == 2
+    assert lines[1].startswith("qorl learn: error: ")
+    assert f"robot {address} did not answer hello after 2 attempts" in lines[1]
+    assert not (tmp_path / "x" / "experience.sqlite").exists() or _count(tmp_path / "x") == 0
 
 
 def test_a_malformed_address(tmp_path: Path) -> None:
@@ -177,8 +188,9 @@ def test_a_malformed_address(tmp_path: Path) -> None:
                                    "tcp://HOST:PORT, got '127.0.0.1:5555'")
 
 
-def _misbehaving(obs: int = 3, version: int = 1) -> Callable[[bytes], list[bytes]]:
-    """A robot that shakes hands correctly, then answers the act with a bad observation."""
+def _misbehaving(obs: int = 3, version: int = 1, garbage: bool = False) -> Callable[[bytes], list[bytes]]:
+    """A robot that shakes hands correctly, then answers the act with a bad observation
+    (out of range, another protocol version, or not JSON at all)."""
 
     def reply(frame: bytes) -> list[bytes]:
         req = decode_request(frame)
@@ -187,6 +199,8 @@ def _misbehaving(obs: int = 3, version: int = 1) -> Callable[[bytes], list[bytes
                                     "boot": "fake", "n_observations": 189, "n_actions": 6,
                                     "action_time": 0.01, "last_run": None, "last_step": None, "episode": None,
                                     "episode_active": False, "obs": None}
+        elif garbage and req.type == "act":
+            return [b"\x00garbage from the robot"]
         else:
             body = {"v": version, "type": "observation", "seq": req.seq, "boot": "fake",
                     "step": getattr(req, "step", None), "obs": 3 if req.type == "reset" else obs,
@@ -206,6 +220,7 @@ def test_bad_robot_messages_are_named_and_lose_nothing(
     for fake, message in [
         (fake_robot(_misbehaving(obs=999)), "observation 999 is outside the observation space 0..188"),
         (fake_robot(_misbehaving(version=7)), "protocol version 7 is not supported"),
+        (fake_robot(_misbehaving(garbage=True)), "sent a bad message: not a JSON message"),
     ]:
         bad = _run(learn_cmd(fake.address, log_dir, 40, "--resume"))
         assert bad.returncode == 2
@@ -250,6 +265,10 @@ def test_cli_refuses_to_mix_runs_and_bad_settings(tmp_path: Path,
     assert "already holds a run (5 interactions); pass --resume" in again.stderr
     other = _run(learn_cmd(srv.address, log_dir, 10, "--resume", "--method", "q"))
     assert other.returncode == 2 and "--method q differs from the logged run's ps+de+tr" in other.stderr
+    for flag, value, message in [("--reset-timeout", "0", "--reset-timeout must be > 0 seconds, got 0.0"),
+                                 ("--retries", "-1", "--retries must be >= 0, got -1")]:
+        bad = _run(learn_cmd(srv.address, tmp_path / "bad", 10, flag, value))
+        assert bad.returncode == 2 and bad.stderr.strip() == f"qorl learn: error: {message}"
     missing = _run(learn_cmd(srv.address, tmp_path / "nothing", 10, "--resume"))
     assert missing.returncode == 2 and "holds no experience log to resume" in missing.stderr
     assert _count(log_dir) == 5

@@ -147,3 +147,15 @@ def test_every_example_in_the_protocol_document_is_valid() -> None:
         kinds.append(message.type)
         assert json.loads(encode(message)) == body  # nothing lost or added by a round trip
     assert kinds == ["hello", "reset", "act", "welcome", "observation", "error"]
+
+
+def test_the_documented_error_codes_are_exactly_the_implemented_ones() -> None:
+    import re
+    from pathlib import Path
+
+    from qorl.realtime.protocol import ERROR_CODES
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text()
+    table = re.findall(r"^\| `([a-z_]+)` \|", doc.split("Codes:")[1], flags=re.M)
+    assert tuple(table) == ERROR_CODES
+    assert f"(version {PROTOCOL_VERSION})" in doc.splitlines()[0]

@@ -91,7 +91,7 @@ def test_remote_robot_handshake_and_steps(thread_server: Callable[..., ThreadSer
 
 def test_server_answers_a_duplicate_request_from_its_cache(thread_server: Callable[..., ThreadServer]) -> None:
     srv = thread_server()
-    sock = zmq.Context.instance().socket(zmq.DEALER)
+    sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.DEALER)
     sock.setsockopt(zmq.LINGER, 0)
     sock.connect(srv.address)
     try:
@@ -210,12 +210,15 @@ def test_late_and_duplicate_replies_are_ignored_and_retries_recover(
         return [json.dumps(late).encode(), answer, answer]
 
     fake = fake_robot(reply)
-    robot = RemoteRobot(fake.address, timeout=0.2, retries=3)
+    notices: list[str] = []
+    robot = RemoteRobot(fake.address, timeout=0.2, retries=3, notify=notices.append)
     robot.send_action(0, 1)
     result = robot.wait(5.0)
     assert (result.obs, result.step) == (4, 0)
     assert act_seqs == [2, 2]  # the retry re-sent the same frame (seq 2; hello was seq 1)
     assert robot.resent == 1
+    assert notices == [f"robot {fake.address} did not answer act step 0 (action 1) within 0.2 s; "
+                       "re-sending (attempt 2 of 4)"]  # action_time 0.01 + timeout 0.2
     assert robot.ignored == 1  # the late reply; the duplicate is still queued
     assert robot.reset(timeout=3.0).step is None  # the reset's own answer is taken ...
     assert robot.ignored == 3  # ... after skipping the act duplicate and the reset's late reply
@@ -236,3 +239,43 @@ def test_steps_are_scoped_to_a_run() -> None:
     assert core.welcome(3).last_run == "run-b"
     # and its retry is answered from the cache
     assert core.act(4, 0, DOWN, "run-b").obs == 5
+
+
+def test_an_error_without_seq_answers_the_outstanding_request(fake_robot: Callable[..., FakeRobot]) -> None:
+    # a robot that could not read the request answers with seq null: that is the answer,
+    # not a late reply to be ignored until the request times out
+    def reply(frame: bytes) -> list[bytes]:
+        if decode_request(frame).type == "hello":
+            return [_welcome(frame)]
+        return [b'{"v":1,"type":"error","seq":null,"code":"malformed","message":"unreadable"}']
+
+    fake = fake_robot(reply)
+    robot = RemoteRobot(fake.address, timeout=5.0, retries=3)
+    t0 = time.monotonic()
+    robot.send_action(0, 1)
+    with pytest.raises(RobotProtocolError, match=r"refused act seq 2: \[malformed\] unreadable") as info:
+        robot.wait(10.0)
+    assert info.value.code == "malformed" and time.monotonic() - t0 < 4
+    assert robot.resent == 0 and robot.ignored == 0
+    robot.close()
+
+
+def test_a_slow_reset_waits_for_its_own_timeout(fake_robot: Callable[..., FakeRobot]) -> None:
+    # a real robot answers reset only once the operator has placed it
+    def reply(frame: bytes) -> list[bytes]:
+        req = decode_request(frame)
+        if req.type == "hello":
+            return [_welcome(frame)]
+        time.sleep(0.6)
+        return _answer_acts_with({})(frame)
+
+    fake = fake_robot(reply)
+    patient = RemoteRobot(fake.address, timeout=0.2, retries=0, reset_timeout=3.0)
+    assert patient.reset(timeout=5.0).step is None and patient.resent == 0
+    patient.close()
+    hasty = RemoteRobot(fake.address, timeout=0.2, retries=0)
+    with pytest.raises(RobotTimeout, match="did not answer reset after 1 attempts"):
+        hasty.reset(timeout=5.0)
+    hasty.close()
+    with pytest.raises(ValueError, match="reset_timeout must be None or a number > 0"):
+        RemoteRobot(fake.address, reset_timeout=0)

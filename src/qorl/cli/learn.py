@@ -44,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--timeout", type=float, default=2.0,
                    help="seconds to wait for the robot beyond the action time, per attempt "
                         "(default %(default)s)")
+    p.add_argument("--reset-timeout", type=float, default=None,
+                   help="seconds to wait for the robot to answer a reset, per attempt "
+                        "(default: --timeout; raise it when an operator repositions the robot)")
     p.add_argument("--retries", type=int, default=5,
                    help="re-sends of an unanswered request before giving up (default %(default)s)")
     p.add_argument("--checkpoint-every", type=int, default=100,
@@ -137,6 +140,11 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--interactions must be >= 0, got {args.interactions}")
     if args.seed < 0:
         raise CliError(f"--seed must be >= 0, got {args.seed}")
+    for flag, value in (("--timeout", args.timeout), ("--reset-timeout", args.reset_timeout)):
+        if value is not None and not value > 0:  # also refuses nan
+            raise CliError(f"{flag} must be > 0 seconds, got {value}")
+    if args.retries < 0:
+        raise CliError(f"--retries must be >= 0, got {args.retries}")
     config = RealTimeConfig(interactions=args.interactions, plan_slice=args.plan_slice,
                             checkpoint_every=args.checkpoint_every,
                             max_backups_per_action=args.max_backups)
@@ -161,7 +169,8 @@ def run(args: argparse.Namespace) -> int:
         if args.resume and method != meta.get("method", method):
             raise CliError(f"--method {method} differs from the logged run's {meta['method']}")
         try:
-            robot = RemoteRobot(args.robot, timeout=args.timeout, retries=args.retries, notify=say)
+            robot = RemoteRobot(args.robot, timeout=args.timeout, retries=args.retries, notify=say,
+                                reset_timeout=args.reset_timeout)
         except RobotError as exc:
             raise CliError(str(exc)) from None
         if meta and (robot.n_observations, robot.n_actions) != (meta["n_observations"], meta["n_actions"]):

@@ -16,7 +16,7 @@ from typing import Any
 
 from qorl.cli import CliError
 
-#: Options shared by `qorl reproduce` and `qorl sweep` (name -> help).
+#: Help text of ``--backend`` (shared by `qorl reproduce` and `qorl sweep`).
 _BACKEND_HELP = "where runs execute: local worker processes (default) or Ray tasks"
 
 

@@ -53,6 +53,9 @@ def parse_grid(items: list[str]) -> list[tuple[str, list[float | int]]]:
                     values.append(float(text))
                 except ValueError:
                     raise CliError(f"--grid {key}: {text!r} is not a number") from None
+        repeated = sorted({point_name({key: v}) for v in values if values.count(v) > 1})
+        if repeated:
+            raise CliError(f"--grid {key}: a value is given twice ({', '.join(repeated)})")
         axes.append((key, values))
     if not axes:
         raise CliError("give at least one --grid KEY=V1,V2,...")
@@ -173,9 +176,14 @@ def run(args: argparse.Namespace) -> int:
     prepared = [prepare(c, out / point_name(p)) for c, p in zip(configs, grid, strict=True)]
     jobs = [job for _, point_jobs in prepared for job in point_jobs]
     bar = progress_bar(len(jobs), not args.no_progress)
+    resumed = [0]
 
     def on_result(job: Any, result: Any, loaded: bool) -> None:
-        bar.set_postfix_str(f"{Path(job.out_dir).name} {job.method} run {job.run_index}")
+        resumed[0] += int(loaded)
+        bar.set_postfix_str(
+            f"{Path(job.out_dir).name} {job.method} run {job.run_index}"
+            + (" (resumed)" if loaded else "")
+        )
         bar.update(1)
 
     try:
@@ -201,5 +209,8 @@ def run(args: argparse.Namespace) -> int:
     table = format_sweep(rows)
     (out / "sweep.md").write_text(table + "\n", encoding="utf-8")
     print(table)
-    print(f"\n{len(grid)} points x {len(jobs) // max(len(grid), 1)} runs; results in {out}/")
+    print(
+        f"\n{len(grid)} points x {len(jobs) // max(len(grid), 1)} runs "
+        f"({resumed[0]} resumed from disk); results in {out}/"
+    )
     return 0

@@ -14,9 +14,11 @@ interrupted ``qorl reproduce`` or ``qorl sweep`` resumes.
   ``address``; otherwise a local instance with ``workers`` CPUs), one Ray task per
   run (``num_cpus=1``). A task returns its :class:`RunResult` and the *driver* writes
   the files, so the output folder need not be shared with cluster nodes; a run is
-  therefore stored when it finishes, not episode by episode. An unreachable address
-  is detected by a TCP connect with a short timeout before ``ray.init``; a host that
-  accepts TCP but is no Ray cluster fails after :data:`RAY_GCS_ATTEMPTS` attempts.
+  therefore stored when it finishes, not episode by episode. An address is checked
+  before ``ray.init`` (:func:`check_ray_address`): a TCP connect with a short timeout
+  (:data:`RAY_CONNECT_TIMEOUT`), then a throw-away subprocess that joins and leaves
+  the cluster, killed after :data:`RAY_PROBE_TIMEOUT` seconds (a host that accepts
+  TCP but is no Ray cluster would otherwise make ``ray.init`` retry for minutes).
 """
 
 from __future__ import annotations
@@ -76,10 +78,6 @@ class RunJob:
     run_index: int
     out_dir: str | None
     """Folder to store the run in (None: keep it in memory only)."""
-
-    @property
-    def key(self) -> tuple[str, str, int]:
-        return (self.out_dir or "", self.method, self.run_index)
 
 
 ProgressCallback = Callable[[RunJob, RunResult, bool], None]

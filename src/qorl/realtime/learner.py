@@ -132,6 +132,7 @@ class RunSummary:
     voided: int = 0
     resent: int = 0
     ignored: int = 0
+    robot_restarts: int = 0
     latencies: list[float] = field(default_factory=list)
     backups_per_action: list[int] = field(default_factory=list)
     utilisation: list[float] = field(default_factory=list)
@@ -148,7 +149,8 @@ class RunSummary:
                 f"{self.episodes} episodes ended, {self.targets} reached the target; "
                 f"decision latency {lat}; {bpa:.0f} backups/action, idle-time utilisation {util:.0%}; "
                 f"{self.updates} value updates in total; {self.voided} voided intents; "
-                f"{self.resent} requests re-sent, {self.ignored} late or duplicate replies ignored")
+                f"{self.resent} requests re-sent, {self.ignored} late or duplicate replies ignored, "
+                f"{self.robot_restarts} robot restarts")
 
 
 class RealTimeLearner:
@@ -321,6 +323,7 @@ class RealTimeLearner:
         summary.updates = int(agent.updates)
         summary.resent = int(getattr(robot, "resent", 0))
         summary.ignored = int(getattr(robot, "ignored", 0))
+        summary.robot_restarts = int(getattr(robot, "restarts", 0))
         return summary
 
     def _metrics(self, prev: tuple[Any, ...], timing: tuple[float | None, ...]) -> StepMetrics:

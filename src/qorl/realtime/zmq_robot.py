@@ -90,17 +90,24 @@ class RemoteRobot(Robot):
         retries: how many times a request is re-sent before giving up.
         notify: receives a one-line notice for every re-sent request (None: silent;
             the count is in ``resent`` either way).
+        reset_timeout: seconds to wait for the answer to a ``reset``, per attempt (None:
+            ``timeout``). A real robot may answer a reset only once an operator has
+            placed it (``examples/robot_template.py``), which can take minutes.
     """
 
     def __init__(self, address: str, *, timeout: float = 2.0, retries: int = 5,
                  context: zmq.Context[Any] | None = None,
-                 notify: Callable[[str], None] | None = None) -> None:
+                 notify: Callable[[str], None] | None = None,
+                 reset_timeout: float | None = None) -> None:
         self.address = validate_address(address)
         if not (isinstance(timeout, (int, float)) and timeout > 0):
             raise ValueError(f"timeout must be a number > 0, got {timeout!r}")
         if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
             raise ValueError(f"retries must be an int >= 0, got {retries!r}")
+        if reset_timeout is not None and not (isinstance(reset_timeout, (int, float)) and reset_timeout > 0):
+            raise ValueError(f"reset_timeout must be None or a number > 0, got {reset_timeout!r}")
         self.timeout = float(timeout)
+        self.reset_timeout = self.timeout if reset_timeout is None else float(reset_timeout)
         self.retries = retries
         self._notify = notify
         self._ctx = context or zmq.Context.instance()
@@ -151,13 +158,11 @@ class RemoteRobot(Robot):
     def status(self) -> Welcome:
         """The hello handshake: the robot's description and current state."""
         self._start(Hello(seq=self._next_seq(), client="qorl-learner"), self.timeout)
-        reply = self._wait_reply(None)
-        if not isinstance(reply, Welcome):
-            raise RobotProtocolError("bad_type", f"robot {self.address} answered hello with {reply.type!r}")
+        reply: Welcome = self._wait_reply(None)  # _finish checked that it is a Welcome
         return reply
 
     def start_reset(self, seed: int | None = None) -> None:
-        self._start(Reset(seq=self._next_seq(), seed=seed), self.timeout)
+        self._start(Reset(seq=self._next_seq(), seed=seed), self.reset_timeout)
 
     def send_action(self, step: int, action: int) -> None:
         if not 0 <= action < self.n_actions:
