@@ -274,6 +274,25 @@ def test_sweep_grid_seeds_resume_and_bad_grid(tmp_path: Path) -> None:
     assert not (tmp_path / "bad").exists()
 
 
+def test_sweep_point_config_applies_each_key_to_the_right_methods() -> None:
+    from qorl.cli.sweep import point_config, point_name
+
+    base = ExperimentConfig(tau=0.1)
+    config = point_config(base, {"planning_budget": 500, "epsilon": 0.05, "gamma": 0.9})
+    assert {m.name: m.planning_budget for m in config.methods} == {
+        "q": 0, "dyna": 500, "ps": 500, "ps+de": 500, "ps+de+tr": 500
+    }  # fmt: skip
+    assert config.method("ps+de").kwargs == {"epsilon": 0.05, "nu": 0.1, "theta": 1e-4}
+    assert config.method("ps+de+tr").kwargs["epsilon"] == 0.05
+    assert "epsilon" not in config.method("ps").kwargs
+    assert config.gamma == 0.9 and config.tau == 0.1
+    assert point_name({"tau": 0.05, "planning_budget": 500}) == "tau=0.05_planning_budget=500"
+    with pytest.raises(ValueError, match="planning_budget: 1.5 is not an integer"):
+        point_config(base, {"planning_budget": 1.5})
+    with pytest.raises(ValueError, match="tau must be a positive number"):
+        point_config(base, {"tau": -1})
+
+
 @pytest.mark.ray
 def test_cli_ray_backend_equals_local(tmp_path: Path) -> None:
     # `--backend ray` without --address starts (and shuts down) a local Ray with

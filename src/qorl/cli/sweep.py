@@ -77,6 +77,8 @@ def point_config(base: Any, params: dict[str, float | int]) -> Any:
     for key, value in params.items():
         if key in _EXPERIMENT_KEYS:
             continue
+        if key == "planning_budget" and not isinstance(value, int):
+            raise ValueError(f"--grid planning_budget: {value!r} is not an integer")
         touched = False
         for i, spec in enumerate(methods):
             applies = spec.planning_budget > 0 if key == "planning_budget" else key in spec.kwargs
