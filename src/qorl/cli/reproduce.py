@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Callable
 from typing import Any
 
 from qorl.cli import CliError
@@ -167,11 +168,30 @@ def backend_options(args: argparse.Namespace, jobs: int) -> dict[str, Any]:
     }
 
 
-def progress_bar(total: int, enabled: bool, desc: str = "runs") -> Any:
-    """A tqdm bar over runs on stderr (a no-op object when disabled)."""
+def run_with_progress(jobs: list[Any], options: dict[str, Any], show: bool,
+                      label: Callable[[Any], str]) -> tuple[list[Any], int]:
+    """Run ``jobs`` on the chosen backend behind a tqdm bar on stderr (none if not
+    ``show``); return (results in job order, number resumed from disk). An
+    unreachable backend becomes a :class:`~qorl.cli.CliError`."""
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="run", disable=not enabled, file=sys.stderr)
+    from qorl.experiments.backends import run_jobs
+
+    bar = tqdm(total=len(jobs), desc="runs", unit="run", disable=not show, file=sys.stderr)
+    resumed = [0]
+
+    def on_result(job: Any, result: Any, loaded: bool) -> None:
+        resumed[0] += int(loaded)
+        bar.set_postfix_str(label(job) + (" (resumed)" if loaded else ""))
+        bar.update(1)
+
+    try:
+        results = run_jobs(jobs, on_result=on_result, **options)
+    except ConnectionError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        bar.close()
+    return results, resumed[0]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -192,30 +212,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def run(args: argparse.Namespace) -> int:
     """Execute `qorl reproduce`."""
-    from qorl.experiments.backends import run_jobs
     from qorl.experiments.reproduction import finish, prepare
 
     config = base_config(args)
     options = backend_options(args, config.runs * len(config.methods))
     out, jobs = prepare(config, args.out)
-    bar = progress_bar(len(jobs), not args.no_progress)
-    resumed = [0]
-
-    def on_result(job: Any, result: Any, loaded: bool) -> None:
-        resumed[0] += int(loaded)
-        bar.set_postfix_str(f"{job.method} run {job.run_index}" + (" (resumed)" if loaded else ""))
-        bar.update(1)
-
-    try:
-        results = run_jobs(jobs, on_result=on_result, **options)
-    except ConnectionError as exc:
-        raise CliError(str(exc)) from None
-    finally:
-        bar.close()
-    output = finish(config, out, results, resumed=resumed[0])
+    results, resumed = run_with_progress(jobs, options, not args.no_progress,
+                                         lambda job: f"{job.method} run {job.run_index}")
+    output = finish(config, out, results, resumed=resumed)
     print(output.table)
     print(
-        f"\n{len(results)} runs ({resumed[0]} resumed from disk); results in {out}/ "
+        f"\n{len(results)} runs ({resumed} resumed from disk); results in {out}/ "
         "(fig2b.png, fig2c.png, heldout.png, summary.json, episodes.csv, config.json)"
     )
     return 0

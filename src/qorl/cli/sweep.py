@@ -27,7 +27,7 @@ from qorl.cli.reproduce import (
     add_common_options,
     backend_options,
     base_config,
-    progress_bar,
+    run_with_progress,
 )
 
 _EXPERIMENT_KEYS: tuple[str, ...] = ("tau", "gamma")
@@ -165,7 +165,6 @@ def run(args: argparse.Namespace) -> int:
     """Execute `qorl sweep`."""
     from pathlib import Path
 
-    from qorl.experiments.backends import run_jobs
     from qorl.experiments.reproduction import ensure_writable, finish, prepare
 
     axes = parse_grid(args.grid)
@@ -177,23 +176,9 @@ def run(args: argparse.Namespace) -> int:
     out = ensure_writable(args.out)
     prepared = [prepare(c, out / point_name(p)) for c, p in zip(configs, grid, strict=True)]
     jobs = [job for _, point_jobs in prepared for job in point_jobs]
-    bar = progress_bar(len(jobs), not args.no_progress)
-    resumed = [0]
-
-    def on_result(job: Any, result: Any, loaded: bool) -> None:
-        resumed[0] += int(loaded)
-        bar.set_postfix_str(
-            f"{Path(job.out_dir).name} {job.method} run {job.run_index}"
-            + (" (resumed)" if loaded else "")
-        )
-        bar.update(1)
-
-    try:
-        results = run_jobs(jobs, on_result=on_result, **options)
-    except ConnectionError as exc:
-        raise CliError(str(exc)) from None
-    finally:
-        bar.close()
+    results, resumed = run_with_progress(
+        jobs, options, not args.no_progress,
+        lambda job: f"{Path(job.out_dir).name} {job.method} run {job.run_index}")
     outputs = []
     start = 0
     for config, (point_out, point_jobs), params in zip(configs, prepared, grid, strict=True):
@@ -213,6 +198,6 @@ def run(args: argparse.Namespace) -> int:
     print(table)
     print(
         f"\n{len(grid)} points x {len(jobs) // max(len(grid), 1)} runs "
-        f"({resumed[0]} resumed from disk); results in {out}/"
+        f"({resumed} resumed from disk); results in {out}/"
     )
     return 0
