@@ -74,6 +74,15 @@ def test_reversing_into_the_cup_is_an_ordinary_bump() -> None:
     obs, reward, terminated, _, info = run(layout([], (0.60, 1.5), (1.0, 1.5, 0.0)), 1)
     assert (reward, terminated, info["bump"]) == (-1.0, False, True)
     assert info["pose"][0] == pytest.approx(0.90, abs=1e-6)
+    # the back sonar sees the cup, so the bump is visible in the observation
+    assert info["back"] == SONAR_BUMP and info["front"] == SONAR_FAR
+
+
+def test_front_sonar_ignores_the_cup_by_default_back_sonar_does_not() -> None:
+    ahead = run(layout([], (1.40, 1.5), (1.0, 1.5, 0.0)), 2)[4]  # turn only; cup surface 0.25 m ahead
+    assert ahead["front"] == SONAR_FAR
+    behind = run(layout([], (0.60, 1.5), (1.0, 1.5, 0.0)), 2)[4]  # cup surface 0.25 m behind
+    assert behind["back"] == SONAR_NEAR
 
 
 def test_obstacle_ahead_gives_minus_one_not_terminal() -> None:

@@ -104,8 +104,10 @@ def sense(
     front = sonar_reading(x, y, h, p[P_CONE], p[P_ROBOT_R], p[P_ARENA], obstacles,
                           target[0], target[1], p[P_TARGET_R], include, p[P_SONAR_NOISE],
                           noise[row, 2])
+    # the back sonar always echoes off the cup: with no camera behind, the cup is just
+    # an object there, and reversing into it is a bump that this reading must show
     back = sonar_reading(x, y, h + math.pi, p[P_CONE], p[P_ROBOT_R], p[P_ARENA], obstacles,
-                         target[0], target[1], p[P_TARGET_R], include, p[P_SONAR_NOISE],
+                         target[0], target[1], p[P_TARGET_R], True, p[P_SONAR_NOISE],
                          noise[row, 3])
     out[0] = quantize_sonar(front, p[P_BUMP], p[P_NEAR], p[P_RANGE])
     out[1] = quantize_sonar(back, p[P_BUMP], p[P_NEAR], p[P_RANGE])

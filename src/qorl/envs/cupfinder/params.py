@@ -66,8 +66,10 @@ class CupFinderParams:
     sonar_noise: float = 0.02
     """[chosen] Standard deviation of a reading, as a fraction of the distance (2 %)."""
     sonar_detects_target: bool = False
-    """[chosen] Whether the ultrasound echoes off the small round cup. The paper uses the
-    sonar for bumps into "objects (walls) other than the target object"; off by default."""
+    """[chosen] Whether the *front* ultrasound echoes off the small round cup. The paper
+    uses the sonar for bumps into "objects (walls) other than the target object"; off by
+    default. The back sonar always echoes off it: no camera looks backwards, so behind
+    the robot the cup is just an object, and reversing into it is a bump."""
 
     # --- camera (paper: forward camera, 5 x 4 grid, simulated FOV 60 deg) -------------
     camera_fov: float = 60.0
