@@ -15,7 +15,6 @@ from qorl.realtime.learner import (
     RealTimeConfig,
     RealTimeLearner,
     StepMetrics,
-    record_action,
     resume_agent,
 )
 from qorl.realtime.robot import SimulatedRobot
@@ -112,7 +111,7 @@ def test_fresh_replay_of_the_whole_log(tmp_path: Path) -> None:
 def test_record_action_matches_act_side_effects() -> None:
     a1, a2 = _agent(seed=5), _agent(seed=5)
     chosen = a1.act(17)
-    record_action(a2, 17, chosen)
+    a2.record_action(17, chosen)
     np.testing.assert_array_equal(a1.explorer.counts, a2.explorer.counts)
     np.testing.assert_array_equal(a1.explorer.last_tried, a2.explorer.last_tried)
     assert a1.steps == a2.steps == 1

@@ -402,7 +402,7 @@ def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -
 
     The checkpointed agent has observed every interaction before ``checkpoint.step``
     (and, if ``checkpoint.acted``, chosen that step's action); None means a fresh
-    agent. Each later row is first recorded as a taken action (:func:`record_action`),
+    agent. Each later row is first recorded as a taken action (:meth:`qorl.agents.base.Agent.record_action`),
     then observed, so visit counts, recency, the model and the priority queue are
     rebuilt. A pending intent is recorded as taken too: it will be re-sent.
     """
@@ -411,30 +411,13 @@ def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -
     n = 0
     for exp in log.experiences(start):
         if exp.step > acted_through:
-            record_action(agent, exp.s, exp.a)
+            agent.record_action(exp.s, exp.a)
         agent.observe(exp.s, exp.a, exp.r, exp.s2, exp.terminated)
         n += 1
     intent = log.intent()
     if intent is not None and intent.step > acted_through:
-        record_action(agent, intent.s, intent.a)
+        agent.record_action(intent.s, intent.a)
     return n
-
-
-def record_action(agent: Any, state: int, action: int) -> None:
-    """Tell ``agent`` that ``action`` was taken in ``state`` (replay of a logged ``act``).
-
-    ``act`` has side effects besides drawing the choice (the step counter, directed
-    exploration's visit and recency counters, Prioritized Sweeping's promotion of
-    (s, a)); replay reproduces them for the *logged* action without drawing a random
-    number, through :meth:`qorl.agents.base.Agent.record_action`. An agent without
-    that method gets ``act(state)`` with its choice ignored (the counter advances,
-    but recency is credited to the sampled action -- inexact, documented).
-    """
-    method = getattr(agent, "record_action", None)
-    if callable(method):
-        method(state, action)
-        return
-    agent.act(state)
 
 
 def resume_agent(log: ExperienceLog, make: Callable[[], Any],
