@@ -52,7 +52,9 @@ def random_model_arrays(n_states: int, n_actions: int, seed: int) -> tuple[np.nd
     return sa // n_actions, sa % n_actions, rewards, nxt, term
 
 
-def build_model(n_states: int, n_actions: int, seed: int) -> tuple[TabularModel, tuple[np.ndarray, ...]]:
+def build_model(
+    n_states: int, n_actions: int, seed: int
+) -> tuple[TabularModel, tuple[np.ndarray, ...]]:
     exps = random_model_arrays(n_states, n_actions, seed)
     model = TabularModel(n_states, n_actions)
     model.update_batch(*exps)
@@ -138,8 +140,9 @@ class Result:
     planner_bytes_per_pair: float
 
 
-def measure(n_states: int, n_actions: int, budget: int, python_budget: int, repeats: int,
-            label: str) -> Result:
+def measure(
+    n_states: int, n_actions: int, budget: int, python_budget: int, repeats: int, label: str
+) -> Result:
     model, exps = build_model(n_states, n_actions, seed=1)
     warm = PrioritizedSweeping(model, GAMMA, THETA)
     warm.plan(max_updates=1000)  # compile outside the timing
@@ -151,19 +154,33 @@ def measure(n_states: int, n_actions: int, budget: int, python_budget: int, repe
         dt = time.perf_counter() - t0
         rates.append(done / dt)
         counts.append(done)
-    planner_bytes = sum(a.nbytes for a in (ps._q, ps._v, ps._v_ref, ps._heap_sa, ps._heap_key, ps._pos, ps._sa_key))
+    planner_bytes = sum(
+        a.nbytes for a in (ps._q, ps._v, ps._v_ref, ps._heap_sa, ps._heap_key, ps._pos, ps._sa_key)
+    )
     py = PythonPS(n_states, n_actions, exps)
     t0 = time.perf_counter()
     py_done = py.plan(python_budget)
     py_dt = time.perf_counter() - t0
-    if not py.heap and ps.queue_length == 0:  # both finished: they must agree (SPEC bound, both sides)
+    if (
+        not py.heap and ps.queue_length == 0
+    ):  # both finished: they must agree (SPEC bound, both sides)
         gap = float(np.abs(np.array(py.q) - ps.q).max())
         limit = 2 * 2 * GAMMA * THETA / (1 - GAMMA)
-        print(f"# {label}: both planners ran to an empty queue; max |Q_python - Q_qorl| = {gap:.2e} "
-              f"(<= {limit:.2e} required: {'ok' if gap <= limit else 'FAILED'})")
-    return Result(label, n_states * n_actions, model.n_transitions, max(rates), counts[int(np.argmax(rates))],
-                  py_done / py_dt, py_done, model.nbytes / model.n_transitions,
-                  planner_bytes / (n_states * n_actions))
+        print(
+            f"# {label}: both planners ran to an empty queue; max |Q_python - Q_qorl| = {gap:.2e} "
+            f"(<= {limit:.2e} required: {'ok' if gap <= limit else 'FAILED'})"
+        )
+    return Result(
+        label,
+        n_states * n_actions,
+        model.n_transitions,
+        max(rates),
+        counts[int(np.argmax(rates))],
+        py_done / py_dt,
+        py_done,
+        model.nbytes / model.n_transitions,
+        planner_bytes / (n_states * n_actions),
+    )
 
 
 def agent_pattern(repeats: int) -> float:
@@ -196,7 +213,11 @@ def deadline_overshoot(samples: int) -> tuple[float, float, float]:
         ps.plan(deadline=deadline)
         over.append((time.perf_counter() - deadline) * 1e6)
     over.sort()
-    return statistics.median(over), over[int(0.9 * (len(over) - 1))], over[int(0.99 * (len(over) - 1))]
+    return (
+        statistics.median(over),
+        over[int(0.9 * (len(over) - 1))],
+        over[int(0.99 * (len(over) - 1))],
+    )
 
 
 def main() -> None:
@@ -204,26 +225,52 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="skip the 10^6-pair model")
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    print(f"# bench/planning.py  {time.strftime('%Y-%m-%d %H:%M:%S %Z')}  python {platform.python_version()}"
-          f"  {platform.processor() or platform.machine()}")
-    print(f"# load average at the start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
-    print(f"# gamma={GAMMA} theta={THETA}; models: 2-4 successors per pair, 5% terminal, N(0,1) rewards")
-    cases = [(189, 6, 2_000_000, 100_000, "189 x 6 (robot)"), (2_000, 5, 2_000_000, 100_000, "10^4 pairs"),]
+    print(
+        f"# bench/planning.py  {time.strftime('%Y-%m-%d %H:%M:%S %Z')}  python "
+        f"{platform.python_version()}"
+        f"  {platform.processor() or platform.machine()}"
+    )
+    print(
+        f"# load average at the start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on "
+        f"{os.cpu_count()} CPUs"
+    )
+    print(
+        f"# gamma={GAMMA} theta={THETA}; models: 2-4 successors per pair, 5% terminal, "
+        "N(0,1) rewards"
+    )
+    cases = [
+        (189, 6, 2_000_000, 100_000, "189 x 6 (robot)"),
+        (2_000, 5, 2_000_000, 100_000, "10^4 pairs"),
+    ]
     if not args.quick:
         cases.append((166_667, 6, 3_000_000, 100_000, "10^6 pairs"))
-    header = (f"{'model':<16} {'pairs':>9} {'transitions':>11} {'qorl backups/s':>15} {'(backups)':>10} "
-              f"{'python backups/s':>17} {'ratio':>7} {'model B/transition':>19} {'planner B/pair':>15}")
+    header = (
+        f"{'model':<16} {'pairs':>9} {'transitions':>11} {'qorl backups/s':>15} {'(backups)':>10} "
+        f"{'python backups/s':>17} {'ratio':>7} {'model B/transition':>19} {'planner B/pair':>15}"
+    )
     print(header)
     for n_s, n_a, budget, py_budget, label in cases:
         r = measure(n_s, n_a, budget, py_budget, args.repeats, label)
-        print(f"{r.label:<16} {r.n_pairs:>9d} {r.n_transitions:>11d} {r.qorl_rate:>15.3e} {r.qorl_backups:>10d} "
-              f"{r.python_rate:>17.3e} {r.qorl_rate / r.python_rate:>6.1f}x {r.model_bytes_per_transition:>19.1f} "
-              f"{r.planner_bytes_per_pair:>15.1f}")
-    print(f"agent pattern (189 x 6, update + promote + plan(max_updates=2000)): {agent_pattern(3):.3e} backups/s")
+        print(
+            f"{r.label:<16} {r.n_pairs:>9d} {r.n_transitions:>11d} {r.qorl_rate:>15.3e} "
+            f"{r.qorl_backups:>10d} "
+            f"{r.python_rate:>17.3e} {r.qorl_rate / r.python_rate:>6.1f}x "
+            f"{r.model_bytes_per_transition:>19.1f} "
+            f"{r.planner_bytes_per_pair:>15.1f}"
+        )
+    print(
+        "agent pattern (189 x 6, update + promote + plan(max_updates=2000)): "
+        f"{agent_pattern(3):.3e} backups/s"
+    )
     med, p90, p99 = deadline_overshoot(2000)
-    print(f"deadline overshoot (189 x 6, plan(deadline=now+1ms), 2000 calls): median {med:.1f} us, "
-          f"p90 {p90:.1f} us, p99 {p99:.1f} us")
-    print(f"# load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
+    print(
+        f"deadline overshoot (189 x 6, plan(deadline=now+1ms), 2000 calls): median {med:.1f} us, "
+        f"p90 {p90:.1f} us, p99 {p99:.1f} us"
+    )
+    print(
+        f"# load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on "
+        f"{os.cpu_count()} CPUs"
+    )
 
 
 if __name__ == "__main__":

@@ -59,8 +59,22 @@ class Server:
     def __init__(self, time_scale: float, seed: int) -> None:
         self.address = f"tcp://127.0.0.1:{_port()}"
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "qorl", "robot", "serve-sim", "--bind", self.address,
-             "--action-time", "0.4", "--time-scale", str(time_scale), "--seed", str(seed), "--quiet"],
+            [
+                sys.executable,
+                "-m",
+                "qorl",
+                "robot",
+                "serve-sim",
+                "--bind",
+                self.address,
+                "--action-time",
+                "0.4",
+                "--time-scale",
+                str(time_scale),
+                "--seed",
+                str(seed),
+                "--quiet",
+            ],
         )
 
     def stop(self) -> None:
@@ -77,18 +91,24 @@ def _agent(seed: int, method: str = "ps+de+tr") -> Any:
     return qorl.make_agent(method, 189, 6, seed=seed, potential=potential)
 
 
-def _stats(name: str, latencies: list[float], backups: list[int], util: list[float],
-           action_s: list[float]) -> dict[str, float]:
+def _stats(
+    name: str, latencies: list[float], backups: list[int], util: list[float], action_s: list[float]
+) -> dict[str, float]:
     lat = np.asarray(latencies) * 1e3
     row = {
-        "p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
-        "max": float(lat.max()), "backups": float(np.mean(backups)),
+        "p50": float(np.percentile(lat, 50)),
+        "p99": float(np.percentile(lat, 99)),
+        "max": float(lat.max()),
+        "backups": float(np.mean(backups)),
         "util": float(np.mean(util)) if util else float("nan"),
         "action_ms": float(np.mean(action_s)) * 1e3,
     }
-    print(f"  {name:<26} latency p50 {row['p50']:7.3f} ms  p99 {row['p99']:7.3f} ms  "
-          f"max {row['max']:7.2f} ms | {row['backups']:7.0f} backups/action | "
-          f"idle used {row['util']:5.1%} | action {row['action_ms']:.1f} ms", flush=True)
+    print(
+        f"  {name:<26} latency p50 {row['p50']:7.3f} ms  p99 {row['p99']:7.3f} ms  "
+        f"max {row['max']:7.2f} ms | {row['backups']:7.0f} backups/action | "
+        f"idle used {row['util']:5.1%} | action {row['action_ms']:.1f} ms",
+        flush=True,
+    )
     return row
 
 
@@ -124,8 +144,16 @@ class _SwitchCounter:
         return result
 
 
-def run_anytime(address: str, log_dir: Path, n: int, seed: int, *, sync: str = "NORMAL",
-                resume: bool = False, method: str = "ps+de+tr") -> tuple[dict[str, float], Any, list[StepMetrics]]:
+def run_anytime(
+    address: str,
+    log_dir: Path,
+    n: int,
+    seed: int,
+    *,
+    sync: str = "NORMAL",
+    resume: bool = False,
+    method: str = "ps+de+tr",
+) -> tuple[dict[str, float], Any, list[StepMetrics]]:
     robot = RemoteRobot(address, timeout=2.0)
     switches = _SwitchCounter(robot)
     log = ExperienceLog(log_dir, synchronous=sync)
@@ -134,41 +162,66 @@ def run_anytime(address: str, log_dir: Path, n: int, seed: int, *, sync: str = "
         agent.plan(max_updates=2000 * replayed, deadline=time.perf_counter() + 5)
     metrics: list[StepMetrics] = []
     start = log.count()
-    learner = RealTimeLearner(robot, agent, log, RealTimeConfig(interactions=start + n),
-                              on_step=metrics.append)
+    learner = RealTimeLearner(
+        robot, agent, log, RealTimeConfig(interactions=start + n), on_step=metrics.append
+    )
     t0 = time.perf_counter()
     summary = learner.run()
     wall = time.perf_counter() - t0
     robot.close()
     log.close()
     label = f"anytime ({sync.lower()})" if method == "ps+de+tr" else f"anytime {method}"
-    row = _stats(label, summary.latencies, summary.backups_per_action,
-                 summary.utilisation, [m.action for m in metrics])
-    row.update(wall=wall, updates=float(agent.updates), episodes=float(summary.episodes),
-               targets=float(summary.targets))
+    row = _stats(
+        label,
+        summary.latencies,
+        summary.backups_per_action,
+        summary.utilisation,
+        [m.action for m in metrics],
+    )
+    row.update(
+        wall=wall,
+        updates=float(agent.updates),
+        episodes=float(summary.episodes),
+        targets=float(summary.targets),
+    )
     timed = [m for m in metrics if m.latency is not None and m.step + 1 in switches.preempted]
     if timed:
         lat = np.asarray([m.latency for m in timed])
         pre = np.asarray([switches.preempted[m.step + 1] for m in timed])
-        parts = {k: np.asarray([getattr(m, k) for m in timed]) * 1e3
-                 for k in ("log_time", "agent_time", "send_time")}
+        parts = {
+            k: np.asarray([getattr(m, k) for m in timed]) * 1e3
+            for k in ("log_time", "agent_time", "send_time")
+        }
         slow = lat > 1e-3
         clean = lat[~pre]
-        print(f"  {'':<26} split p50 / p99: "
-              + ", ".join(f"{k.split('_')[0]} {np.percentile(v, 50):.3f} / {np.percentile(v, 99):.3f} ms"
-                          for k, v in parts.items()), flush=True)
-        print(f"  {'':<26} OS preempted the learner during {pre.mean():.1%} of decisions; "
-              f"{int(slow.sum())} decisions took > 1 ms, {int((slow & pre).sum())} of them preempted"
-              + ("" if not slow.any() else "; their mean split: " + ", ".join(
-                  f"{k.split('_')[0]} {v[slow].mean():.2f} ms" for k, v in parts.items()))
-              + f"; p99 of the {len(clean)} unpreempted decisions: "
-              f"{np.percentile(clean, 99) * 1e3 if len(clean) else float('nan'):.3f} ms", flush=True)
+        print(
+            f"  {'':<26} split p50 / p99: "
+            + ", ".join(
+                f"{k.split('_')[0]} {np.percentile(v, 50):.3f} / {np.percentile(v, 99):.3f} ms"
+                for k, v in parts.items()
+            ),
+            flush=True,
+        )
+        print(
+            f"  {'':<26} OS preempted the learner during {pre.mean():.1%} of decisions; "
+            f"{int(slow.sum())} decisions took > 1 ms, {int((slow & pre).sum())} of them preempted"
+            + (
+                ""
+                if not slow.any()
+                else "; their mean split: "
+                + ", ".join(f"{k.split('_')[0]} {v[slow].mean():.2f} ms" for k, v in parts.items())
+            )
+            + f"; p99 of the {len(clean)} unpreempted decisions: "
+            f"{np.percentile(clean, 99) * 1e3 if len(clean) else float('nan'):.3f} ms",
+            flush=True,
+        )
         row.update(p99_clean=float(np.percentile(clean, 99) * 1e3) if len(clean) else float("nan"))
     return row, agent, metrics
 
 
-def run_serial(address: str, log_dir: Path, n: int, seed: int, budget: int = 2000,
-               method: str = "ps+de+tr") -> dict[str, float]:
+def run_serial(
+    address: str, log_dir: Path, n: int, seed: int, budget: int = 2000, method: str = "ps+de+tr"
+) -> dict[str, float]:
     """The blocking baseline: observe, plan ``budget`` backups, then act; idle while moving."""
     robot = RemoteRobot(address, timeout=2.0)
     switches = _SwitchCounter(robot)
@@ -217,12 +270,17 @@ def main() -> None:
     parser.add_argument("--real", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    print(f"qorl realtime bench: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
-          f"{platform.platform()}, {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} CPUs, Python {platform.python_version()}")
+    print(
+        f"qorl realtime bench: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+        f"{platform.platform()}, {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} CPUs, Python {platform.python_version()}"
+    )
     action_ms = 400.0 / args.time_scale
-    print(f"robot: serve-sim CupFinder, 0.4 s/action / {args.time_scale:g} = {action_ms:.1f} ms/action, "
-          f"separate process over tcp loopback; learner ps+de+tr, SQLite WAL log")
+    print(
+        f"robot: serve-sim CupFinder, 0.4 s/action / {args.time_scale:g} = {action_ms:.1f} "
+        "ms/action, "
+        f"separate process over tcp loopback; learner ps+de+tr, SQLite WAL log"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         server = Server(args.time_scale, args.seed)
@@ -233,41 +291,66 @@ def main() -> None:
             print(f"\n1-3. {args.short} interactions each, fresh agent:")
             anytime, _, _ = run_anytime(server.address, root / "anytime", args.short, args.seed)
             serial = run_serial(server.address, root / "serial", args.short, args.seed)
-            full, _, _ = run_anytime(server.address, root / "full", args.short, args.seed, sync="FULL")
-            print(f"  ratio backups/action anytime / serial: {anytime['backups'] / serial['backups']:.2f}; "
-                  f"p99 latency serial / anytime: {serial['p99'] / anytime['p99']:.1f}x; "
-                  f"p99 FULL / NORMAL: {full['p99'] / anytime['p99']:.1f}x")
-            print(f"\n3b. the same comparison for Dyna (value-iteration sweeps), {args.short} each:")
-            dyna_any, _, _ = run_anytime(server.address, root / "dyna-any", args.short, args.seed,
-                                         method="dyna")
-            dyna_ser = run_serial(server.address, root / "dyna-ser", args.short, args.seed, method="dyna")
-            print(f"  ratio backups/action anytime / serial: {dyna_any['backups'] / dyna_ser['backups']:.2f}; "
-                  f"p50 latency serial / anytime: {dyna_ser['p50'] / dyna_any['p50']:.1f}x")
+            full, _, _ = run_anytime(
+                server.address, root / "full", args.short, args.seed, sync="FULL"
+            )
+            print(
+                "  ratio backups/action anytime / serial: "
+                f"{anytime['backups'] / serial['backups']:.2f}; "
+                f"p99 latency serial / anytime: {serial['p99'] / anytime['p99']:.1f}x; "
+                f"p99 FULL / NORMAL: {full['p99'] / anytime['p99']:.1f}x"
+            )
+            print(
+                f"\n3b. the same comparison for Dyna (value-iteration sweeps), {args.short} each:"
+            )
+            dyna_any, _, _ = run_anytime(
+                server.address, root / "dyna-any", args.short, args.seed, method="dyna"
+            )
+            dyna_ser = run_serial(
+                server.address, root / "dyna-ser", args.short, args.seed, method="dyna"
+            )
+            print(
+                "  ratio backups/action anytime / serial: "
+                f"{dyna_any['backups'] / dyna_ser['backups']:.2f}; "
+                f"p50 latency serial / anytime: {dyna_ser['p50'] / dyna_any['p50']:.1f}x"
+            )
             if args.long <= 0:
                 return
             print(f"\n4. the paper's run: {args.long} interactions at {action_ms:.1f} ms/action:")
             long_dir = root / "long"
             longrun, agent, metrics = run_anytime(server.address, long_dir, args.long, args.seed)
-            print(f"  total value updates: {int(longrun['updates'])} in {longrun['wall']:.0f} s wall "
-                  f"({longrun['episodes']:.0f} episodes ended, {longrun['targets']:.0f} reached the target)")
+            print(
+                f"  total value updates: {int(longrun['updates'])} in {longrun['wall']:.0f} s wall "
+                f"({longrun['episodes']:.0f} episodes ended, {longrun['targets']:.0f} "
+                "reached the target)"
+            )
             last = metrics[-500:]
             late_bpa = float(np.mean([m.backups for m in last]))
             late_util = float(np.mean([m.utilisation for m in last]))
             rate = sum(m.backups for m in last) / max(1e-9, sum(m.planning for m in last))
-            print(f"  last 500 interactions: {late_bpa:.0f} backups/action, idle used {late_util:.1%}, "
-                  f"planner rate {rate:,.0f} backups/s while planning")
+            print(
+                f"  last 500 interactions: {late_bpa:.0f} backups/action, idle used "
+                f"{late_util:.1%}, "
+                f"planner rate {rate:,.0f} backups/s while planning"
+            )
         finally:
             server.stop()
         if args.real > 0:
-            print(f"\n5. {args.real} more interactions at the unscaled 0.4 s/action, "
-                  f"continuing the {args.long}-interaction agent (resume):")
+            print(
+                f"\n5. {args.real} more interactions at the unscaled 0.4 s/action, "
+                f"continuing the {args.long}-interaction agent (resume):"
+            )
             real = Server(1.0, args.seed + 1)
             try:
                 RemoteRobot(real.address, timeout=5.0, retries=6).close()
-                row, agent2, m2 = run_anytime(real.address, long_dir, args.real, args.seed, resume=True)
-                print(f"  -> at 0.4 s/action: {row['backups']:.0f} backups/action measured over "
-                      f"{args.real} actions; x {args.long} interactions = "
-                      f"{row['backups'] * args.long:,.0f} (extrapolated, labelled as such)")
+                row, agent2, m2 = run_anytime(
+                    real.address, long_dir, args.real, args.seed, resume=True
+                )
+                print(
+                    f"  -> at 0.4 s/action: {row['backups']:.0f} backups/action measured over "
+                    f"{args.real} actions; x {args.long} interactions = "
+                    f"{row['backups'] * args.long:,.0f} (extrapolated, labelled as such)"
+                )
             finally:
                 real.stop()
 

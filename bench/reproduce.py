@@ -57,23 +57,35 @@ def main() -> int:
     baseline = base.replace(runs=args.baseline_runs)
     n_full = full.runs * len(full.methods)
     n_base = baseline.runs * len(baseline.methods)
-    print(f"machine: {platform.node()} {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} CPUs, Python {platform.python_version()}")
-    print(f"config: {len(full.methods)} methods, {full.interactions} interactions/run, "
-          f"eval every {full.eval_every} on {full.eval_layouts} layouts, tau {full.tau}")
+    print(
+        f"machine: {platform.node()} {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} CPUs, Python {platform.python_version()}"
+    )
+    print(
+        f"config: {len(full.methods)} methods, {full.interactions} interactions/run, "
+        f"eval every {full.eval_every} on {full.eval_layouts} layouts, tau {full.tau}"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         # warm-up: compile/load numba caches so neither measurement pays for it
-        run_experiment(base.replace(runs=1, interactions=200, eval_every=0, eval_layouts=2),
-                       Path(tmp) / "warmup", workers=1, figures=False)
+        run_experiment(
+            base.replace(runs=1, interactions=200, eval_every=0, eval_layouts=2),
+            Path(tmp) / "warmup",
+            workers=1,
+            figures=False,
+        )
         wall_full, train_full, eval_full = _time(full, args.workers, Path(tmp) / "full")
         wall_base, train_base, eval_base = _time(baseline, 1, Path(tmp) / "baseline")
     per_full = wall_full / n_full
     per_base = wall_base / n_base
-    print(f"full reproduction: {n_full} runs, {args.workers} workers: {wall_full:.1f} s "
-          f"({per_full:.2f} s/run); in runs: training {train_full:.1f} s, "
-          f"held-out evaluation {eval_full:.1f} s")
-    print(f"baseline: {n_base} runs, 1 worker: {wall_base:.1f} s ({per_base:.2f} s/run); "
-          f"training {train_base:.1f} s, evaluation {eval_base:.1f} s")
+    print(
+        f"full reproduction: {n_full} runs, {args.workers} workers: {wall_full:.1f} s "
+        f"({per_full:.2f} s/run); in runs: training {train_full:.1f} s, "
+        f"held-out evaluation {eval_full:.1f} s"
+    )
+    print(
+        f"baseline: {n_base} runs, 1 worker: {wall_base:.1f} s ({per_base:.2f} s/run); "
+        f"training {train_base:.1f} s, evaluation {eval_base:.1f} s"
+    )
     print(f"speedup per run ({args.workers} workers vs 1): {per_base / per_full:.2f}x")
     return 0
 

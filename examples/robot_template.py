@@ -138,7 +138,9 @@ class RobotEnv(gymnasium.Env[Any, Any]):
         assert 0 <= cell <= NOT_SEEN
         return encode(front, back, cell)
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
         self.hw.wait_for_operator()
         self.actions = 0
@@ -158,16 +160,26 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--bind", default="tcp://0.0.0.0:5555")
     parser.add_argument("--camera", default="0", help="OpenCV capture index or URL")
-    parser.add_argument("--action-time", type=float, default=0.4,
-                        help="nominal seconds per action, reported to the learner")
+    parser.add_argument(
+        "--action-time",
+        type=float,
+        default=0.4,
+        help="nominal seconds per action, reported to the learner",
+    )
     parser.add_argument("--fake", action="store_true", help="use FakeHardware (no robot)")
     args = parser.parse_args()
     camera: int | str = int(args.camera) if args.camera.isdigit() else args.camera
     hardware = FakeHardware(camera) if args.fake else Hardware(camera)
     # The server loop, caches and idempotency are the simulator's; the env's step
     # takes the real motion's time, so no artificial delay is added.
-    server = SimServer(args.bind, env=RobotEnv(hardware), action_time=args.action_time,
-                       simulate_delay=False, name="cupfinder-robot", log=main_print)
+    server = SimServer(
+        args.bind,
+        env=RobotEnv(hardware),
+        action_time=args.action_time,
+        simulate_delay=False,
+        name="cupfinder-robot",
+        log=main_print,
+    )
     try:
         server.serve()
     except KeyboardInterrupt:

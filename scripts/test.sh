@@ -2,7 +2,8 @@
 # The whole test suite: lint, type check, tests. Extra arguments go to pytest.
 set -euo pipefail
 source "$(dirname "$0")/_venv.sh" "dev"
-ruff check src tests bench
+ruff check src tests bench examples
+ruff format --check src tests bench examples
 mypy
 set +e
 python -m pytest "$@"

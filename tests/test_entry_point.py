@@ -20,8 +20,9 @@ def test_every_command_is_registered() -> None:
 
 @pytest.mark.parametrize("argv", [["reproduce", "--bogus"], [], ["no-such-command"]])
 def test_usage_errors_are_one_line_with_exit_code_2(argv: list[str]) -> None:
-    proc = subprocess.run([sys.executable, "-m", "qorl", *argv], capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "qorl", *argv], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0] and "--help" in lines[0]

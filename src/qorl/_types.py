@@ -19,7 +19,9 @@ UInt8Array: TypeAlias = npt.NDArray[np.uint8]
 SeedLike: TypeAlias = "int | np.random.SeedSequence | np.random.Generator | None"
 
 
-def as_generator(seed: int | np.random.SeedSequence | np.random.Generator | None) -> np.random.Generator:
+def as_generator(
+    seed: int | np.random.SeedSequence | np.random.Generator | None,
+) -> np.random.Generator:
     """Return a :class:`numpy.random.Generator` for ``seed`` (see :data:`SeedLike`)."""
     if isinstance(seed, np.random.Generator):
         return seed

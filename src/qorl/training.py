@@ -68,8 +68,10 @@ def _check_agent(agent: Agent, env: gym.Env[Any, Any]) -> None:
     if not isinstance(agent, Agent):
         raise ValueError(f"agent must be a qorl Agent, got {type(agent).__name__}")
     if (agent.n_states, agent.n_actions) != (n_s, n_a):
-        raise ValueError(f"agent has n_states={agent.n_states}, n_actions={agent.n_actions} but the env "
-                         f"has {n_s} observations and {n_a} actions")
+        raise ValueError(
+            f"agent has n_states={agent.n_states}, n_actions={agent.n_actions} but the env "
+            f"has {n_s} observations and {n_a} actions"
+        )
 
 
 def train(
@@ -90,13 +92,20 @@ def train(
     interaction limit is not recorded.
     """
     _check_agent(agent, env)
-    if isinstance(interactions, bool) or not isinstance(interactions, (int, np.integer)) or interactions < 0:
+    if (
+        isinstance(interactions, bool)
+        or not isinstance(interactions, (int, np.integer))
+        or interactions < 0
+    ):
         raise ValueError(f"interactions must be an integer >= 0, got {interactions!r}")
     if max_updates_per_step is not None and (
-        isinstance(max_updates_per_step, bool) or not isinstance(max_updates_per_step, (int, np.integer))
+        isinstance(max_updates_per_step, bool)
+        or not isinstance(max_updates_per_step, (int, np.integer))
         or max_updates_per_step < 0
     ):
-        raise ValueError(f"max_updates_per_step must be None or an integer >= 0, got {max_updates_per_step!r}")
+        raise ValueError(
+            f"max_updates_per_step must be None or an integer >= 0, got {max_updates_per_step!r}"
+        )
     records: list[EpisodeRecord] = []
     if interactions == 0:
         return records
@@ -115,8 +124,16 @@ def train(
         if on_step is not None:
             on_step(t)
         if terminated or truncated:
-            record = EpisodeRecord(episode, t, actions, total_reward, bool(terminated), bool(truncated),
-                                   agent.updates, time.perf_counter() - start)
+            record = EpisodeRecord(
+                episode,
+                t,
+                actions,
+                total_reward,
+                bool(terminated),
+                bool(truncated),
+                agent.updates,
+                time.perf_counter() - start,
+            )
             records.append(record)
             if on_episode is not None:
                 on_episode(record)
@@ -140,15 +157,20 @@ class GreedyEpisode:
     truncated: bool
 
 
-def evaluate_greedy(agent: Agent, env: gym.Env[Any, Any], seeds: Sequence[int | None], *,
-                    max_actions: int = 1000) -> list[GreedyEpisode]:
+def evaluate_greedy(
+    agent: Agent, env: gym.Env[Any, Any], seeds: Sequence[int | None], *, max_actions: int = 1000
+) -> list[GreedyEpisode]:
     """Run the greedy policy argmax_a Q(s, a) (no learning, no exploration) once per seed.
 
     Each episode starts with ``env.reset(seed=seed)`` and ends on termination,
     truncation or after ``max_actions`` actions (then ``truncated`` is True).
     """
     _check_agent(agent, env)
-    if isinstance(max_actions, bool) or not isinstance(max_actions, (int, np.integer)) or max_actions < 1:
+    if (
+        isinstance(max_actions, bool)
+        or not isinstance(max_actions, (int, np.integer))
+        or max_actions < 1
+    ):
         raise ValueError(f"max_actions must be a positive integer, got {max_actions!r}")
     results = []
     for seed in seeds:
@@ -162,5 +184,7 @@ def evaluate_greedy(agent: Agent, env: gym.Env[Any, Any], seeds: Sequence[int | 
             total += float(reward)
             if terminated or truncated:
                 break
-        results.append(GreedyEpisode(seed, n, total, bool(terminated), bool(truncated or not terminated)))
+        results.append(
+            GreedyEpisode(seed, n, total, bool(terminated), bool(truncated or not terminated))
+        )
     return results

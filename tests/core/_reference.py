@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def dense_model(n_states: int, n_actions: int, experiences: list[tuple[int, int, float, int, bool]]
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def dense_model(
+    n_states: int, n_actions: int, experiences: list[tuple[int, int, float, int, bool]]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(P_nonterminal[s, a, s'] probabilities, R[s, a] expected reward, n[s, a] counts)."""
     counts = np.zeros((n_states, n_actions, n_states))
     reward_sum = np.zeros((n_states, n_actions))
@@ -20,8 +21,14 @@ def dense_model(n_states: int, n_actions: int, experiences: list[tuple[int, int,
     return counts / safe[:, :, None], reward_sum / safe, n
 
 
-def naive_value_iteration(p: np.ndarray, r: np.ndarray, n: np.ndarray, gamma: float,
-                          tol: float = 1e-13, max_iter: int = 100_000) -> np.ndarray:
+def naive_value_iteration(
+    p: np.ndarray,
+    r: np.ndarray,
+    n: np.ndarray,
+    gamma: float,
+    tol: float = 1e-13,
+    max_iter: int = 100_000,
+) -> np.ndarray:
     """Jacobi value iteration to the fixed point; unobserved pairs (n = 0) stay 0."""
     q = np.zeros_like(r)
     observed = n > 0

@@ -26,7 +26,9 @@ def frozen_lake() -> gym.Env:
     return gym.make("FrozenLake-v1", is_slippery=False)
 
 
-def agent_for(method: str, n_states: int, n_actions: int, seed: int, phi: np.ndarray | None = None) -> Agent:
+def agent_for(
+    method: str, n_states: int, n_actions: int, seed: int, phi: np.ndarray | None = None
+) -> Agent:
     potential = (FROZEN_PHI if phi is None else phi) if method == "ps+de+tr" else None
     return make_agent(method, n_states, n_actions, seed=seed, potential=potential)
 
@@ -143,8 +145,13 @@ def test_model_based_learn_cliff_walking(method: str) -> None:
     assert result.terminated and result.actions == 13 and result.total_reward == -13.0
 
 
-def run_steps(agent: Agent, env: gym.Env, n: int, state: int, budget: int = 2000) -> tuple[list[int], int]:
-    """Drive ``agent`` for ``n`` steps from ``state`` (env already reset); return actions, last state."""
+def run_steps(
+    agent: Agent, env: gym.Env, n: int, state: int, budget: int = 2000
+) -> tuple[list[int], int]:
+    """Drive ``agent`` for ``n`` steps from ``state`` (env already reset).
+
+    Returns the actions and the last state.
+    """
     actions = []
     for _ in range(n):
         a = agent.act(state)
@@ -164,8 +171,13 @@ def test_same_seed_same_trajectory(method: str) -> None:
         agent = agent_for(method, 16, 4, seed=7)
         records = train(agent, env, interactions=600, seed=3)
         actions, _ = run_steps(agent, env, 200, int(env.reset(seed=4)[0]))
-        runs.append(([(r.interactions, r.total_reward, r.value_updates) for r in records], actions,
-                     agent.q.copy()))
+        runs.append(
+            (
+                [(r.interactions, r.total_reward, r.value_updates) for r in records],
+                actions,
+                agent.q.copy(),
+            )
+        )
     assert runs[0][0] == runs[1][0] and runs[0][1] == runs[1][1]
     np.testing.assert_array_equal(runs[0][2], runs[1][2])
     other = agent_for(method, 16, 4, seed=8)  # a different seed does differ
@@ -299,7 +311,9 @@ def test_load_rejects_damaged_arrays(key: str, mutate: object, tmp_path: Path) -
     rng = np.random.default_rng(0)
     for _ in range(300):  # a random stream of experiences: ~300 distinct records
         s = int(rng.integers(30))
-        agent.observe(s, agent.act(s), float(rng.normal()), int(rng.integers(30)), bool(rng.random() < 0.1))
+        agent.observe(
+            s, agent.act(s), float(rng.normal()), int(rng.integers(30)), bool(rng.random() < 0.1)
+        )
         agent.plan(max_updates=3)
     assert isinstance(agent, ModelBasedAgent) and agent.planner.queue_length > 0  # type: ignore[union-attr]
     assert int(agent.model._sizes[2]) > 0  # a CSR predecessor snapshot exists
@@ -328,9 +342,14 @@ def test_bad_experience_raises_and_leaves_agent_untouched(method: str, tmp_path:
     before_q = agent.q.copy()
     before = (agent.steps, agent.updates)
     model_before = agent.model.state_dict() if isinstance(agent, ModelBasedAgent) else None
-    for args, word in [((16, 0, 0.0, 1, False), "state"), ((0, 4, 0.0, 1, False), "action"),
-                       ((0, 0, float("nan"), 1, False), "reward"), ((0, 0, float("inf"), 1, False), "reward"),
-                       ((0, 0, 0.0, -1, False), "next_state"), ((0, 0, 0.0, 1, None), "terminated")]:
+    for args, word in [
+        ((16, 0, 0.0, 1, False), "state"),
+        ((0, 4, 0.0, 1, False), "action"),
+        ((0, 0, float("nan"), 1, False), "reward"),
+        ((0, 0, float("inf"), 1, False), "reward"),
+        ((0, 0, 0.0, -1, False), "next_state"),
+        ((0, 0, 0.0, 1, None), "terminated"),
+    ]:
         with pytest.raises(ValueError, match=word):
             agent.observe(*args)
     with pytest.raises(ValueError, match="state"):
@@ -373,8 +392,13 @@ def test_q_init_sets_untried_values_and_shaping_equivalence() -> None:
     phi = np.array([0.0, 2.0, 5.0, 1.0])
     plain = make_agent("ps+de", n_states=4, n_actions=2, seed=0)
     shaped = make_agent("ps+de+tr", n_states=4, n_actions=2, seed=0, potential=phi, q_init=-phi)
-    experiences = [(0, 0, 0.0, 1, False), (1, 1, 0.0, 2, False), (2, 0, 1.0, 3, True),
-                   (1, 0, -1.0, 1, False), (0, 1, 0.0, 2, False)]
+    experiences = [
+        (0, 0, 0.0, 1, False),
+        (1, 1, 0.0, 2, False),
+        (2, 0, 1.0, 3, True),
+        (1, 0, -1.0, 1, False),
+        (0, 1, 0.0, 2, False),
+    ]
     for s, a, r, s2, term in experiences:
         for agent in (plain, shaped):
             agent.observe(s, a, r, s2, term)

@@ -8,7 +8,11 @@ from pathlib import Path
 import pytest
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "core.md"
-BLOCKS = re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), re.S) if DOC.exists() else []
+BLOCKS = (
+    re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), re.S)
+    if DOC.exists()
+    else []
+)
 
 
 def test_the_guide_has_examples() -> None:
@@ -17,5 +21,8 @@ def test_the_guide_has_examples() -> None:
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
 def test_example_runs(index: int, capsys: pytest.CaptureFixture[str]) -> None:
-    exec(compile(BLOCKS[index], f"docs/core.md example {index}", "exec"), {"__name__": "__doc_example__"})
+    exec(
+        compile(BLOCKS[index], f"docs/core.md example {index}", "exec"),
+        {"__name__": "__doc_example__"},
+    )
     capsys.readouterr()

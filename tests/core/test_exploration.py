@@ -31,8 +31,10 @@ def test_boltzmann_is_stable_for_any_scale_and_tau() -> None:
     # Q - max Q overflows to -inf here; the true gap over tau is still used
     extremes = np.array([1e308, -1e308])
     np.testing.assert_allclose(boltzmann_probabilities(extremes, 1e-3), [1.0, 0.0])
-    np.testing.assert_allclose(boltzmann_probabilities(extremes, 1e308), [1 / (1 + math.exp(-2.0)),
-                                                                         math.exp(-2.0) / (1 + math.exp(-2.0))])
+    np.testing.assert_allclose(
+        boltzmann_probabilities(extremes, 1e308),
+        [1 / (1 + math.exp(-2.0)), math.exp(-2.0) / (1 + math.exp(-2.0))],
+    )
     np.testing.assert_allclose(boltzmann_probabilities(extremes, np.inf), [0.5, 0.5])
     rng = np.random.default_rng(0)
     picks = [BoltzmannExploration(np.inf).select(extremes, 0, rng) for _ in range(400)]
@@ -98,8 +100,13 @@ def test_directed_select_is_boltzmann_over_q_e() -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "word"),
-    [({"epsilon": -0.1}, "epsilon"), ({"nu": 0.0}, "nu"), ({"nu": 1.0}, "nu"), ({"tau": 0.0}, "tau"),
-     ({"n_states": 0}, "n_states")],
+    [
+        ({"epsilon": -0.1}, "epsilon"),
+        ({"nu": 0.0}, "nu"),
+        ({"nu": 1.0}, "nu"),
+        ({"tau": 0.0}, "tau"),
+        ({"n_states": 0}, "n_states"),
+    ],
 )
 def test_directed_bad_parameters(kwargs: dict, word: str) -> None:
     args = {"n_states": 2, "n_actions": 2, **kwargs}

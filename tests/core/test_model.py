@@ -148,13 +148,20 @@ def test_predecessor_index_across_snapshot_rebuilds() -> None:
     ],
 )
 def test_batch_with_one_bad_element_in_the_middle_leaves_the_model_unchanged(
-        column: int, bad: float, message: str) -> None:
+    column: int, bad: float, message: str
+) -> None:
     m = TabularModel(5, 2)
-    m.update_batch([0, 1, 2, 3], [0, 1, 0, 1], [0.5, -1.0, 2.0, 0.0], [1, 2, 3, 4],
-                   [False, False, True, False])
+    m.update_batch(
+        [0, 1, 2, 3], [0, 1, 0, 1], [0.5, -1.0, 2.0, 0.0], [1, 2, 3, 4], [False, False, True, False]
+    )
     before = m.state_dict()
-    columns: list[list] = [[0, 1, 2, 3, 4], [1, 1, 0, 0, 1], [1.0, 1.0, 1.0, 1.0, 1.0],
-                           [4, 3, 2, 1, 0], [False, False, False, True, False]]
+    columns: list[list] = [
+        [0, 1, 2, 3, 4],
+        [1, 1, 0, 0, 1],
+        [1.0, 1.0, 1.0, 1.0, 1.0],
+        [4, 3, 2, 1, 0],
+        [False, False, False, True, False],
+    ]
     columns[column][2] = bad  # the middle element of five; the others are valid
     arrays = [np.array(c) for c in columns]
     with pytest.raises(ValueError, match=message):
@@ -191,7 +198,9 @@ def test_memory_grows_with_distinct_transitions_only() -> None:
     for n_states in (100, 10_000):
         m = TabularModel(n_states, 4)
         base = m.nbytes
-        assert base == 64 * 48 + n_states * 4 * 24 + n_states * 12 + 8 + 32  # 64 records + per-pair + per-state
+        assert (
+            base == 64 * 48 + n_states * 4 * 24 + n_states * 12 + 8 + 32
+        )  # 64 records + per-pair + per-state
         s = rng.integers(0, n_states, 1000)
         a = rng.integers(0, 4, 1000)
         s2 = rng.integers(0, n_states, 1000)

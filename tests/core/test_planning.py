@@ -30,9 +30,11 @@ def mdps(draw: st.DrawFn) -> tuple[int, int, list[tuple[int, int, float, int, bo
     n_states = draw(st.integers(1, 7))
     n_actions = draw(st.integers(1, 3))
     exp = st.tuples(
-        st.integers(0, n_states - 1), st.integers(0, n_actions - 1),
+        st.integers(0, n_states - 1),
+        st.integers(0, n_actions - 1),
         st.floats(-5, 5, allow_nan=False, allow_infinity=False),
-        st.integers(0, n_states - 1), st.booleans(),
+        st.integers(0, n_states - 1),
+        st.booleans(),
     )
     experiences = draw(st.lists(exp, min_size=1, max_size=60))
     gamma = draw(st.sampled_from([0.0, 0.5, 0.9, 0.95]))
@@ -180,8 +182,16 @@ def test_promote_goes_to_the_top_and_queue_priorities() -> None:
 
 def test_deadline_in_the_past_does_nothing_and_far_deadline_finishes() -> None:
     rng = np.random.default_rng(1)
-    exps = [(int(rng.integers(10)), int(rng.integers(2)), float(rng.normal()), int(rng.integers(10)), False)
-            for _ in range(100)]
+    exps = [
+        (
+            int(rng.integers(10)),
+            int(rng.integers(2)),
+            float(rng.normal()),
+            int(rng.integers(10)),
+            False,
+        )
+        for _ in range(100)
+    ]
     for planner in PLANNERS:
         p = planner(build(10, 2, exps), 0.9, 1e-6)
         assert p.plan(deadline=time.perf_counter() - 1.0) == 0
@@ -245,8 +255,16 @@ def test_ps_on_a_larger_model_with_index_rebuilds(interleaved: bool) -> None:
     """Enough records (1200 experiences) that the predecessor snapshot is rebuilt."""
     rng = np.random.default_rng(4)
     n_states, n_actions, gamma, theta = 40, 3, 0.9, 1e-6
-    exps = [(int(rng.integers(n_states)), int(rng.integers(n_actions)), float(rng.normal()),
-             int(rng.integers(n_states)), bool(rng.random() < 0.05)) for _ in range(1200)]
+    exps = [
+        (
+            int(rng.integers(n_states)),
+            int(rng.integers(n_actions)),
+            float(rng.normal()),
+            int(rng.integers(n_states)),
+            bool(rng.random() < 0.05),
+        )
+        for _ in range(1200)
+    ]
     model = TabularModel(n_states, n_actions)
     ps = PrioritizedSweeping(model, gamma, theta)
     for s, a, r, s2, t in exps:
@@ -266,6 +284,7 @@ def test_deadline_stops_a_plan_that_would_never_end_and_resumes_exactly(planner:
     ``plan``. Each call stops after a whole backup; the backups done by the deadline-bound
     calls equal, bit for bit, the same number done in one budgeted call; with both a
     budget and a deadline, the budget binds first when it is smaller."""
+
     def cycle() -> TabularModel:
         m = TabularModel(2, 2)
         m.update(0, 0, 1.0, 1, False)
@@ -294,8 +313,16 @@ def test_thousands_of_one_backup_resumes_equal_one_uninterrupted_plan(planner: t
     """A larger model (40 x 3, 1200 experiences, predecessor snapshot rebuilt): resuming
     after every single backup, thousands of times, ends bit-identical to one plan()."""
     rng = np.random.default_rng(8)
-    exps = [(int(rng.integers(40)), int(rng.integers(3)), float(rng.normal()), int(rng.integers(40)),
-             bool(rng.random() < 0.05)) for _ in range(1200)]
+    exps = [
+        (
+            int(rng.integers(40)),
+            int(rng.integers(3)),
+            float(rng.normal()),
+            int(rng.integers(40)),
+            bool(rng.random() < 0.05),
+        )
+        for _ in range(1200)
+    ]
     whole = planner(build(40, 3, exps), 0.95, 1e-6)
     total = whole.plan()
     pieces = planner(build(40, 3, exps), 0.95, 1e-6)

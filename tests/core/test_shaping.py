@@ -68,7 +68,9 @@ def test_wrapper_truncation_keeps_potential() -> None:
 
 
 @given(st.integers(2, 6), st.integers(2, 3), st.data())
-def test_shaping_leaves_the_optimal_policy_unchanged(n_states: int, n_actions: int, data: st.DataObject) -> None:
+def test_shaping_leaves_the_optimal_policy_unchanged(
+    n_states: int, n_actions: int, data: st.DataObject
+) -> None:
     """On the ML model, Q'(s, a) = Q(s, a) - Phi(s) exactly (Ng et al. 1999), so argmax is equal."""
     rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
     gamma = 0.9
@@ -76,7 +78,15 @@ def test_shaping_leaves_the_optimal_policy_unchanged(n_states: int, n_actions: i
     for s in range(n_states):
         for a in range(n_actions):
             for _ in range(3):
-                experiences.append((s, a, float(rng.normal()), int(rng.integers(n_states)), bool(rng.random() < 0.2)))
+                experiences.append(
+                    (
+                        s,
+                        a,
+                        float(rng.normal()),
+                        int(rng.integers(n_states)),
+                        bool(rng.random() < 0.2),
+                    )
+                )
     phi = rng.uniform(-5, 5, n_states)
     shaping = PotentialShaping(phi, gamma)
     shaped = [(s, a, shaping.transform(r, s, s2, t), s2, t) for s, a, r, s2, t in experiences]

@@ -30,10 +30,11 @@ class Corridor(gym.Env[int, int]):
         return self.pos, 1.0 if done else 0.0, done, False, {}
 
 
-
 def test_check_discrete_env() -> None:
     assert check_discrete_env(gym.make("FrozenLake-v1")) == (16, 4)
-    with pytest.raises(ValueError, match=r"observation_space must be gymnasium.spaces.Discrete, got Box"):
+    with pytest.raises(
+        ValueError, match=r"observation_space must be gymnasium.spaces.Discrete, got Box"
+    ):
         check_discrete_env(gym.make("CartPole-v1"))
     env = Corridor()
     env.action_space = gym.spaces.Box(0, 1, (1,))  # type: ignore[assignment]
@@ -60,7 +61,9 @@ def test_episode_accounting_and_callbacks() -> None:
     agent = make_agent("ps+de", 16, 4, seed=0)
     steps: list[int] = []
     seen: list[EpisodeRecord] = []
-    records = train(agent, env, interactions=57, seed=1, on_step=steps.append, on_episode=seen.append)
+    records = train(
+        agent, env, interactions=57, seed=1, on_step=steps.append, on_episode=seen.append
+    )
     assert steps == list(range(1, 58))
     assert seen == records
     assert agent.steps == 57
@@ -102,8 +105,22 @@ def test_evaluate_greedy_caps_actions() -> None:
 
 def test_demo_cli_runs_and_reports_progress() -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "qorl", "demo", "--env", "FrozenLake-v1", "--interactions", "1500", "--seed", "0"],
-        capture_output=True, text=True, timeout=120, check=False,
+        [
+            sys.executable,
+            "-m",
+            "qorl",
+            "demo",
+            "--env",
+            "FrozenLake-v1",
+            "--interactions",
+            "1500",
+            "--seed",
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
@@ -113,8 +130,13 @@ def test_demo_cli_runs_and_reports_progress() -> None:
 
 
 def test_demo_cli_bad_input_exits_2() -> None:
-    out = subprocess.run([sys.executable, "-m", "qorl", "demo", "--interactions", "-4"],
-                         capture_output=True, text=True, timeout=60, check=False)
+    out = subprocess.run(
+        [sys.executable, "-m", "qorl", "demo", "--interactions", "-4"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert out.returncode == 2
     assert out.stderr.strip() == "qorl demo: error: --interactions must be an integer >= 1, got -4"
     np.testing.assert_equal(out.stdout, "")

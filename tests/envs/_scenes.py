@@ -14,11 +14,16 @@ EXACT = CupFinderParams(distance_noise=0.0, heading_noise=0.0, sonar_noise=0.0, 
 FAR_AWAY = np.array([2.9, 2.9])
 
 
-def layout(obstacles: list[tuple[float, float, float, float]], target: tuple[float, float],
-           pose: tuple[float, float, float]) -> Layout:
-    return Layout(obstacles=np.array(obstacles, dtype=np.float64).reshape(-1, 4),
-                  target=np.array(target, dtype=np.float64),
-                  start=np.array(pose, dtype=np.float64))
+def layout(
+    obstacles: list[tuple[float, float, float, float]],
+    target: tuple[float, float],
+    pose: tuple[float, float, float],
+) -> Layout:
+    return Layout(
+        obstacles=np.array(obstacles, dtype=np.float64).reshape(-1, 4),
+        target=np.array(target, dtype=np.float64),
+        start=np.array(pose, dtype=np.float64),
+    )
 
 
 def exact_env(**overrides: object) -> CupFinderEnv:
@@ -29,11 +34,15 @@ def percept(scene: Layout, params: CupFinderParams = EXACT) -> tuple[int, int, i
     """(front, back, cell) sensed at the scene's start pose, with zero noise draws."""
     out = np.zeros(3, dtype=np.int64)
     noise = np.zeros((1, 6))
-    sense(scene.start.copy(), scene.obstacles, scene.target, param_vector(params), noise, 0, True, out)
+    sense(
+        scene.start.copy(), scene.obstacles, scene.target, param_vector(params), noise, 0, True, out
+    )
     return int(out[0]), int(out[1]), int(out[2])
 
 
-def cup_position_for_cell(cell: int, x: float, y: float, params: CupFinderParams = EXACT) -> tuple[float, float]:
+def cup_position_for_cell(
+    cell: int, x: float, y: float, params: CupFinderParams = EXACT
+) -> tuple[float, float]:
     """A cup position (robot at (x, y) facing +x) in the middle of the distances at which
     the cup, on the bearing of the cell's centre column, is seen in ``cell``."""
     row, col = divmod(cell, 5)

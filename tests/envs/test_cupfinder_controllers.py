@@ -28,11 +28,11 @@ from qorl.envs.cupfinder.observation import (
 
 def test_scripted_rules_by_hand() -> None:
     c = ScriptedController()
-    assert c.act(encode(SONAR_FAR, SONAR_FAR, 12)) == FORWARD          # centred
-    assert c.act(encode(SONAR_FAR, SONAR_FAR, 11)) == LEFT_FORWARD     # slightly left
-    assert c.act(encode(SONAR_FAR, SONAR_FAR, 13)) == RIGHT_FORWARD    # slightly right
-    assert c.act(encode(SONAR_FAR, SONAR_FAR, 5)) == TURN_LEFT         # far left
-    assert c.act(encode(SONAR_FAR, SONAR_FAR, 19)) == TURN_RIGHT       # far right
+    assert c.act(encode(SONAR_FAR, SONAR_FAR, 12)) == FORWARD  # centred
+    assert c.act(encode(SONAR_FAR, SONAR_FAR, 11)) == LEFT_FORWARD  # slightly left
+    assert c.act(encode(SONAR_FAR, SONAR_FAR, 13)) == RIGHT_FORWARD  # slightly right
+    assert c.act(encode(SONAR_FAR, SONAR_FAR, 5)) == TURN_LEFT  # far left
+    assert c.act(encode(SONAR_FAR, SONAR_FAR, 19)) == TURN_RIGHT  # far right
     assert c.act(encode(SONAR_NEAR, SONAR_FAR, NOT_SEEN)) == TURN_LEFT  # avoid, search
     # back off after a bump: reverse, then turn twice
     c.reset()
@@ -67,8 +67,9 @@ def test_random_controller_is_seeded() -> None:
 
 
 def test_evaluation_result_properties() -> None:
-    res = EvaluationResult(actions_to_target=np.array([10, 20, 500, 30]),
-                           success=np.array([True, True, False, True]))
+    res = EvaluationResult(
+        actions_to_target=np.array([10, 20, 500, 30]), success=np.array([True, True, False, True])
+    )
     assert res.mean_actions == 140.0
     assert res.median_actions == 25.0
     assert res.success_rate == 0.75

@@ -12,7 +12,11 @@ from pathlib import Path
 import pytest
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "cupfinder.md"
-BLOCKS = re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), re.S) if DOC.exists() else []
+BLOCKS = (
+    re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), re.S)
+    if DOC.exists()
+    else []
+)
 
 
 def test_the_guide_has_examples() -> None:
@@ -21,7 +25,10 @@ def test_the_guide_has_examples() -> None:
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
 def test_example_runs(index: int, capsys: pytest.CaptureFixture[str]) -> None:
-    exec(compile(BLOCKS[index], f"docs/cupfinder.md example {index}", "exec"), {"__name__": "__doc_example__"})
+    exec(
+        compile(BLOCKS[index], f"docs/cupfinder.md example {index}", "exec"),
+        {"__name__": "__doc_example__"},
+    )
     capsys.readouterr()
 
 
@@ -46,7 +53,13 @@ print("ok")
 """
     human = importlib.util.find_spec("pygame") is not None
     env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy")
-    out = subprocess.run([sys.executable, "-c", f"HUMAN = {human}\n{script}"], capture_output=True,
-                         text=True, timeout=120, env=env, check=False)
+    out = subprocess.run(
+        [sys.executable, "-c", f"HUMAN = {human}\n{script}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        check=False,
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"

@@ -22,7 +22,9 @@ def run(scene, action: int):  # type: ignore[no-untyped-def]
 
 def test_forward_stops_at_the_safety_margin() -> None:
     # facing the left wall, surface 0.25 m away: a 0.20 m move stops after 0.10 m
-    obs, reward, terminated, truncated, info = run(layout([], tuple(FAR_AWAY), (0.35, 1.5, math.pi)), 0)
+    obs, reward, terminated, truncated, info = run(
+        layout([], tuple(FAR_AWAY), (0.35, 1.5, math.pi)), 0
+    )
     assert (reward, terminated, truncated, info["bump"]) == (-1.0, False, False, True)
     assert info["pose"][0] == pytest.approx(0.25, abs=1e-6)
     assert info["front"] == SONAR_BUMP  # the reading at the margin counts as bump
@@ -79,14 +81,18 @@ def test_reversing_into_the_cup_is_an_ordinary_bump() -> None:
 
 
 def test_front_sonar_ignores_the_cup_by_default_back_sonar_does_not() -> None:
-    ahead = run(layout([], (1.40, 1.5), (1.0, 1.5, 0.0)), 2)[4]  # turn only; cup surface 0.25 m ahead
+    ahead = run(layout([], (1.40, 1.5), (1.0, 1.5, 0.0)), 2)[
+        4
+    ]  # turn only; cup surface 0.25 m ahead
     assert ahead["front"] == SONAR_FAR
     behind = run(layout([], (0.60, 1.5), (1.0, 1.5, 0.0)), 2)[4]  # cup surface 0.25 m behind
     assert behind["back"] == SONAR_NEAR
 
 
 def test_obstacle_ahead_gives_minus_one_not_terminal() -> None:
-    obs, reward, terminated, _, info = run(layout([(1.4, 1.35, 1.7, 1.65)], tuple(FAR_AWAY), (1.0, 1.5, 0.0)), 0)
+    obs, reward, terminated, _, info = run(
+        layout([(1.4, 1.35, 1.7, 1.65)], tuple(FAR_AWAY), (1.0, 1.5, 0.0)), 0
+    )
     # box face 0.4 m from the centre = 0.3 m from the surface: stop after 0.15 m
     assert (reward, terminated) == (-1.0, False)
     assert info["pose"][0] == pytest.approx(1.15, abs=1e-6)
@@ -113,7 +119,9 @@ def test_driving_along_a_wall_inside_the_margin_is_free() -> None:
 def test_transition_is_pure() -> None:
     scene = layout([], tuple(FAR_AWAY), (0.50, 1.5, math.pi))
     state = CupFinderState(pose=scene.start.copy(), obstacles=scene.obstacles, target=scene.target)
-    nxt, (front, back, cell), reward, terminated = transition(state, 0, np.random.default_rng(0), EXACT)
+    nxt, (front, back, cell), reward, terminated = transition(
+        state, 0, np.random.default_rng(0), EXACT
+    )
     assert state.pose.tolist() == [0.5, 1.5, math.pi]  # unchanged
     assert nxt.pose[0] == pytest.approx(0.30)
     assert (front, reward, terminated) == (SONAR_NEAR, 0.0, False)
@@ -155,7 +163,9 @@ def test_sampled_layouts_keep_their_promises() -> None:
         lay = sample_layout(rng, EXACT)
         boxes = lay.obstacles
         assert boxes.shape == (3, 4)
-        assert np.allclose(boxes[:, 2] - boxes[:, 0], 0.3) and np.allclose(boxes[:, 3] - boxes[:, 1], 0.3)
+        assert np.allclose(boxes[:, 2] - boxes[:, 0], 0.3) and np.allclose(
+            boxes[:, 3] - boxes[:, 1], 0.3
+        )
         assert boxes.min() >= 0.0 and boxes.max() <= 3.0
         for i in range(3):
             for j in range(i + 1, 3):

@@ -1,4 +1,4 @@
-"""The Gymnasium environment: conformance, determinism, arguments, reachability of all 189 states."""
+"""The Gymnasium env: conformance, determinism, arguments, reachability of all 189 states."""
 
 from __future__ import annotations
 
@@ -106,7 +106,9 @@ def test_rgb_array_render() -> None:
     env = gym.make("qorl/CupFinder-v0", render_mode="rgb_array")
     env.reset(seed=3)
     image = env.render()
-    assert isinstance(image, np.ndarray) and image.shape == (480, 800, 3) and image.dtype == np.uint8
+    assert (
+        isinstance(image, np.ndarray) and image.shape == (480, 800, 3) and image.dtype == np.uint8
+    )
     # the cup is drawn in its colour at its position on the top-down view
     lay = env.unwrapped.layout  # type: ignore[attr-defined]
     px, py = int(round(lay.target[0] * 160)), int(round((3.0 - lay.target[1]) * 160))
@@ -156,7 +158,9 @@ def test_all_189_observations_are_reachable_in_principle() -> None:
     assert produced == set(range(189))
 
 
-def test_a_long_random_run_visits_most_observations(record_property: Callable[[str, object], None]) -> None:
+def test_a_long_random_run_visits_most_observations(
+    record_property: Callable[[str, object], None],
+) -> None:
     env = CupFinderEnv()
     rng = np.random.default_rng(0)
     obs, _ = env.reset(seed=0)
@@ -209,9 +213,18 @@ def test_a_malformed_hand_built_layout_is_rejected() -> None:
     good = layout([(1.4, 1.7, 1.7, 2.0)], (2.0, 1.4), (1.0, 1.5, 0.0))
     env.reset(seed=0, options={"layout": good})
     bad = [
-        (Layout(good.obstacles, np.array([2.0]), good.start), r"target must be a finite array of shape \(2,\)"),
-        (Layout(good.obstacles, good.target, np.array([1.0, np.nan, 0.0])), "start must be a finite array"),
-        (Layout(np.zeros((1, 3)), good.target, good.start), r"obstacles must be a finite array of shape \(n, 4\)"),
+        (
+            Layout(good.obstacles, np.array([2.0]), good.start),
+            r"target must be a finite array of shape \(2,\)",
+        ),
+        (
+            Layout(good.obstacles, good.target, np.array([1.0, np.nan, 0.0])),
+            "start must be a finite array",
+        ),
+        (
+            Layout(np.zeros((1, 3)), good.target, good.start),
+            r"obstacles must be a finite array of shape \(n, 4\)",
+        ),
         (Layout(np.array([[1.7, 1.7, 1.4, 2.0]]), good.target, good.start), "xmin < xmax"),
     ]
     for scene, message in bad:

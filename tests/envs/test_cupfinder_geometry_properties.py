@@ -17,18 +17,27 @@ angle = st.floats(-math.pi, math.pi)
 def boundary_points(box: np.ndarray, n: int = 400) -> np.ndarray:
     x0, y0, x1, y1 = box
     s = np.linspace(0.0, 1.0, n)
-    return np.concatenate([
-        np.stack([x0 + s * (x1 - x0), np.full(n, y0)], 1),
-        np.stack([np.full(n, x1), y0 + s * (y1 - y0)], 1),
-        np.stack([x1 - s * (x1 - x0), np.full(n, y1)], 1),
-        np.stack([np.full(n, x0), y1 - s * (y1 - y0)], 1),
-    ])
+    return np.concatenate(
+        [
+            np.stack([x0 + s * (x1 - x0), np.full(n, y0)], 1),
+            np.stack([np.full(n, x1), y0 + s * (y1 - y0)], 1),
+            np.stack([x1 - s * (x1 - x0), np.full(n, y1)], 1),
+            np.stack([np.full(n, x0), y1 - s * (y1 - y0)], 1),
+        ]
+    )
 
 
-@given(x=coord, y=coord, heading=angle, bx=st.floats(0.2, 2.5), by=st.floats(0.2, 2.5),
-       half=st.floats(0.1, 1.2))
-def test_wedge_distance_matches_sampled_boundary(x: float, y: float, heading: float, bx: float,
-                                                 by: float, half: float) -> None:
+@given(
+    x=coord,
+    y=coord,
+    heading=angle,
+    bx=st.floats(0.2, 2.5),
+    by=st.floats(0.2, 2.5),
+    half=st.floats(0.1, 1.2),
+)
+def test_wedge_distance_matches_sampled_boundary(
+    x: float, y: float, heading: float, bx: float, by: float, half: float
+) -> None:
     box = np.array([bx, by, bx + 0.3, by + 0.3])
     if bx - 0.05 < x < bx + 0.35 and by - 0.05 < y < by + 0.35:
         return  # the sensor inside or on the box
@@ -47,10 +56,17 @@ def test_wedge_distance_matches_sampled_boundary(x: float, y: float, heading: fl
     assert naive - exact < 0.01  # and the samples (<= 2 mm apart on the box) come close
 
 
-@given(x=coord, y=coord, heading=angle, bx=st.floats(0.2, 2.5), by=st.floats(0.2, 2.5),
-       length=st.floats(0.0, 0.6))
-def test_sweep_matches_small_steps(x: float, y: float, heading: float, bx: float, by: float,
-                                   length: float) -> None:
+@given(
+    x=coord,
+    y=coord,
+    heading=angle,
+    bx=st.floats(0.2, 2.5),
+    by=st.floats(0.2, 2.5),
+    length=st.floats(0.0, 0.6),
+)
+def test_sweep_matches_small_steps(
+    x: float, y: float, heading: float, bx: float, by: float, length: float
+) -> None:
     box = np.array([[bx, by, bx + 0.3, by + 0.3]])
     r = 0.1
 

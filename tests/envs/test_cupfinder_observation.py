@@ -45,10 +45,10 @@ def test_round_trip_all_189() -> None:
 
 def test_cell_coordinates() -> None:
     assert cell_coordinates(20) is None
-    assert cell_coordinates(0) == (-2, 3)   # top-left: far left
-    assert cell_coordinates(2) == (0, 3)    # top centre
-    assert cell_coordinates(17) == (0, 0)   # bottom centre: straight ahead, close
-    assert cell_coordinates(19) == (2, 0)   # bottom right
+    assert cell_coordinates(0) == (-2, 3)  # top-left: far left
+    assert cell_coordinates(2) == (0, 3)  # top centre
+    assert cell_coordinates(17) == (0, 0)  # bottom centre: straight ahead, close
+    assert cell_coordinates(19) == (2, 0)  # bottom right
 
 
 def test_potential_by_hand() -> None:

@@ -55,8 +55,21 @@ def test_rendered_frame_shows_the_cup_where_it_is_projected() -> None:
     assert detection is not None
     # the pipeline measures what the geometry predicts: u = 80, the centroid row of
     # cup_pixels, width 2 f r / Z = 27.7 px
-    count, u, v = cup_pixels(1.0, 1.5, 0.0, np.zeros((0, 4)), 1.5, 1.5, 0.05, 0.1, 0.3,
-                             env.params.focal_length, 5.0, 160.0, 120.0)
+    count, u, v = cup_pixels(
+        1.0,
+        1.5,
+        0.0,
+        np.zeros((0, 4)),
+        1.5,
+        1.5,
+        0.05,
+        0.1,
+        0.3,
+        env.params.focal_length,
+        5.0,
+        160.0,
+        120.0,
+    )
     assert detection.area == count
     assert detection.u == pytest.approx(u) == pytest.approx(80.0)
     assert detection.v == pytest.approx(v)

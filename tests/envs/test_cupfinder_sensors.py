@@ -19,8 +19,16 @@ F = 80.0 / math.tan(math.radians(30.0))  # focal length of a 160-px, 60-deg came
 
 @pytest.mark.parametrize(
     ("clearance", "expected"),
-    [(0.10, SONAR_BUMP), (0.15, SONAR_BUMP), (0.16, SONAR_BUMP), (0.17, SONAR_NEAR),
-     (0.20, SONAR_NEAR), (0.295, SONAR_NEAR), (0.31, SONAR_FAR), (0.50, SONAR_FAR)],
+    [
+        (0.10, SONAR_BUMP),
+        (0.15, SONAR_BUMP),
+        (0.16, SONAR_BUMP),
+        (0.17, SONAR_NEAR),
+        (0.20, SONAR_NEAR),
+        (0.295, SONAR_NEAR),
+        (0.31, SONAR_FAR),
+        (0.50, SONAR_FAR),
+    ],
 )
 def test_front_sonar_against_a_wall(clearance: float, expected: int) -> None:
     # robot facing the left wall (heading pi): surface distance = x - robot radius
@@ -31,7 +39,9 @@ def test_front_sonar_against_a_wall(clearance: float, expected: int) -> None:
 
 
 def test_back_sonar_against_a_wall() -> None:
-    front, back, _ = percept(layout([], tuple(FAR_AWAY), (0.30, 1.5, 0.0)))  # back 0.2 m from the wall
+    front, back, _ = percept(
+        layout([], tuple(FAR_AWAY), (0.30, 1.5, 0.0))
+    )  # back 0.2 m from the wall
     assert (front, back) == (SONAR_FAR, SONAR_NEAR)
     front, back, _ = percept(layout([], tuple(FAR_AWAY), (0.20, 1.5, 0.0)))  # back 0.1 m
     assert (front, back) == (SONAR_FAR, SONAR_BUMP)
@@ -46,8 +56,12 @@ def test_sonar_cone_half_angle() -> None:
     assert percept(scene, EXACT.replace(sonar_cone=45.0))[0] == SONAR_NEAR
     # the nearest box point inside +-45 deg lies on its bottom edge (y = 1.5 + 0.3 sin 40)
     # at bearing 45 deg: 0.3 sin 40 / sin 45 = 0.2727; inside +-30 deg only the right wall
-    d45 = wedge_distance(1.5, 1.5, 0.0, math.radians(45), 3.0, scene.obstacles, 2.9, 2.9, 0.05, False)
-    d30 = wedge_distance(1.5, 1.5, 0.0, math.radians(30), 3.0, scene.obstacles, 2.9, 2.9, 0.05, False)
+    d45 = wedge_distance(
+        1.5, 1.5, 0.0, math.radians(45), 3.0, scene.obstacles, 2.9, 2.9, 0.05, False
+    )
+    d30 = wedge_distance(
+        1.5, 1.5, 0.0, math.radians(30), 3.0, scene.obstacles, 2.9, 2.9, 0.05, False
+    )
     assert d45 == pytest.approx(0.3 * math.sin(math.radians(40)) / math.sin(math.radians(45)))
     assert d30 == pytest.approx(1.5)
 
@@ -65,8 +79,9 @@ def test_cup_straight_ahead_at_half_a_metre() -> None:
     u, v, z, dist = project_target(1.0, 1.5, 0.0, 1.5, 1.5, 0.05, 0.10, 0.30, F, 5.0, 160.0)
     assert (u, z, dist) == pytest.approx((80.0, 0.5, 0.5))
     assert v == pytest.approx(5.0 + F * 0.25 / 0.45)
-    count, cu, cv = cup_pixels(1.0, 1.5, 0.0, np.zeros((0, 4)), 1.5, 1.5, 0.05, 0.10, 0.30, F, 5.0,
-                               160.0, 120.0)
+    count, cu, cv = cup_pixels(
+        1.0, 1.5, 0.0, np.zeros((0, 4)), 1.5, 1.5, 0.05, 0.10, 0.30, F, 5.0, 160.0, 120.0
+    )
     assert cu == pytest.approx(80.0)  # symmetric silhouette
     assert 55.4 < cv < 81.98  # the top face pulls the centroid above the side's centre
     assert 28 * 31 < count < 28 * 43  # ~27.7 px wide, 31 (side) .. 42 (with top) px high
@@ -78,8 +93,16 @@ def test_cup_straight_ahead_at_half_a_metre() -> None:
 def test_rows_follow_the_distance() -> None:
     # straight ahead, the centroid leaves the bottom row at 0.43 m, row 2 at 0.65 m and
     # row 1 at 1.40 m (params.camera_horizon_row docstring)
-    for distance, row in ((0.32, 3), (0.40, 3), (0.46, 2), (0.60, 2), (0.70, 1), (1.30, 1),
-                          (1.50, 0), (1.90, 0)):
+    for distance, row in (
+        (0.32, 3),
+        (0.40, 3),
+        (0.46, 2),
+        (0.60, 2),
+        (0.70, 1),
+        (1.30, 1),
+        (1.50, 0),
+        (1.90, 0),
+    ):
         assert percept(layout([], (0.9 + distance, 1.5), (0.9, 1.5, 0.0)))[2] == 5 * row + 2
 
 
@@ -93,7 +116,9 @@ def test_column_follows_the_bearing() -> None:
 
 def test_cup_outside_the_field_of_view_is_not_seen() -> None:
     b = math.radians(40.0)  # the camera sees +-30 deg; the cup's silhouette is ~3 deg wide at 1 m
-    assert percept(layout([], (1.0 + math.cos(b), 1.5 + math.sin(b)), (1.0, 1.5, 0.0)))[2] == NOT_SEEN
+    assert (
+        percept(layout([], (1.0 + math.cos(b), 1.5 + math.sin(b)), (1.0, 1.5, 0.0)))[2] == NOT_SEEN
+    )
     assert percept(layout([], (0.5, 1.5), (1.0, 1.5, 0.0)))[2] == NOT_SEEN  # behind the robot
 
 
@@ -105,10 +130,12 @@ def test_cup_behind_an_obstacle_is_not_seen() -> None:
     assert percept(layout([(1.4, 1.7, 1.7, 2.0)], (2.6, 1.5), (1.0, 1.5, 0.0)))[2] == 2
     # a box hiding the left half of the cup: still seen, the centroid of the right half
     half = (1.4, 1.5, 1.7, 1.8)
-    count, cu, _ = cup_pixels(1.0, 1.5, 0.0, np.array([half]), 2.6, 1.5, 0.05, 0.1, 0.3, F, 5.0,
-                              160.0, 120.0)
-    full, fu, _ = cup_pixels(1.0, 1.5, 0.0, np.zeros((0, 4)), 2.6, 1.5, 0.05, 0.1, 0.3, F, 5.0,
-                             160.0, 120.0)
+    count, cu, _ = cup_pixels(
+        1.0, 1.5, 0.0, np.array([half]), 2.6, 1.5, 0.05, 0.1, 0.3, F, 5.0, 160.0, 120.0
+    )
+    full, fu, _ = cup_pixels(
+        1.0, 1.5, 0.0, np.zeros((0, 4)), 2.6, 1.5, 0.05, 0.1, 0.3, F, 5.0, 160.0, 120.0
+    )
     assert 0.3 * full < count < 0.7 * full and cu > fu
 
 
@@ -121,8 +148,27 @@ def test_camera_noise_grows_with_distance() -> None:
     draws = rng.standard_normal((400, 2))
 
     def spread(distance: float) -> int:
-        cells = {camera_cell(1.0, 1.5, 0.0, np.zeros((0, 4)), 1.0 + distance, 1.52, 0.05, 0.1,
-                             0.30, p[15], p[16], 160.0, 120.0, 2.0, n[0], n[1]) for n in draws}
+        cells = {
+            camera_cell(
+                1.0,
+                1.5,
+                0.0,
+                np.zeros((0, 4)),
+                1.0 + distance,
+                1.52,
+                0.05,
+                0.1,
+                0.30,
+                p[15],
+                p[16],
+                160.0,
+                120.0,
+                2.0,
+                n[0],
+                n[1],
+            )
+            for n in draws
+        }
         return len(cells)
 
     assert spread(0.6) < spread(1.9)

@@ -92,14 +92,18 @@ def test_across_runs_mean_and_sem() -> None:
     np.testing.assert_allclose(sem, [1.0, 0.0])
 
 
-def _run(method: str, index: int, actions: list[int], evals: list[tuple[int, float, float]]) -> RunResult:
+def _run(
+    method: str, index: int, actions: list[int], evals: list[tuple[int, float, float]]
+) -> RunResult:
     episodes = []
     total = 0
     for k, a in enumerate(actions):
         total += a
         episodes.append(EpisodeRow(k, total, a, 1.0, True, False, total * 10, total * 0.001))
     evaluations = tuple(EvaluationRow(i, i * 10, m, s, 0.01) for i, m, s in evals)
-    return RunResult(method, index, "f", total, total * 10, total * 0.001, 0.02, tuple(episodes), evaluations)
+    return RunResult(
+        method, index, "f", total, total * 10, total * 0.001, 0.02, tuple(episodes), evaluations
+    )
 
 
 def test_summarize_hand_made_runs() -> None:

@@ -113,7 +113,9 @@ def test_small_reproduction_writes_every_file(tmp_path: Path) -> None:
     assert rows, "no training episode finished in any run"
     for method in METHOD_ORDER:
         for run in ("0", "1"):
-            inter = [int(r["interactions"]) for r in rows if (r["method"], r["run"]) == (method, run)]
+            inter = [
+                int(r["interactions"]) for r in rows if (r["method"], r["run"]) == (method, run)
+            ]
             assert inter == sorted(inter) and all(0 < i <= 300 for i in inter)
     with (out / "evaluations.csv").open(newline="") as fh:
         evals = list(csv.DictReader(fh))
@@ -203,9 +205,7 @@ def _free_port() -> int:
 def test_bad_input_one_line_exit_2(tmp_path: Path, extra: list[str], needle: str) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
-    extra = [
-        e.replace("PORT", str(_free_port())).replace("FILE", str(blocker)) for e in extra
-    ]
+    extra = [e.replace("PORT", str(_free_port())).replace("FILE", str(blocker)) for e in extra]
     args = ["--out", str(tmp_path / "out"), *extra]  # progress bar on: still one line
     for command in ("reproduce", "sweep"):
         grid = ["--grid", "tau=0.1"] if command == "sweep" else []

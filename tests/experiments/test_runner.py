@@ -22,7 +22,9 @@ CONFIG = ExperimentConfig(
 )
 
 
-def test_episodes_are_on_disk_as_they_finish(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_episodes_are_on_disk_as_they_finish(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     paths = run_paths(tmp_path, "q", 0)
     seen: list[tuple[int, bool]] = []
     real_train = runner.train

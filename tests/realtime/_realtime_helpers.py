@@ -3,7 +3,6 @@
 Every server started here binds 127.0.0.1 only; the fixtures in conftest.py stop them.
 """
 
-
 from __future__ import annotations
 
 import os
@@ -41,13 +40,17 @@ def frozen_lake() -> Any:
 class ThreadServer:
     """A SimServer running in a background thread of the test process."""
 
-    def __init__(self, env: Any, *, time_scale: float = 40.0, seed: int = 0,
-                 trace: TextIO | None = None) -> None:
+    def __init__(
+        self, env: Any, *, time_scale: float = 40.0, seed: int = 0, trace: TextIO | None = None
+    ) -> None:
         self.address = f"tcp://127.0.0.1:{free_port()}"
-        self.server = SimServer(self.address, env=env, time_scale=time_scale, seed=seed, trace=trace)
+        self.server = SimServer(
+            self.address, env=env, time_scale=time_scale, seed=seed, trace=trace
+        )
         self._stop = False
-        self.thread = threading.Thread(target=self.server.serve,
-                                       kwargs={"should_stop": lambda: self._stop}, daemon=True)
+        self.thread = threading.Thread(
+            target=self.server.serve, kwargs={"should_stop": lambda: self._stop}, daemon=True
+        )
         self.thread.start()
 
     def stop(self) -> None:
@@ -97,10 +100,26 @@ class ServerProcess:
 
     def start(self) -> None:
         self.proc = subprocess.Popen(
-            [PYTHON, "-m", "qorl", "robot", "serve-sim", "--bind", self.address,
-             "--action-time", "0.4", "--time-scale", str(self.time_scale),
-             "--seed", str(self.seed), "--trace", str(self.trace), "--quiet"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            [
+                PYTHON,
+                "-m",
+                "qorl",
+                "robot",
+                "serve-sim",
+                "--bind",
+                self.address,
+                "--action-time",
+                "0.4",
+                "--time-scale",
+                str(self.time_scale),
+                "--seed",
+                str(self.seed),
+                "--trace",
+                str(self.trace),
+                "--quiet",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
         )
 
     def kill(self) -> None:
@@ -120,9 +139,25 @@ class ServerProcess:
 
 
 def learn_cmd(address: str, log: Path, interactions: int, *extra: str) -> list[str]:
-    return [PYTHON, "-m", "qorl", "learn", "--robot", address, "--log", str(log),
-            "--interactions", str(interactions), "--progress", "none", "--timeout", "1.0",
-            "--retries", "8", *extra]
+    return [
+        PYTHON,
+        "-m",
+        "qorl",
+        "learn",
+        "--robot",
+        address,
+        "--log",
+        str(log),
+        "--interactions",
+        str(interactions),
+        "--progress",
+        "none",
+        "--timeout",
+        "1.0",
+        "--retries",
+        "8",
+        *extra,
+    ]
 
 
 def wait_for(predicate: Callable[[], bool], timeout: float, what: str) -> None:

@@ -64,13 +64,15 @@ _POINTS = [
 ]
 #: which call crashes: early (first episode) and later (after resets and checkpoints);
 #: resets are rarer than steps, so their later crash is the third reset
-_CASES = [(*point, nth) for point in _POINTS
-          for nth in ((2, 3) if point[1] == "start_reset" else (2, 5))]
+_CASES = [
+    (*point, nth) for point in _POINTS for nth in ((2, 3) if point[1] == "start_reset" else (2, 5))
+]
 
 
 @pytest.mark.parametrize(("target", "name", "when", "nth"), _CASES)
 def test_crash_then_resume_keeps_every_interaction_exactly_once(
-        tmp_path: Path, target: str, name: str, when: str, nth: int) -> None:
+    tmp_path: Path, target: str, name: str, when: str, nth: int
+) -> None:
     trace = io.StringIO()
     # FrozenLake (not slippery): episodes end often, so resets and terminal steps are crossed
     server = ThreadServer(frozen_lake(), time_scale=100.0, seed=0, trace=trace)
@@ -101,7 +103,11 @@ def test_crash_then_resume_keeps_every_interaction_exactly_once(
     check_chained(rows, events)
     kinds = [kind for _, kind, _ in events]
     assert "void" not in kinds  # the robot never restarted: nothing is voided
-    if (name, when) in {("begin_step", "after"), ("send_action", "after"), ("complete_step", "before")}:
+    if (name, when) in {
+        ("begin_step", "after"),
+        ("send_action", "after"),
+        ("complete_step", "before"),
+    }:
         assert "resend" in kinds  # the pending action was re-sent, not chosen again
     executed = [json.loads(line) for line in trace.getvalue().splitlines()]
     # what the robot executed is in the log exactly once, and nothing else is

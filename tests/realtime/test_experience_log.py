@@ -63,8 +63,10 @@ def test_steps_cannot_be_skipped_duplicated_or_completed_twice(tmp_path: Path) -
         log.complete_step(0, 0.0, 2, False, False)
     # the database itself refuses a duplicate step
     with pytest.raises(sqlite3.IntegrityError):
-        log._db.execute("INSERT INTO steps(step, episode, s, a, boot, robot_episode, t_sent) "
-                         "VALUES (0, 0, 0, 0, '', 0, 0)")
+        log._db.execute(
+            "INSERT INTO steps(step, episode, s, a, boot, robot_episode, t_sent) "
+            "VALUES (0, 0, 0, 0, '', 0, 0)"
+        )
     assert log.count() == 1
 
 

@@ -31,8 +31,13 @@ def test_learning_proceeds_and_everything_is_logged(tmp_path: Path) -> None:
     log = ExperienceLog(tmp_path)
     agent = _agent()
     metrics: list[StepMetrics] = []
-    learner = RealTimeLearner(robot, agent, log, RealTimeConfig(interactions=80, checkpoint_every=30),
-                              on_step=metrics.append)
+    learner = RealTimeLearner(
+        robot,
+        agent,
+        log,
+        RealTimeConfig(interactions=80, checkpoint_every=30),
+        on_step=metrics.append,
+    )
     summary = learner.run()
     assert summary.interactions == 80 and log.count() == 80 and log.intent() is None
     assert agent.updates > 0 and np.abs(agent.q).sum() > 0
@@ -63,8 +68,13 @@ def test_backup_cap_is_respected(tmp_path: Path) -> None:
     robot = SimulatedRobot("qorl/CupFinder-v0", action_time=0.4, time_scale=40.0, seed=2)
     metrics: list[StepMetrics] = []
     with ExperienceLog(tmp_path) as log:
-        RealTimeLearner(robot, _agent(), log, RealTimeConfig(interactions=30, max_backups_per_action=3),
-                        on_step=metrics.append).run()
+        RealTimeLearner(
+            robot,
+            _agent(),
+            log,
+            RealTimeConfig(interactions=30, max_backups_per_action=3),
+            on_step=metrics.append,
+        ).run()
     assert max(m.backups for m in metrics) <= 3
     assert sum(m.backups for m in metrics) > 0
 
@@ -121,16 +131,21 @@ def test_record_action_matches_act_side_effects() -> None:
 def test_agent_and_robot_sizes_must_agree(tmp_path: Path) -> None:
     robot = SimulatedRobot("qorl/CupFinder-v0", time_scale=40.0, seed=0)
     with ExperienceLog(tmp_path) as log, pytest.raises(ValueError, match="agent expects 10 and 6"):
-        RealTimeLearner(robot, qorl.make_agent("ps", 10, 6, seed=0), log, RealTimeConfig(interactions=1))
+        RealTimeLearner(
+            robot, qorl.make_agent("ps", 10, 6, seed=0), log, RealTimeConfig(interactions=1)
+        )
     robot.close()
 
 
-@pytest.mark.parametrize(("kw", "fragment"), [
-    ({"interactions": -1}, "interactions"),
-    ({"interactions": 5, "plan_slice": 0.0}, "plan_slice"),
-    ({"interactions": 5, "checkpoint_every": 0}, "checkpoint_every"),
-    ({"interactions": 5, "max_backups_per_action": -2}, "max_backups_per_action"),
-])
+@pytest.mark.parametrize(
+    ("kw", "fragment"),
+    [
+        ({"interactions": -1}, "interactions"),
+        ({"interactions": 5, "plan_slice": 0.0}, "plan_slice"),
+        ({"interactions": 5, "checkpoint_every": 0}, "checkpoint_every"),
+        ({"interactions": 5, "max_backups_per_action": -2}, "max_backups_per_action"),
+    ],
+)
 def test_config_validation(kw: dict[str, Any], fragment: str) -> None:
     with pytest.raises(ValueError, match=fragment):
         RealTimeConfig(**kw)

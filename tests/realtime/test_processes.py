@@ -62,19 +62,24 @@ def _as_trace(rows: list[Experience]) -> list[tuple[int, int, int, float, bool, 
 
 
 def _trace_tuples(entries: list[dict[str, Any]]) -> list[tuple[int, int, int, float, bool, bool]]:
-    return [(t["step"], t["action"], t["obs"], t["reward"], t["terminated"], t["truncated"])
-            for t in entries]
+    return [
+        (t["step"], t["action"], t["obs"], t["reward"], t["terminated"], t["truncated"])
+        for t in entries
+    ]
 
 
 def _run(cmd: list[str], timeout: float = 60) -> subprocess.CompletedProcess[str]:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
 
 
-def test_learning_proceeds_across_processes(tmp_path: Path,
-                                            server_process: Callable[..., ServerProcess]) -> None:
+def test_learning_proceeds_across_processes(
+    tmp_path: Path, server_process: Callable[..., ServerProcess]
+) -> None:
     srv = server_process()
     log_dir = tmp_path / "run"
-    done = _run(learn_cmd(srv.address, log_dir, 60, "--method", "ps+de+tr", "--checkpoint-every", "25"))
+    done = _run(
+        learn_cmd(srv.address, log_dir, 60, "--method", "ps+de+tr", "--checkpoint-every", "25")
+    )
     assert done.returncode == 0, done.stderr
     assert "60 interactions this run (60 in the log)" in done.stderr
     rows, events = _rows(log_dir)
@@ -92,15 +97,19 @@ def test_learning_proceeds_across_processes(tmp_path: Path,
 
 
 def test_kill9_of_the_learner_then_resume_loses_and_duplicates_nothing(
-        tmp_path: Path, server_process: Callable[..., ServerProcess]) -> None:
+    tmp_path: Path, server_process: Callable[..., ServerProcess]
+) -> None:
     srv = server_process()
     log_dir = tmp_path / "run"
     # three crashes wherever SIGKILL lands (test_crash_points.py covers each point of the
     # loop deterministically)
     for kill_at in (25, 47, 63):
         extra = ("--resume",) if kill_at != 25 else ("--checkpoint-every", "20")
-        proc = subprocess.Popen(learn_cmd(srv.address, log_dir, 500, *extra),
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            learn_cmd(srv.address, log_dir, 500, *extra),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
 
         def reached(k: int = kill_at) -> bool:
             return _count(log_dir) >= k
@@ -123,12 +132,17 @@ def test_kill9_of_the_learner_then_resume_loses_and_duplicates_nothing(
     assert any(kind == "resume" for _, kind, _ in events)
 
 
-def test_a_robot_restart_mid_run_is_survived(tmp_path: Path,
-                                             server_process: Callable[..., ServerProcess]) -> None:
+def test_a_robot_restart_mid_run_is_survived(
+    tmp_path: Path, server_process: Callable[..., ServerProcess]
+) -> None:
     first = server_process()
     log_dir = tmp_path / "run"
-    proc = subprocess.Popen(learn_cmd(first.address, log_dir, 90), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        learn_cmd(first.address, log_dir, 90),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     second: ServerProcess | None = None
     try:
         wait_for(lambda: _count(log_dir) >= 30, 60, "30 logged interactions")
@@ -167,13 +181,30 @@ def test_a_robot_restart_mid_run_is_survived(tmp_path: Path,
 
 def test_an_address_that_does_not_answer(tmp_path: Path) -> None:
     address = f"tcp://127.0.0.1:{free_port()}"
-    done = _run([PYTHON, "-m", "qorl", "learn", "--robot", address, "--log", str(tmp_path / "x"),
-                 "--timeout", "0.2", "--retries", "1", "--progress", "none"])
+    done = _run(
+        [
+            PYTHON,
+            "-m",
+            "qorl",
+            "learn",
+            "--robot",
+            address,
+            "--log",
+            str(tmp_path / "x"),
+            "--timeout",
+            "0.2",
+            "--retries",
+            "1",
+            "--progress",
+            "none",
+        ]
+    )
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     # the retry is announced, then the failure is one line naming the address
-    assert lines[0] == (f"[learn] robot {address} did not answer hello within 0.2 s; "
-                        "re-sending (attempt 2 of 2)")
+    assert lines[0] == (
+        f"[learn] robot {address} did not answer hello within 0.2 s; re-sending (attempt 2 of 2)"
+    )
     assert len(lines) == 2
     assert lines[1].startswith("qorl learn: error: ")
     assert f"robot {address} did not answer hello after 2 attempts" in lines[1]
@@ -181,44 +212,84 @@ def test_an_address_that_does_not_answer(tmp_path: Path) -> None:
 
 
 def test_a_malformed_address(tmp_path: Path) -> None:
-    done = _run([PYTHON, "-m", "qorl", "learn", "--robot", "127.0.0.1:5555", "--log",
-                 str(tmp_path / "x"), "--progress", "none"])
+    done = _run(
+        [
+            PYTHON,
+            "-m",
+            "qorl",
+            "learn",
+            "--robot",
+            "127.0.0.1:5555",
+            "--log",
+            str(tmp_path / "x"),
+            "--progress",
+            "none",
+        ]
+    )
     assert done.returncode == 2
-    assert done.stderr.strip() == ("qorl learn: error: robot address must look like "
-                                   "tcp://HOST:PORT, got '127.0.0.1:5555'")
+    assert done.stderr.strip() == (
+        "qorl learn: error: robot address must look like tcp://HOST:PORT, got '127.0.0.1:5555'"
+    )
 
 
-def _misbehaving(obs: int = 3, version: int = 1, garbage: bool = False) -> Callable[[bytes], list[bytes]]:
+def _misbehaving(
+    obs: int = 3, version: int = 1, garbage: bool = False
+) -> Callable[[bytes], list[bytes]]:
     """A robot that shakes hands correctly, then answers the act with a bad observation
     (out of range, another protocol version, or not JSON at all)."""
 
     def reply(frame: bytes) -> list[bytes]:
         req = decode_request(frame)
         if req.type == "hello":
-            body: dict[str, Any] = {"v": 1, "type": "welcome", "seq": req.seq, "robot": "fake",
-                                    "boot": "fake", "n_observations": 189, "n_actions": 6,
-                                    "action_time": 0.01, "last_run": None, "last_step": None, "episode": None,
-                                    "episode_active": False, "obs": None}
+            body: dict[str, Any] = {
+                "v": 1,
+                "type": "welcome",
+                "seq": req.seq,
+                "robot": "fake",
+                "boot": "fake",
+                "n_observations": 189,
+                "n_actions": 6,
+                "action_time": 0.01,
+                "last_run": None,
+                "last_step": None,
+                "episode": None,
+                "episode_active": False,
+                "obs": None,
+            }
         elif garbage and req.type == "act":
             return [b"\x00garbage from the robot"]
         else:
-            body = {"v": version, "type": "observation", "seq": req.seq, "boot": "fake",
-                    "step": getattr(req, "step", None), "obs": 3 if req.type == "reset" else obs,
-                    "reward": 0.0, "terminated": False, "truncated": False, "episode": 0}
+            body = {
+                "v": version,
+                "type": "observation",
+                "seq": req.seq,
+                "boot": "fake",
+                "step": getattr(req, "step", None),
+                "obs": 3 if req.type == "reset" else obs,
+                "reward": 0.0,
+                "terminated": False,
+                "truncated": False,
+                "episode": 0,
+            }
         return [json.dumps(body).encode()]
 
     return reply
 
 
 def test_bad_robot_messages_are_named_and_lose_nothing(
-        tmp_path: Path, server_process: Callable[..., ServerProcess],
-        fake_robot: Callable[..., FakeRobot]) -> None:
+    tmp_path: Path,
+    server_process: Callable[..., ServerProcess],
+    fake_robot: Callable[..., FakeRobot],
+) -> None:
     srv = server_process()
     log_dir = tmp_path / "run"
     done = _run(learn_cmd(srv.address, log_dir, 20))
     assert done.returncode == 0, done.stderr
     for fake, message in [
-        (fake_robot(_misbehaving(obs=999)), "observation 999 is outside the observation space 0..188"),
+        (
+            fake_robot(_misbehaving(obs=999)),
+            "observation 999 is outside the observation space 0..188",
+        ),
         (fake_robot(_misbehaving(version=7)), "protocol version 7 is not supported"),
         (fake_robot(_misbehaving(garbage=True)), "sent a bad message: not a JSON message"),
     ]:
@@ -241,8 +312,11 @@ def test_bad_robot_messages_are_named_and_lose_nothing(
 def test_the_robot_template_speaks_the_protocol(tmp_path: Path) -> None:
     template = Path(__file__).resolve().parents[2] / "examples" / "robot_template.py"
     address = f"tcp://127.0.0.1:{free_port()}"
-    robot = subprocess.Popen([PYTHON, str(template), "--fake", "--bind", address],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    robot = subprocess.Popen(
+        [PYTHON, str(template), "--fake", "--bind", address],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         done = _run(learn_cmd(address, tmp_path / "run", 12))
     finally:
@@ -255,8 +329,9 @@ def test_the_robot_template_speaks_the_protocol(tmp_path: Path) -> None:
     assert all(e.s2 % 21 == 20 for e in rows)  # the fake camera never sees the cup
 
 
-def test_cli_refuses_to_mix_runs_and_bad_settings(tmp_path: Path,
-                                                  server_process: Callable[..., ServerProcess]) -> None:
+def test_cli_refuses_to_mix_runs_and_bad_settings(
+    tmp_path: Path, server_process: Callable[..., ServerProcess]
+) -> None:
     srv = server_process()
     log_dir = tmp_path / "run"
     assert _run(learn_cmd(srv.address, log_dir, 5)).returncode == 0
@@ -264,9 +339,14 @@ def test_cli_refuses_to_mix_runs_and_bad_settings(tmp_path: Path,
     assert again.returncode == 2
     assert "already holds a run (5 interactions); pass --resume" in again.stderr
     other = _run(learn_cmd(srv.address, log_dir, 10, "--resume", "--method", "q"))
-    assert other.returncode == 2 and "--method q differs from the logged run's ps+de+tr" in other.stderr
-    for flag, value, message in [("--reset-timeout", "0", "--reset-timeout must be > 0 seconds, got 0.0"),
-                                 ("--retries", "-1", "--retries must be >= 0, got -1")]:
+    assert (
+        other.returncode == 2
+        and "--method q differs from the logged run's ps+de+tr" in other.stderr
+    )
+    for flag, value, message in [
+        ("--reset-timeout", "0", "--reset-timeout must be > 0 seconds, got 0.0"),
+        ("--retries", "-1", "--retries must be >= 0, got -1"),
+    ]:
         bad = _run(learn_cmd(srv.address, tmp_path / "bad", 10, flag, value))
         assert bad.returncode == 2 and bad.stderr.strip() == f"qorl learn: error: {message}"
     missing = _run(learn_cmd(srv.address, tmp_path / "nothing", 10, "--resume"))

@@ -9,9 +9,18 @@ from qorl.realtime.learner import StepMetrics
 
 
 def _metrics(step: int, latency: float | None, backups: int, utilisation: float) -> StepMetrics:
-    return StepMetrics(step=step, episode=0, latency=latency, backups=backups, planning=0.0,
-                       action=0.01, utilisation=utilisation, delivery=None, updates=10 * step,
-                       reward=0.0)
+    return StepMetrics(
+        step=step,
+        episode=0,
+        latency=latency,
+        backups=backups,
+        planning=0.0,
+        action=0.01,
+        utilisation=utilisation,
+        delivery=None,
+        updates=10 * step,
+        reward=0.0,
+    )
 
 
 def test_the_display_text_shows_latency_backups_and_idle_time() -> None:
@@ -35,8 +44,10 @@ def test_lines_mode_prints_every_hundred_steps(capsys: pytest.CaptureFixture[str
     display.close()
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 2
-    assert lines[0] == ("[learn] step 100 ep 0 | lat p50 0.20 p99 0.20 ms | 7 backups/act | "
-                        "idle used 50% | 990 updates")
+    assert lines[0] == (
+        "[learn] step 100 ep 0 | lat p50 0.20 p99 0.20 ms | 7 backups/act | "
+        "idle used 50% | 990 updates"
+    )
     assert lines[1].startswith("[learn] step 200 ep 0 |")
 
 

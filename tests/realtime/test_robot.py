@@ -80,8 +80,18 @@ def test_remote_robot_handshake_and_steps(thread_server: Callable[..., ThreadSer
     robot.send_action(1, DOWN)
     assert robot.wait(2.0).terminated
     assert robot.status() == Welcome(
-        seq=robot._seq, robot="cupfinder-sim", boot=robot.boot or "", n_observations=16,
-        n_actions=4, action_time=0.01, last_run="", last_step=1, episode=0, episode_active=False, obs=5)
+        seq=robot._seq,
+        robot="cupfinder-sim",
+        boot=robot.boot or "",
+        n_observations=16,
+        n_actions=4,
+        action_time=0.01,
+        last_run="",
+        last_step=1,
+        episode=0,
+        episode_active=False,
+        obs=5,
+    )
     robot.send_action(2, RIGHT)
     with pytest.raises(RobotNeedsReset):
         robot.wait(2.0)
@@ -89,7 +99,9 @@ def test_remote_robot_handshake_and_steps(thread_server: Callable[..., ThreadSer
     other.close()
 
 
-def test_server_answers_a_duplicate_request_from_its_cache(thread_server: Callable[..., ThreadServer]) -> None:
+def test_server_answers_a_duplicate_request_from_its_cache(
+    thread_server: Callable[..., ThreadServer],
+) -> None:
     srv = thread_server()
     sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.DEALER)
     sock.setsockopt(zmq.LINGER, 0)
@@ -135,21 +147,37 @@ def test_server_answers_a_duplicate_request_from_its_cache(thread_server: Callab
 def test_address_that_does_not_answer() -> None:
     address = f"tcp://127.0.0.1:{free_port()}"
     t0 = time.monotonic()
-    with pytest.raises(RobotTimeout, match=f"robot {address} did not answer hello after 3 attempts"):
+    with pytest.raises(
+        RobotTimeout, match=f"robot {address} did not answer hello after 3 attempts"
+    ):
         RemoteRobot(address, timeout=0.1, retries=2)
     assert time.monotonic() - t0 < 5
 
 
-@pytest.mark.parametrize("address", ["localhost:5555", "tcp://127.0.0.1", "tcp://:80", "tcp://h:99999", 5])
+@pytest.mark.parametrize(
+    "address", ["localhost:5555", "tcp://127.0.0.1", "tcp://:80", "tcp://h:99999", 5]
+)
 def test_bad_addresses(address: Any) -> None:
     with pytest.raises(ValueError, match="robot address must look like"):
         validate_address(address)
 
 
 def _welcome(frame: bytes, **over: Any) -> bytes:
-    body = {"v": 1, "type": "welcome", "seq": decode_request(frame).seq, "robot": "fake",
-            "boot": "b", "n_observations": 189, "n_actions": 6, "action_time": 0.01,
-            "last_run": None, "last_step": None, "episode": 0, "episode_active": True, "obs": 3}
+    body = {
+        "v": 1,
+        "type": "welcome",
+        "seq": decode_request(frame).seq,
+        "robot": "fake",
+        "boot": "b",
+        "n_observations": 189,
+        "n_actions": 6,
+        "action_time": 0.01,
+        "last_run": None,
+        "last_step": None,
+        "episode": 0,
+        "episode_active": True,
+        "obs": 3,
+    }
     body.update(over)
     return json.dumps(body).encode()
 
@@ -159,23 +187,40 @@ def _answer_acts_with(extra: dict[str, Any]) -> Callable[[bytes], list[bytes]]:
         req = decode_request(frame)
         if req.type == "hello":
             return [_welcome(frame)]
-        body: dict[str, Any] = {"v": 1, "type": "observation", "seq": req.seq, "boot": "b",
-                                "step": getattr(req, "step", None), "obs": 4, "reward": 0.0,
-                                "terminated": False, "truncated": False, "episode": 0}
+        body: dict[str, Any] = {
+            "v": 1,
+            "type": "observation",
+            "seq": req.seq,
+            "boot": "b",
+            "step": getattr(req, "step", None),
+            "obs": 4,
+            "reward": 0.0,
+            "terminated": False,
+            "truncated": False,
+            "episode": 0,
+        }
         body.update(extra)
         return [json.dumps(body).encode()]
 
     return reply
 
 
-@pytest.mark.parametrize(("extra", "code", "fragment"), [
-    ({"obs": 189}, "obs_out_of_range", "observation 189 is outside the observation space 0..188"),
-    ({"v": 2}, "bad_version", "protocol version 2 is not supported"),
-    ({"reward": "lots"}, "malformed", "observation.reward must be a finite number"),
-    ({"step": 99}, "malformed", "answered step 0 with step 99"),
-])
-def test_bad_replies_raise_clear_errors(fake_robot: Callable[..., FakeRobot], extra: dict[str, Any],
-                                        code: str, fragment: str) -> None:
+@pytest.mark.parametrize(
+    ("extra", "code", "fragment"),
+    [
+        (
+            {"obs": 189},
+            "obs_out_of_range",
+            "observation 189 is outside the observation space 0..188",
+        ),
+        ({"v": 2}, "bad_version", "protocol version 2 is not supported"),
+        ({"reward": "lots"}, "malformed", "observation.reward must be a finite number"),
+        ({"step": 99}, "malformed", "answered step 0 with step 99"),
+    ],
+)
+def test_bad_replies_raise_clear_errors(
+    fake_robot: Callable[..., FakeRobot], extra: dict[str, Any], code: str, fragment: str
+) -> None:
     fake = fake_robot(_answer_acts_with(extra))
     robot = RemoteRobot(fake.address, timeout=0.5, retries=0)
     robot.send_action(0, 1)
@@ -193,7 +238,8 @@ def test_wrong_version_in_the_handshake(fake_robot: Callable[..., FakeRobot]) ->
 
 
 def test_late_and_duplicate_replies_are_ignored_and_retries_recover(
-        fake_robot: Callable[..., FakeRobot]) -> None:
+    fake_robot: Callable[..., FakeRobot],
+) -> None:
     act_seqs: list[int] = []
 
     def reply(frame: bytes) -> list[bytes]:
@@ -203,8 +249,18 @@ def test_late_and_duplicate_replies_are_ignored_and_retries_recover(
         act_seqs.append(req.seq)
         if len(act_seqs) == 1:
             return []  # the first attempt is lost: the client must retry
-        late = {"v": 1, "type": "observation", "seq": req.seq - 1, "boot": "b", "step": 0,
-                "obs": 9, "reward": 0.0, "terminated": False, "truncated": False, "episode": 0}
+        late = {
+            "v": 1,
+            "type": "observation",
+            "seq": req.seq - 1,
+            "boot": "b",
+            "step": 0,
+            "obs": 9,
+            "reward": 0.0,
+            "terminated": False,
+            "truncated": False,
+            "episode": 0,
+        }
         # a late reply to an older request, then the answer, then a duplicate of it
         answer = _answer_acts_with({})(frame)[0]
         return [json.dumps(late).encode(), answer, answer]
@@ -217,8 +273,10 @@ def test_late_and_duplicate_replies_are_ignored_and_retries_recover(
     assert (result.obs, result.step) == (4, 0)
     assert act_seqs == [2, 2]  # the retry re-sent the same frame (seq 2; hello was seq 1)
     assert robot.resent == 1
-    assert notices == [f"robot {fake.address} did not answer act step 0 (action 1) within 0.2 s; "
-                       "re-sending (attempt 2 of 4)"]  # action_time 0.01 + timeout 0.2
+    assert notices == [
+        f"robot {fake.address} did not answer act step 0 (action 1) within 0.2 s; "
+        "re-sending (attempt 2 of 4)"
+    ]  # action_time 0.01 + timeout 0.2
     assert robot.ignored == 1  # the late reply; the duplicate is still queued
     assert robot.reset(timeout=3.0).step is None  # the reset's own answer is taken ...
     assert robot.ignored == 3  # ... after skipping the act duplicate and the reset's late reply
@@ -241,7 +299,9 @@ def test_steps_are_scoped_to_a_run() -> None:
     assert core.act(4, 0, DOWN, "run-b").obs == 5
 
 
-def test_an_error_without_seq_answers_the_outstanding_request(fake_robot: Callable[..., FakeRobot]) -> None:
+def test_an_error_without_seq_answers_the_outstanding_request(
+    fake_robot: Callable[..., FakeRobot],
+) -> None:
     # a robot that could not read the request answers with seq null: that is the answer,
     # not a late reply to be ignored until the request times out
     def reply(frame: bytes) -> list[bytes]:
@@ -253,7 +313,9 @@ def test_an_error_without_seq_answers_the_outstanding_request(fake_robot: Callab
     robot = RemoteRobot(fake.address, timeout=5.0, retries=3)
     t0 = time.monotonic()
     robot.send_action(0, 1)
-    with pytest.raises(RobotProtocolError, match=r"refused act seq 2: \[malformed\] unreadable") as info:
+    with pytest.raises(
+        RobotProtocolError, match=r"refused act seq 2: \[malformed\] unreadable"
+    ) as info:
         robot.wait(10.0)
     assert info.value.code == "malformed" and time.monotonic() - t0 < 4
     assert robot.resent == 0 and robot.ignored == 0

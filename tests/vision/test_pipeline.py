@@ -17,8 +17,9 @@ from qorl.vision import (
 )
 
 
-def scene(width: int = 160, height: int = 120, cup: tuple[int, int] | None = (100, 70),
-          size: int = 14) -> np.ndarray:
+def scene(
+    width: int = 160, height: int = 120, cup: tuple[int, int] | None = (100, 70), size: int = 14
+) -> np.ndarray:
     """A real-style frame: grey wall, brown-grey floor, a shaded yellow cup centred at ``cup``."""
     frame = np.zeros((height, width, 3), dtype=np.uint8)
     frame[: height // 3] = (200, 200, 205)
@@ -39,7 +40,7 @@ def scene(width: int = 160, height: int = 120, cup: tuple[int, int] | None = (10
 def test_grid_cell_by_hand() -> None:
     assert grid_cell(0.0, 0.0, 160, 120) == 0
     assert grid_cell(159.9, 119.9, 160, 120) == 19
-    assert grid_cell(80.0, 60.0, 160, 120) == 12    # col 80 * 5 / 160 = 2.5 -> 2; row 2
+    assert grid_cell(80.0, 60.0, 160, 120) == 12  # col 80 * 5 / 160 = 2.5 -> 2; row 2
     assert grid_cell(31.9, 29.9, 160, 120) == 0
     assert grid_cell(32.0, 30.0, 160, 120) == 6
     assert grid_cell(-0.1, 10.0, 160, 120) == NOT_SEEN
@@ -91,11 +92,11 @@ def test_warm_and_cool_colour_casts() -> None:
 
 def test_distractor_colours() -> None:
     frame = scene(cup=(30, 95))
-    cv2.rectangle(frame, (90, 50), (120, 80), (255, 128, 0), -1)   # orange
+    cv2.rectangle(frame, (90, 50), (120, 80), (255, 128, 0), -1)  # orange
     cv2.rectangle(frame, (125, 20), (155, 45), (220, 30, 30), -1)  # red
-    cv2.circle(frame, (70, 40), 12, (60, 200, 60), -1)             # green
-    cv2.circle(frame, (130, 100), 10, (40, 60, 220), -1)           # blue
-    cv2.rectangle(frame, (60, 90), (75, 105), (170, 255, 0), -1)   # yellow-green
+    cv2.circle(frame, (70, 40), 12, (60, 200, 60), -1)  # green
+    cv2.circle(frame, (130, 100), 10, (40, 60, 220), -1)  # blue
+    cv2.rectangle(frame, (60, 90), (75, 105), (170, 255, 0), -1)  # yellow-green
     assert frame_to_cell(frame) == grid_cell(30.5, 91.0, 160, 120) == 15
 
 
@@ -142,7 +143,9 @@ def test_simulator_frame_under_noise_dim_light_and_distractors() -> None:
 
     def frame_with(target: tuple[float, float]) -> np.ndarray:
         env = CupFinderEnv()
-        scene = Layout(obstacles=np.zeros((0, 4)), target=np.array(target), start=np.array([1.0, 1.5, 0.0]))
+        scene = Layout(
+            obstacles=np.zeros((0, 4)), target=np.array(target), start=np.array([1.0, 1.5, 0.0])
+        )
         env.reset(seed=0, options={"layout": scene})
         return env.camera_frame()
 
@@ -151,9 +154,9 @@ def test_simulator_frame_under_noise_dim_light_and_distractors() -> None:
     def degrade(frame: np.ndarray) -> np.ndarray:
         out = frame.astype(np.float64) * 0.6 + rng.normal(0.0, 12.0, frame.shape)  # dim and noisy
         out = np.clip(out, 0, 255).astype(np.uint8)
-        cv2.rectangle(out, (5, 70), (30, 100), (255, 128, 0), -1)     # orange box
-        cv2.circle(out, (140, 90), 9, (170, 255, 0), -1)              # yellow-green ball
-        cv2.rectangle(out, (120, 20), (150, 40), (220, 30, 30), -1)   # red sign
+        cv2.rectangle(out, (5, 70), (30, 100), (255, 128, 0), -1)  # orange box
+        cv2.circle(out, (140, 90), 9, (170, 255, 0), -1)  # yellow-green ball
+        cv2.rectangle(out, (120, 20), (150, 40), (220, 30, 30), -1)  # red sign
         return out
 
     clean = frame_with((1.5, 1.5))
@@ -184,7 +187,9 @@ def test_noise_alone_is_never_a_target() -> None:
     for frame in frames:
         assert frame_to_cell(frame) == NOT_SEEN
         for gain, sigma in ((1.0, 20.0), (0.6, 12.0), (0.45, 10.0)):
-            noisy = np.clip(frame * gain + rng.normal(0.0, sigma, frame.shape), 0, 255).astype(np.uint8)
+            noisy = np.clip(frame * gain + rng.normal(0.0, sigma, frame.shape), 0, 255).astype(
+                np.uint8
+            )
             assert frame_to_cell(noisy) == NOT_SEEN
             raw_speckle += int(colour_mask(noisy).sum() > 0)
     assert raw_speckle > len(frames)  # the noise does make target-coloured pixels

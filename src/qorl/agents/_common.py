@@ -20,8 +20,15 @@ def check_size(name: str, value: object) -> int:
     return int(value)
 
 
-def check_experience(n_states: int, n_actions: int, state: object, action: object, reward: object,
-                     next_state: object, terminated: object) -> tuple[int, int, float, int, bool]:
+def check_experience(
+    n_states: int,
+    n_actions: int,
+    state: object,
+    action: object,
+    reward: object,
+    next_state: object,
+    terminated: object,
+) -> tuple[int, int, float, int, bool]:
     """Validate one experience; return it normalised."""
     s = check_index("state", state, n_states)
     a = check_index("action", action, n_actions)
@@ -40,8 +47,9 @@ def resolve_tau(tau: float | None) -> float:
     return tau
 
 
-def make_exploration(name: str, n_states: int, n_actions: int, *, tau: float, epsilon: float,
-                     nu: float) -> BoltzmannExploration | DirectedExploration:
+def make_exploration(
+    name: str, n_states: int, n_actions: int, *, tau: float, epsilon: float, nu: float
+) -> BoltzmannExploration | DirectedExploration:
     """Build the exploration strategy called ``name`` (one of :data:`EXPLORATIONS`)."""
     if name == "boltzmann":
         return BoltzmannExploration(tau)
@@ -50,7 +58,9 @@ def make_exploration(name: str, n_states: int, n_actions: int, *, tau: float, ep
     raise ValueError(f"exploration must be one of {EXPLORATIONS}, got {name!r}")
 
 
-def make_shaping(potential: Potential | None, n_states: int, gamma: float) -> PotentialShaping | None:
+def make_shaping(
+    potential: Potential | None, n_states: int, gamma: float
+) -> PotentialShaping | None:
     """A PotentialShaping with Phi tabulated over the states (so it can be saved), or None."""
     if potential is None:
         return None
@@ -61,4 +71,3 @@ def make_shaping(potential: Potential | None, n_states: int, gamma: float) -> Po
 def greedy(q_row: FloatArray) -> int:
     """argmax with ties to the lowest index."""
     return int(np.argmax(q_row))
-

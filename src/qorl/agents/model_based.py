@@ -72,11 +72,22 @@ class ModelBasedAgent(Agent):
         Seed or Generator for the exploration's randomness.
     """
 
-    def __init__(self, n_states: int, n_actions: int, *, planner: str = "ps",
-                 exploration: str = "boltzmann", gamma: float = 0.95, theta: float = 1e-4,
-                 tau: float | None = None, epsilon: float = 0.02, nu: float = 0.1,
-                 potential: Potential | None = None, q_init: float | npt.ArrayLike = 0.0,
-                 seed: SeedLike = None) -> None:
+    def __init__(
+        self,
+        n_states: int,
+        n_actions: int,
+        *,
+        planner: str = "ps",
+        exploration: str = "boltzmann",
+        gamma: float = 0.95,
+        theta: float = 1e-4,
+        tau: float | None = None,
+        epsilon: float = 0.02,
+        nu: float = 0.1,
+        potential: Potential | None = None,
+        q_init: float | npt.ArrayLike = 0.0,
+        seed: SeedLike = None,
+    ) -> None:
         self.n_states = c.check_size("n_states", n_states)
         self.n_actions = c.check_size("n_actions", n_actions)
         if planner not in PLANNERS:
@@ -90,8 +101,14 @@ class ModelBasedAgent(Agent):
         else:
             self.planner = ValueIteration(self.model, gamma, theta, q_init)
         self.gamma = self.planner.gamma
-        self.explorer = c.make_exploration(exploration, self.n_states, self.n_actions,
-                                           tau=c.resolve_tau(tau), epsilon=epsilon, nu=nu)
+        self.explorer = c.make_exploration(
+            exploration,
+            self.n_states,
+            self.n_actions,
+            tau=c.resolve_tau(tau),
+            epsilon=epsilon,
+            nu=nu,
+        )
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
         self._steps = 0
@@ -103,8 +120,10 @@ class ModelBasedAgent(Agent):
         return a
 
     def record_action(self, state: int, action: int) -> None:
-        self._record(check_index("state", state, self.n_states),
-                     check_index("action", action, self.n_actions))
+        self._record(
+            check_index("state", state, self.n_states),
+            check_index("action", action, self.n_actions),
+        )
 
     def _record(self, s: int, a: int) -> None:
         self.explorer.record(s, a)
@@ -115,10 +134,13 @@ class ModelBasedAgent(Agent):
     def greedy_action(self, state: int) -> int:
         return c.greedy(self.planner._q[check_index("state", state, self.n_states)])
 
-    def observe(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> None:
+    def observe(
+        self, state: int, action: int, reward: float, next_state: int, terminated: bool
+    ) -> None:
         """Add the (possibly transformed) experience to the model; PS promotes (s, a)."""
-        s, a, r, s2, term = c.check_experience(self.n_states, self.n_actions, state, action, reward,
-                                               next_state, terminated)
+        s, a, r, s2, term = c.check_experience(
+            self.n_states, self.n_actions, state, action, reward, next_state, terminated
+        )
         if self.shaping is not None:
             r = self.shaping.transform(r, s, s2, term)
         self.model.update(s, a, r, s2, term)
@@ -147,8 +169,13 @@ class ModelBasedAgent(Agent):
 
     # --------------------------------------------------------- persistence hooks
     def _config(self) -> dict[str, Any]:
-        cfg: dict[str, Any] = {"planner": self.planner_name, "exploration": self.exploration_name,
-                               "gamma": self.gamma, "theta": self.planner.theta, "tau": self.explorer.tau}
+        cfg: dict[str, Any] = {
+            "planner": self.planner_name,
+            "exploration": self.exploration_name,
+            "gamma": self.gamma,
+            "theta": self.planner.theta,
+            "tau": self.explorer.tau,
+        }
         if self.exploration_name == "directed":
             cfg.update(epsilon=self.explorer.epsilon, nu=self.explorer.nu)  # type: ignore[union-attr]
         return cfg
@@ -165,7 +192,7 @@ class ModelBasedAgent(Agent):
 
     def _restore(self, arrays: dict[str, np.ndarray]) -> None:
         def part(prefix: str) -> dict[str, np.ndarray]:
-            return {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
+            return {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
 
         self.model = TabularModel.from_state_dict(self.n_states, self.n_actions, part("model."))
         self.planner.model = self.model
@@ -177,6 +204,8 @@ class ModelBasedAgent(Agent):
         self._steps = int(counters[0])
 
     def __repr__(self) -> str:
-        return (f"ModelBasedAgent(n_states={self.n_states}, n_actions={self.n_actions}, "
-                f"planner={self.planner!r}, explorer={self.explorer!r}, "
-                f"shaping={self.shaping is not None})")
+        return (
+            f"ModelBasedAgent(n_states={self.n_states}, n_actions={self.n_actions}, "
+            f"planner={self.planner!r}, explorer={self.explorer!r}, "
+            f"shaping={self.shaping is not None})"
+        )

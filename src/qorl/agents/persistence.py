@@ -37,7 +37,9 @@ _CLASSES: dict[str, type[QLearningAgent] | type[ModelBasedAgent]] = {
 def save_agent(agent: Agent, path: str | Path) -> None:
     """Write ``agent`` to ``path`` (exactly that name; replaced atomically)."""
     if not isinstance(agent, (QLearningAgent, ModelBasedAgent)):
-        raise ValueError(f"agent must be a QLearningAgent or ModelBasedAgent, got {type(agent).__name__}")
+        raise ValueError(
+            f"agent must be a QLearningAgent or ModelBasedAgent, got {type(agent).__name__}"
+        )
     path = Path(path)
     header: dict[str, Any] = {
         "format": FORMAT,
@@ -75,7 +77,9 @@ def load_agent(path: str | Path) -> Agent:
     except FileNotFoundError as exc:
         raise ValueError(f"agent file {str(path)!r} does not exist") from exc
     except Exception as exc:  # zipfile / numpy raise many kinds for corrupt data
-        raise ValueError(f"agent file {str(path)!r} is not a readable qorl agent file: {exc}") from exc
+        raise ValueError(
+            f"agent file {str(path)!r} is not a readable qorl agent file: {exc}"
+        ) from exc
     if not isinstance(arrays, dict) or "header" not in arrays:
         raise ValueError(f"agent file {str(path)!r} is not a qorl agent file (no header)")
     try:
@@ -83,23 +87,32 @@ def load_agent(path: str | Path) -> Agent:
     except (ValueError, TypeError) as exc:
         raise ValueError(f"agent file {str(path)!r} has a corrupt header: {exc}") from exc
     if not isinstance(header, dict) or header.get("format") != FORMAT:
-        raise ValueError(f"agent file {str(path)!r} is not a qorl agent file "
-                         f"(format {header.get('format') if isinstance(header, dict) else None!r})")
+        raise ValueError(
+            f"agent file {str(path)!r} is not a qorl agent file "
+            f"(format {header.get('format') if isinstance(header, dict) else None!r})"
+        )
     if header.get("version") != FORMAT_VERSION:
-        raise ValueError(f"agent file {str(path)!r} has format version {header.get('version')!r}, "
-                         f"this qorl reads version {FORMAT_VERSION}")
+        raise ValueError(
+            f"agent file {str(path)!r} has format version {header.get('version')!r}, "
+            f"this qorl reads version {FORMAT_VERSION}"
+        )
     cls = _CLASSES.get(str(header.get("class")))
     if cls is None:
-        raise ValueError(f"agent file {str(path)!r} holds an unknown agent class {header.get('class')!r}")
+        raise ValueError(
+            f"agent file {str(path)!r} holds an unknown agent class {header.get('class')!r}"
+        )
     try:
         config = dict(header["config"])
         potential = arrays.get("potential")
         shaped = header.get("potential", potential is not None)  # absent from early files
         if shaped != (potential is not None):
-            raise ValueError(f"the header says potential={shaped!r} but the file "
-                             f"{'lacks' if shaped else 'holds'} the potential array")
-        agent = cls(int(header["n_states"]), int(header["n_actions"]), potential=potential, seed=0,
-                    **config)
+            raise ValueError(
+                f"the header says potential={shaped!r} but the file "
+                f"{'lacks' if shaped else 'holds'} the potential array"
+            )
+        agent = cls(
+            int(header["n_states"]), int(header["n_actions"]), potential=potential, seed=0, **config
+        )
         agent._restore(arrays)
         rng_state = header["rng"]
         name = str(rng_state["bit_generator"])

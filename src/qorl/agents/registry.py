@@ -35,11 +35,20 @@ METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
 DEFAULT_TAU: float = 0.02
 
 _ALIASES: dict[str, str] = {
-    "q": "q", "q-learning": "q", "qlearning": "q", "q_learning": "q",
-    "dyna": "dyna", "vi": "dyna", "dyna-vi": "dyna",
-    "ps": "ps", "prioritized-sweeping": "ps", "prioritized_sweeping": "ps",
-    "ps+de": "ps+de", "ps-de": "ps+de",
-    "ps+de+tr": "ps+de+tr", "ps-de-tr": "ps+de+tr",
+    "q": "q",
+    "q-learning": "q",
+    "qlearning": "q",
+    "q_learning": "q",
+    "dyna": "dyna",
+    "vi": "dyna",
+    "dyna-vi": "dyna",
+    "ps": "ps",
+    "prioritized-sweeping": "ps",
+    "prioritized_sweeping": "ps",
+    "ps+de": "ps+de",
+    "ps-de": "ps+de",
+    "ps+de+tr": "ps+de+tr",
+    "ps-de-tr": "ps+de+tr",
 }
 
 _Q_OVERRIDES = {"alpha", "exploration", "epsilon", "nu", "q_init"}
@@ -49,14 +58,24 @@ _MB_OVERRIDES = {"theta", "epsilon", "nu", "planner", "exploration", "q_init"}
 def canonical_method(method: str) -> str:
     """The canonical name (one of :data:`METHODS`) of ``method`` or an alias, case-insensitive."""
     if not isinstance(method, str) or method.strip().lower() not in _ALIASES:
-        raise ValueError(f"method must be one of {', '.join(METHODS)} (or an alias such as "
-                         f"'q-learning'), got {method!r}")
+        raise ValueError(
+            f"method must be one of {', '.join(METHODS)} (or an alias such as "
+            f"'q-learning'), got {method!r}"
+        )
     return _ALIASES[method.strip().lower()]
 
 
-def make_agent(method: str, n_states: int, n_actions: int, *, seed: SeedLike = None,
-               gamma: float = 0.95, tau: float = DEFAULT_TAU, potential: Potential | None = None,
-               **overrides: Any) -> Agent:
+def make_agent(
+    method: str,
+    n_states: int,
+    n_actions: int,
+    *,
+    seed: SeedLike = None,
+    gamma: float = 0.95,
+    tau: float = DEFAULT_TAU,
+    potential: Potential | None = None,
+    **overrides: Any,
+) -> Agent:
     """Create the learner ``method`` (see :data:`METHODS`) with the paper's defaults.
 
     ``overrides`` may set ``alpha`` (q), ``theta`` (dyna, ps*), ``epsilon`` and ``nu``
@@ -69,9 +88,13 @@ def make_agent(method: str, n_states: int, n_actions: int, *, seed: SeedLike = N
     allowed = _Q_OVERRIDES if name == "q" else _MB_OVERRIDES
     unknown = sorted(set(overrides) - allowed)
     if unknown:
-        raise ValueError(f"unknown override(s) {unknown} for method {name!r}; allowed: {sorted(allowed)}")
+        raise ValueError(
+            f"unknown override(s) {unknown} for method {name!r}; allowed: {sorted(allowed)}"
+        )
     if name == "ps+de+tr" and potential is None:
-        raise ValueError("method 'ps+de+tr' needs a potential (the transformed reward's Phi), got None")
+        raise ValueError(
+            "method 'ps+de+tr' needs a potential (the transformed reward's Phi), got None"
+        )
     if name != "ps+de+tr" and potential is not None:
         raise ValueError(f"potential is only used by method 'ps+de+tr', got it for {name!r}")
     if name == "q":
@@ -83,5 +106,6 @@ def make_agent(method: str, n_states: int, n_actions: int, *, seed: SeedLike = N
         "ps+de+tr": {"planner": "ps", "exploration": "directed"},
     }[name]
     settings.update(overrides)
-    return ModelBasedAgent(n_states, n_actions, gamma=gamma, tau=tau, potential=potential, seed=seed,
-                           **settings)
+    return ModelBasedAgent(
+        n_states, n_actions, gamma=gamma, tau=tau, potential=potential, seed=seed, **settings
+    )

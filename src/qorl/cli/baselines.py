@@ -19,12 +19,18 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "baselines",
         help="mean actions-to-target of the scripted and random controllers",
         description="Run the scripted reference controller and a random policy on CupFinder "
-                    "layouts and report mean/median actions-to-target and success rate.",
+        "layouts and report mean/median actions-to-target and success rate.",
     )
-    parser.add_argument("--episodes", type=int, default=100, help="layouts (episodes) per controller")
-    parser.add_argument("--seed", type=int, default=0, help="first layout seed (episode i uses seed+i)")
+    parser.add_argument(
+        "--episodes", type=int, default=100, help="layouts (episodes) per controller"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="first layout seed (episode i uses seed+i)"
+    )
     parser.add_argument("--perception", choices=("geometry", "camera"), default="geometry")
-    parser.add_argument("--max-steps", type=int, default=500, help="episode cap (counts as a failure)")
+    parser.add_argument(
+        "--max-steps", type=int, default=500, help="episode cap (counts as a failure)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -38,13 +44,19 @@ def run(args: argparse.Namespace) -> int:
     if args.max_steps < 1:
         raise CliError(f"--max-steps must be at least 1, got {args.max_steps}")
     seeds = range(args.seed, args.seed + args.episodes)
-    print(f"CupFinder baselines: {args.episodes} layouts (seeds {args.seed}..{args.seed + args.episodes - 1}), "
-          f"perception={args.perception}, cap {args.max_steps} actions")
+    print(
+        f"CupFinder baselines: {args.episodes} layouts (seeds "
+        f"{args.seed}..{args.seed + args.episodes - 1}), "
+        f"perception={args.perception}, cap {args.max_steps} actions"
+    )
     print(f"{'controller':<12} {'mean':>8} {'median':>8} {'success':>8}")
     controllers = (("scripted", ScriptedController()), ("random", RandomController(args.seed)))
     for name, controller in controllers:
-        result = evaluate_policy(controller, seeds, max_steps=args.max_steps,
-                                 perception=args.perception)
-        print(f"{name:<12} {result.mean_actions:8.1f} {result.median_actions:8.1f} "
-              f"{100 * result.success_rate:7.0f}%")
+        result = evaluate_policy(
+            controller, seeds, max_steps=args.max_steps, perception=args.perception
+        )
+        print(
+            f"{name:<12} {result.mean_actions:8.1f} {result.median_actions:8.1f} "
+            f"{100 * result.success_rate:7.0f}%"
+        )
     return 0

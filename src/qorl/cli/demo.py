@@ -28,14 +28,27 @@ DEMO_ENVS: dict[str, dict[str, Any]] = {
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``demo`` sub-command to ``sub``."""
-    p = sub.add_parser("demo", help="watch a small agent learn a Gymnasium toy task",
-                       description="Train a qorl agent on a Gymnasium toy task and print its progress.")
-    p.add_argument("--env", default="CliffWalking-v1", choices=sorted(DEMO_ENVS),
-                   help="the task (default: CliffWalking-v1)")
-    p.add_argument("--method", default="ps+de", help=f"one of {', '.join(METHODS[:4])} (default: ps+de)")
-    p.add_argument("--interactions", default="3000", help="real interactions to train (default: 3000)")
+    p = sub.add_parser(
+        "demo",
+        help="watch a small agent learn a Gymnasium toy task",
+        description="Train a qorl agent on a Gymnasium toy task and print its progress.",
+    )
+    p.add_argument(
+        "--env",
+        default="CliffWalking-v1",
+        choices=sorted(DEMO_ENVS),
+        help="the task (default: CliffWalking-v1)",
+    )
+    p.add_argument(
+        "--method", default="ps+de", help=f"one of {', '.join(METHODS[:4])} (default: ps+de)"
+    )
+    p.add_argument(
+        "--interactions", default="3000", help="real interactions to train (default: 3000)"
+    )
     p.add_argument("--seed", default="0", help="seed of the agent and the env (default: 0)")
-    p.add_argument("--budget", default="2000", help="max value updates per interaction (default: 2000)")
+    p.add_argument(
+        "--budget", default="2000", help="max value updates per interaction (default: 2000)"
+    )
     p.set_defaults(func=run)
 
 
@@ -60,8 +73,10 @@ def run(args: argparse.Namespace) -> int:
     env = gym.make(args.env, **DEMO_ENVS[args.env])
     n_states, n_actions = int(env.observation_space.n), int(env.action_space.n)  # type: ignore[attr-defined]
     agent = make_agent(method, n_states, n_actions, seed=seed)
-    print(f"qorl demo: {method} on {args.env} ({n_states} states, {n_actions} actions), "
-          f"{interactions} interactions, <= {budget} value updates each, seed {seed}")
+    print(
+        f"qorl demo: {method} on {args.env} ({n_states} states, {n_actions} actions), "
+        f"{interactions} interactions, <= {budget} value updates each, seed {seed}"
+    )
     window: list[EpisodeRecord] = []
     every = max(1, interactions // 10)
     start = time.perf_counter()
@@ -71,15 +86,26 @@ def run(args: argparse.Namespace) -> int:
             done = [r for r in window if r.terminated]
             mean_len = sum(r.actions for r in window) / len(window) if window else float("nan")
             mean_ret = sum(r.total_reward for r in window) / len(window) if window else float("nan")
-            print(f"  {t:>7d} interactions  episodes {len(window):>4d} (terminated {len(done):>4d})  "
-                  f"mean actions {mean_len:7.1f}  mean return {mean_ret:8.2f}  "
-                  f"value updates {agent.updates:>9d}  {time.perf_counter() - start:6.2f} s")
+            print(
+                f"  {t:>7d} interactions  episodes {len(window):>4d} (terminated {len(done):>4d})  "
+                f"mean actions {mean_len:7.1f}  mean return {mean_ret:8.2f}  "
+                f"value updates {agent.updates:>9d}  {time.perf_counter() - start:6.2f} s"
+            )
             window.clear()
 
-    train(agent, env, interactions=interactions, max_updates_per_step=budget, seed=seed,
-          on_episode=window.append, on_step=on_step)
+    train(
+        agent,
+        env,
+        interactions=interactions,
+        max_updates_per_step=budget,
+        seed=seed,
+        on_episode=window.append,
+        on_step=on_step,
+    )
     result = evaluate_greedy(agent, env, [seed], max_actions=500)[0]
-    print(f"greedy policy: {result.actions} actions, return {result.total_reward:.2f}, "
-          f"{'reached the end' if result.terminated else 'did not terminate'}")
+    print(
+        f"greedy policy: {result.actions} actions, return {result.total_reward:.2f}, "
+        f"{'reached the end' if result.terminated else 'did not terminate'}"
+    )
     env.close()
     return 0

@@ -28,37 +28,84 @@ _METHODS = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``qorl learn`` to ``sub``."""
     p = sub.add_parser(
-        "learn", help="learn on a robot in real time (planning in its idle time)",
+        "learn",
+        help="learn on a robot in real time (planning in its idle time)",
         description="Quasi-online real-time learning against a robot speaking the qorl "
-                    "wire protocol; every interaction is logged durably.",
+        "wire protocol; every interaction is logged durably.",
     )
-    p.add_argument("--robot", required=True, metavar="ADDRESS",
-                   help="robot endpoint, e.g. tcp://127.0.0.1:5555")
-    p.add_argument("--method", default=None, choices=_METHODS,
-                   help="learning method (default ps+de+tr; on --resume: the logged one)")
-    p.add_argument("--interactions", type=int, default=4000,
-                   help="stop when the log holds this many interactions (default %(default)s)")
+    p.add_argument(
+        "--robot",
+        required=True,
+        metavar="ADDRESS",
+        help="robot endpoint, e.g. tcp://127.0.0.1:5555",
+    )
+    p.add_argument(
+        "--method",
+        default=None,
+        choices=_METHODS,
+        help="learning method (default ps+de+tr; on --resume: the logged one)",
+    )
+    p.add_argument(
+        "--interactions",
+        type=int,
+        default=4000,
+        help="stop when the log holds this many interactions (default %(default)s)",
+    )
     p.add_argument("--log", required=True, type=Path, metavar="DIR", help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --log")
-    p.add_argument("--seed", type=int, default=0, help="agent seed of a new run (default %(default)s)")
-    p.add_argument("--timeout", type=float, default=2.0,
-                   help="seconds to wait for the robot beyond the action time, per attempt "
-                        "(default %(default)s)")
-    p.add_argument("--reset-timeout", type=float, default=None,
-                   help="seconds to wait for the robot to answer a reset, per attempt "
-                        "(default: --timeout; raise it when an operator repositions the robot)")
-    p.add_argument("--retries", type=int, default=5,
-                   help="re-sends of an unanswered request before giving up (default %(default)s)")
-    p.add_argument("--checkpoint-every", type=int, default=100,
-                   help="save the agent every N interactions (default %(default)s)")
-    p.add_argument("--plan-slice", type=float, default=0.0005,
-                   help="seconds per planner call between polls of the robot (default %(default)s)")
-    p.add_argument("--max-backups", type=int, default=None,
-                   help="cap on backups while one action runs (default: all idle time)")
-    p.add_argument("--sync", choices=("normal", "full"), default="normal",
-                   help="SQLite synchronous mode: normal survives kill -9, full also power loss")
-    p.add_argument("--progress", choices=("auto", "bar", "lines", "none"), default="auto",
-                   help="live display: tqdm bar, a line every 100 steps, or none (default: bar on a tty)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="agent seed of a new run (default %(default)s)"
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=2.0,
+        help="seconds to wait for the robot beyond the action time, per attempt "
+        "(default %(default)s)",
+    )
+    p.add_argument(
+        "--reset-timeout",
+        type=float,
+        default=None,
+        help="seconds to wait for the robot to answer a reset, per attempt "
+        "(default: --timeout; raise it when an operator repositions the robot)",
+    )
+    p.add_argument(
+        "--retries",
+        type=int,
+        default=5,
+        help="re-sends of an unanswered request before giving up (default %(default)s)",
+    )
+    p.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=100,
+        help="save the agent every N interactions (default %(default)s)",
+    )
+    p.add_argument(
+        "--plan-slice",
+        type=float,
+        default=0.0005,
+        help="seconds per planner call between polls of the robot (default %(default)s)",
+    )
+    p.add_argument(
+        "--max-backups",
+        type=int,
+        default=None,
+        help="cap on backups while one action runs (default: all idle time)",
+    )
+    p.add_argument(
+        "--sync",
+        choices=("normal", "full"),
+        default="normal",
+        help="SQLite synchronous mode: normal survives kill -9, full also power loss",
+    )
+    p.add_argument(
+        "--progress",
+        choices=("auto", "bar", "lines", "none"),
+        default="auto",
+        help="live display: tqdm bar, a line every 100 steps, or none (default: bar on a tty)",
+    )
     p.set_defaults(func=run)
 
 
@@ -68,7 +115,9 @@ def _make_agent(method: str, n_states: int, n_actions: int, seed: int) -> Any:
     kwargs: dict[str, Any] = {"seed": seed}
     if method.endswith("+tr"):
         if n_states != 189:
-            raise CliError(f"--method {method} needs CupFinder's 189 observations (robot has {n_states})")
+            raise CliError(
+                f"--method {method} needs CupFinder's 189 observations (robot has {n_states})"
+            )
         from qorl.envs.cupfinder import potential_table
 
         kwargs["potential"] = potential_table()
@@ -91,11 +140,17 @@ class _Display:
         if mode == "bar":
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=initial, unit="act", file=sys.stderr, dynamic_ncols=True)
+            self.bar = tqdm(
+                total=total, initial=initial, unit="act", file=sys.stderr, dynamic_ncols=True
+            )
 
     def text(self) -> str:
         lat = np.asarray(self.latencies[-500:]) * 1e3
-        lat_s = f"lat p50 {np.percentile(lat, 50):.2f} p99 {np.percentile(lat, 99):.2f} ms" if lat.size else "lat -"
+        lat_s = (
+            f"lat p50 {np.percentile(lat, 50):.2f} p99 {np.percentile(lat, 99):.2f} ms"
+            if lat.size
+            else "lat -"
+        )
         bpa = float(np.mean(self.backups[-100:])) if self.backups else 0.0
         util = float(np.mean(self.util[-100:])) if self.util else 0.0
         return f"{lat_s} | {bpa:.0f} backups/act | idle used {util:.0%}"
@@ -110,11 +165,16 @@ class _Display:
         if self.bar is not None:
             self.bar.update(1)
             if now - self._last > 0.25:
-                self.bar.set_postfix_str(f"ep {m.episode} | {self.text()} | {m.updates} updates", refresh=False)
+                self.bar.set_postfix_str(
+                    f"ep {m.episode} | {self.text()} | {m.updates} updates", refresh=False
+                )
                 self._last = now
         elif self.mode == "lines" and self.count % 100 == 0:
-            print(f"[learn] step {m.step + 1} ep {m.episode} | {self.text()} | {m.updates} updates",
-                  file=sys.stderr, flush=True)
+            print(
+                f"[learn] step {m.step + 1} ep {m.episode} | {self.text()} | {m.updates} updates",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def close(self) -> None:
         if self.bar is not None:
@@ -145,9 +205,12 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(f"{flag} must be > 0 seconds, got {value}")
     if args.retries < 0:
         raise CliError(f"--retries must be >= 0, got {args.retries}")
-    config = RealTimeConfig(interactions=args.interactions, plan_slice=args.plan_slice,
-                            checkpoint_every=args.checkpoint_every,
-                            max_backups_per_action=args.max_backups)
+    config = RealTimeConfig(
+        interactions=args.interactions,
+        plan_slice=args.plan_slice,
+        checkpoint_every=args.checkpoint_every,
+        max_backups_per_action=args.max_backups,
+    )
     exists = (args.log / "experience.sqlite").exists()
     if args.resume and not exists:
         raise CliError(f"--resume: {str(args.log)!r} holds no experience log to resume")
@@ -163,54 +226,93 @@ def run(args: argparse.Namespace) -> int:
         if "method" not in meta:
             meta = {}
         if not args.resume and (log.count() > 0 or log.intent() is not None or meta):
-            raise CliError(f"{str(args.log)!r} already holds a run ({log.count()} interactions); "
-                           "pass --resume to continue it or choose another --log")
+            raise CliError(
+                f"{str(args.log)!r} already holds a run ({log.count()} interactions); "
+                "pass --resume to continue it or choose another --log"
+            )
         method = args.method or meta.get("method", "ps+de+tr")
         if args.resume and method != meta.get("method", method):
             raise CliError(f"--method {method} differs from the logged run's {meta['method']}")
         try:
-            robot = RemoteRobot(args.robot, timeout=args.timeout, retries=args.retries, notify=say,
-                                reset_timeout=args.reset_timeout)
+            robot = RemoteRobot(
+                args.robot,
+                timeout=args.timeout,
+                retries=args.retries,
+                notify=say,
+                reset_timeout=args.reset_timeout,
+            )
         except RobotError as exc:
             raise CliError(str(exc)) from None
-        if meta and (robot.n_observations, robot.n_actions) != (meta["n_observations"], meta["n_actions"]):
-            raise CliError(f"robot at {args.robot} has {robot.n_observations} observations and "
-                           f"{robot.n_actions} actions; the logged run had {meta['n_observations']} "
-                           f"and {meta['n_actions']}")
+        if meta and (robot.n_observations, robot.n_actions) != (
+            meta["n_observations"],
+            meta["n_actions"],
+        ):
+            raise CliError(
+                f"robot at {args.robot} has {robot.n_observations} observations and "
+                f"{robot.n_actions} actions; the logged run had {meta['n_observations']} "
+                f"and {meta['n_actions']}"
+            )
         seed = int(meta.get("seed", args.seed))
         if not meta:
-            log.set_meta({"method": method, "seed": seed, "n_observations": robot.n_observations,
-                          "n_actions": robot.n_actions, "robot": args.robot,
-                          "robot_name": robot.robot_name, "protocol": PROTOCOL_VERSION,
-                          "created": time.time()})
+            log.set_meta(
+                {
+                    "method": method,
+                    "seed": seed,
+                    "n_observations": robot.n_observations,
+                    "n_actions": robot.n_actions,
+                    "robot": args.robot,
+                    "robot_name": robot.robot_name,
+                    "protocol": PROTOCOL_VERSION,
+                    "created": time.time(),
+                }
+            )
 
         import qorl
 
         agent, replayed, ckpt = resume_agent(
-            log, lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
+            log,
+            lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
             qorl.load_agent,
         )
         if args.resume:
             if replayed:
-                agent.plan(max_updates=config.resume_plan_budget * replayed,
-                           deadline=time.perf_counter() + config.resume_plan_seconds)
+                agent.plan(
+                    max_updates=config.resume_plan_budget * replayed,
+                    deadline=time.perf_counter() + config.resume_plan_seconds,
+                )
             where = "a fresh agent" if ckpt is None else f"the checkpoint at step {ckpt.step}"
-            say(f"resuming {method} from {where} + {replayed} logged interactions "
-                f"({log.count()} in the log)")
-            log.event("resume", log.next_step(), f"checkpoint {None if ckpt is None else ckpt.step}, replayed {replayed}")
-        warm_up(lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
-                robot.n_observations, robot.n_actions)
+            say(
+                f"resuming {method} from {where} + {replayed} logged interactions "
+                f"({log.count()} in the log)"
+            )
+            log.event(
+                "resume",
+                log.next_step(),
+                f"checkpoint {None if ckpt is None else ckpt.step}, replayed {replayed}",
+            )
+        warm_up(
+            lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
+            robot.n_observations,
+            robot.n_actions,
+        )
         display = _Display(args.progress, args.interactions, log.count())
         with open_metrics(args.log) as metrics:
-            learner = RealTimeLearner(robot, agent, log, config, on_step=display,
-                                      metrics_file=metrics, say=say)
+            learner = RealTimeLearner(
+                robot, agent, log, config, on_step=display, metrics_file=metrics, say=say
+            )
             try:
                 summary = learner.run()
             except RobotError as exc:
                 intent = log.intent()
-                pending = "" if intent is None else f"; step {intent.step} is pending and is re-sent on --resume"
+                pending = (
+                    ""
+                    if intent is None
+                    else f"; step {intent.step} is pending and is re-sent on --resume"
+                )
                 log.event("error", None if intent is None else intent.step, str(exc))
-                raise CliError(f"{exc} (the log holds {log.count()} interactions{pending})") from None
+                raise CliError(
+                    f"{exc} (the log holds {log.count()} interactions{pending})"
+                ) from None
         display.close()
         display = None
         print(summary.describe(), file=sys.stderr)

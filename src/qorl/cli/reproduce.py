@@ -168,8 +168,9 @@ def backend_options(args: argparse.Namespace, jobs: int) -> dict[str, Any]:
     }
 
 
-def run_with_progress(jobs: list[Any], options: dict[str, Any], show: bool,
-                      label: Callable[[Any], str]) -> tuple[list[Any], int]:
+def run_with_progress(
+    jobs: list[Any], options: dict[str, Any], show: bool, label: Callable[[Any], str]
+) -> tuple[list[Any], int]:
     """Run ``jobs`` on the chosen backend behind a tqdm bar on stderr (none if not
     ``show``); return (results in job order, number resumed from disk). An
     unreachable backend becomes a :class:`~qorl.cli.CliError`."""
@@ -217,8 +218,9 @@ def run(args: argparse.Namespace) -> int:
     config = base_config(args)
     options = backend_options(args, config.runs * len(config.methods))
     out, jobs = prepare(config, args.out)
-    results, resumed = run_with_progress(jobs, options, not args.no_progress,
-                                         lambda job: f"{job.method} run {job.run_index}")
+    results, resumed = run_with_progress(
+        jobs, options, not args.no_progress, lambda job: f"{job.method} run {job.run_index}"
+    )
     output = finish(config, out, results, resumed=resumed)
     print(output.table)
     print(

@@ -19,30 +19,62 @@ from qorl.cli import CliError
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``qorl robot`` (with its ``serve-sim`` sub-command) to ``sub``."""
-    parser = sub.add_parser("robot", help="robots for real-time learning (serve-sim)",
-                            description="Robots for quasi-online real-time learning.")
-    robot_sub = parser.add_subparsers(dest="robot_command", metavar="ROBOT_COMMAND",
-                                      parser_class=type(parser))
+    parser = sub.add_parser(
+        "robot",
+        help="robots for real-time learning (serve-sim)",
+        description="Robots for quasi-online real-time learning.",
+    )
+    robot_sub = parser.add_subparsers(
+        dest="robot_command", metavar="ROBOT_COMMAND", parser_class=type(parser)
+    )
     robot_sub.required = True
     serve = robot_sub.add_parser(
-        "serve-sim", help="serve CupFinder as a real-time robot over ZeroMQ",
+        "serve-sim",
+        help="serve CupFinder as a real-time robot over ZeroMQ",
         description="Serve the CupFinder simulator as a robot speaking the qorl wire "
-                    "protocol (docs/protocol.md), in real time.",
+        "protocol (docs/protocol.md), in real time.",
     )
-    serve.add_argument("--bind", default="tcp://127.0.0.1:5555",
-                       help="ZeroMQ endpoint to bind (default: %(default)s)")
-    serve.add_argument("--action-time", type=float, default=0.4,
-                       help="seconds of wall time per action (paper: about 0.4; default %(default)s)")
-    serve.add_argument("--time-scale", type=float, default=1.0,
-                       help="divide the action time by this factor, for tests (default %(default)s)")
-    serve.add_argument("--seed", type=int, default=None,
-                       help="seed of the first episode's layout (default: fresh entropy)")
-    serve.add_argument("--env", default="qorl/CupFinder-v0",
-                       help="Gymnasium id of the discrete env to serve (default: %(default)s)")
-    serve.add_argument("--duration", type=float, default=None,
-                       help="stop after this many seconds (default: run until interrupted)")
-    serve.add_argument("--trace", type=Path, default=None, metavar="FILE",
-                       help="append one JSON line per executed action to FILE (audit trail)")
+    serve.add_argument(
+        "--bind",
+        default="tcp://127.0.0.1:5555",
+        help="ZeroMQ endpoint to bind (default: %(default)s)",
+    )
+    serve.add_argument(
+        "--action-time",
+        type=float,
+        default=0.4,
+        help="seconds of wall time per action (paper: about 0.4; default %(default)s)",
+    )
+    serve.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        help="divide the action time by this factor, for tests (default %(default)s)",
+    )
+    serve.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the first episode's layout (default: fresh entropy)",
+    )
+    serve.add_argument(
+        "--env",
+        default="qorl/CupFinder-v0",
+        help="Gymnasium id of the discrete env to serve (default: %(default)s)",
+    )
+    serve.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="stop after this many seconds (default: run until interrupted)",
+    )
+    serve.add_argument(
+        "--trace",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="append one JSON line per executed action to FILE (audit trail)",
+    )
     serve.add_argument("--quiet", action="store_true", help="do not log events to stderr")
     serve.set_defaults(func=run)
 
@@ -67,9 +99,15 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--env {args.env!r}: {exc}") from None
     trace = None if args.trace is None else open(args.trace, "a", encoding="utf-8")
     try:
-        server = SimServer(args.bind, env=env, action_time=args.action_time,
-                           time_scale=args.time_scale, seed=args.seed,
-                           log=None if args.quiet else main_print, trace=trace)
+        server = SimServer(
+            args.bind,
+            env=env,
+            action_time=args.action_time,
+            time_scale=args.time_scale,
+            seed=args.seed,
+            log=None if args.quiet else main_print,
+            trace=trace,
+        )
     except BaseException:
         if trace is not None:
             trace.close()
@@ -91,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
         if trace is not None:
             trace.close()
     if not args.quiet:
-        print(f"serve-sim: handled {server.handled} messages, executed {server.executed} actions",
-              file=sys.stderr)
+        print(
+            f"serve-sim: handled {server.handled} messages, executed {server.executed} actions",
+            file=sys.stderr,
+        )
     return 0

@@ -170,15 +170,20 @@ def run(args: argparse.Namespace) -> int:
     axes = parse_grid(args.grid)
     base = base_config(args)
     keys = [k for k, _ in axes]
-    grid = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(v for _, v in axes))]
+    grid = [
+        dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(v for _, v in axes))
+    ]
     configs = [point_config(base, params) for params in grid]
     options = backend_options(args, sum(c.runs * len(c.methods) for c in configs))
     out = ensure_writable(args.out)
     prepared = [prepare(c, out / point_name(p)) for c, p in zip(configs, grid, strict=True)]
     jobs = [job for _, point_jobs in prepared for job in point_jobs]
     results, resumed = run_with_progress(
-        jobs, options, not args.no_progress,
-        lambda job: f"{Path(job.out_dir).name} {job.method} run {job.run_index}")
+        jobs,
+        options,
+        not args.no_progress,
+        lambda job: f"{Path(job.out_dir).name} {job.method} run {job.run_index}",
+    )
     outputs = []
     start = 0
     for config, (point_out, point_jobs), params in zip(configs, prepared, grid, strict=True):

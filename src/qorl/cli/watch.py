@@ -26,10 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "watch",
         help="watch an agent learn CupFinder live (pygame window or GIF)",
         description="Train an agent on CupFinder and show the robot, its sensors and camera "
-                    "frame while it learns.",
+        "frame while it learns.",
     )
     parser.add_argument("--method", default="ps+de+tr", help="q, dyna, ps, ps+de or ps+de+tr")
-    parser.add_argument("--interactions", type=int, default=2000, help="real interactions to train for")
+    parser.add_argument(
+        "--interactions", type=int, default=2000, help="real interactions to train for"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the agent and the layouts")
     parser.add_argument("--max-updates", type=int, default=2000, help="value updates per step")
     parser.add_argument("--display", choices=("auto", "window", "gif"), default="auto")
@@ -70,8 +72,10 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--display window needs pygame and a display (pip install pygame)")
     if display == "gif":  # fail before training, not after it
         if args.interactions < args.every:
-            raise CliError(f"--interactions {args.interactions} is below --every {args.every}: "
-                           f"the GIF would have no frames")
+            raise CliError(
+                f"--interactions {args.interactions} is below --every {args.every}: "
+                f"the GIF would have no frames"
+            )
         folder = Path(args.output).resolve().parent
         if not folder.is_dir():
             raise CliError(f"--output {args.output!r}: directory {str(folder)!r} does not exist")
@@ -86,14 +90,24 @@ def run(args: argparse.Namespace) -> int:
 
     def on_episode(record: EpisodeRecord) -> None:
         end = "cup" if record.terminated else "time limit"
-        print(f"episode {record.episode:4d}: {record.actions:4d} actions ({end}), "
-              f"reward {record.total_reward:+.0f}, interactions {record.interactions}, "
-              f"value updates {record.value_updates}", flush=True)
+        print(
+            f"episode {record.episode:4d}: {record.actions:4d} actions ({end}), "
+            f"reward {record.total_reward:+.0f}, interactions {record.interactions}, "
+            f"value updates {record.value_updates}",
+            flush=True,
+        )
 
     print(f"watching {method} learn CupFinder for {args.interactions} interactions ({display})")
     try:
-        train(agent, env, interactions=args.interactions, max_updates_per_step=args.max_updates,
-              seed=args.seed, on_step=on_step, on_episode=on_episode)
+        train(
+            agent,
+            env,
+            interactions=args.interactions,
+            max_updates_per_step=args.max_updates,
+            seed=args.seed,
+            on_step=on_step,
+            on_episode=on_episode,
+        )
     finally:
         env.close()
     if display == "gif":

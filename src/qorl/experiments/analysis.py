@@ -138,7 +138,9 @@ def curve_edges(total_interactions: int, bins: int = 40) -> FloatArray:
     return np.linspace(0.0, float(total_interactions), bins + 1)
 
 
-def across_runs(curves: Sequence[Sequence[float] | FloatArray] | np.ndarray) -> tuple[FloatArray, FloatArray]:
+def across_runs(
+    curves: Sequence[Sequence[float] | FloatArray] | np.ndarray,
+) -> tuple[FloatArray, FloatArray]:
     """(mean, standard error of the mean) across runs, ignoring NaN entries."""
     stack = np.asarray(curves, dtype=np.float64)
     if stack.ndim != 2:
@@ -154,7 +156,9 @@ def across_runs(curves: Sequence[Sequence[float] | FloatArray] | np.ndarray) -> 
 
 
 # --------------------------------------------------------------- per-run stats
-def run_training_criterion(result: RunResult, reference: float, config: ExperimentConfig) -> int | None:
+def run_training_criterion(
+    result: RunResult, reference: float, config: ExperimentConfig
+) -> int | None:
     """:func:`training_criterion` of one run (threshold ``criterion_factor * reference``)."""
     return training_criterion(
         [e.interactions for e in result.episodes],
@@ -164,7 +168,9 @@ def run_training_criterion(result: RunResult, reference: float, config: Experime
     )
 
 
-def run_heldout_criterion(result: RunResult, reference: float, config: ExperimentConfig) -> int | None:
+def run_heldout_criterion(
+    result: RunResult, reference: float, config: ExperimentConfig
+) -> int | None:
     """:func:`heldout_criterion` of one run (threshold ``heldout_factor * reference``)."""
     return heldout_criterion(
         [v.interactions for v in result.evaluations],

@@ -157,7 +157,9 @@ def check_ray_address(
                 pass
         except OSError as exc:
             reason = exc.strerror or type(exc).__name__
-            raise ConnectionError(f"cannot reach the Ray cluster at {address!r} ({reason})") from None
+            raise ConnectionError(
+                f"cannot reach the Ray cluster at {address!r} ({reason})"
+            ) from None
     env = {**os.environ}
     env.setdefault("RAY_gcs_server_port_wait_time_s", str(RAY_GCS_ATTEMPTS))
     try:
@@ -217,7 +219,10 @@ def run_jobs(
 
 
 def _run_local(
-    jobs: Sequence[RunJob], indices: Sequence[int], workers: int, done: Callable[[int, RunResult], None]
+    jobs: Sequence[RunJob],
+    indices: Sequence[int],
+    workers: int,
+    done: Callable[[int, RunResult], None],
 ) -> None:
     if workers == 1 or len(jobs) == 1:
         for k, job in zip(indices, jobs, strict=True):
@@ -282,9 +287,7 @@ def _run_ray(
         started_here = True
     try:
         task = ray.remote(num_cpus=1)(_ray_execute_job)
-        refs: dict[Any, int] = {
-            task.remote(job): k for k, job in zip(indices, jobs, strict=True)
-        }
+        refs: dict[Any, int] = {task.remote(job): k for k, job in zip(indices, jobs, strict=True)}
         by_index = dict(zip(indices, jobs, strict=True))
         while refs:
             ready, _ = ray.wait(list(refs), num_returns=1)

@@ -66,7 +66,9 @@ def plot_fig2b(
         if not runs:
             continue
         curves = [
-            episode_curve([e.interactions for e in r.episodes], [e.actions for e in r.episodes], edges)
+            episode_curve(
+                [e.interactions for e in r.episodes], [e.actions for e in r.episodes], edges
+            )
             for r in runs
         ]
         mean, sem = across_runs(curves)

@@ -178,6 +178,8 @@ def load_experiment(
     for method, run_index in all_jobs(config):
         result = load_run(out, method, run_index, config.run_fingerprint(method))
         if result is None:
-            raise ValueError(f"{str(out)!r}: run {run_index} of {method!r} is missing or unfinished")
+            raise ValueError(
+                f"{str(out)!r}: run {run_index} of {method!r} is missing or unfinished"
+            )
         results.append(result)
     return config, results, reference

@@ -204,7 +204,9 @@ def _write_done(path: Path, result: RunResult) -> None:
     os.replace(tmp, path)
 
 
-def load_run(out_dir: str | Path, method: str, run_index: int, fingerprint: str) -> RunResult | None:
+def load_run(
+    out_dir: str | Path, method: str, run_index: int, fingerprint: str
+) -> RunResult | None:
     """The finished run stored under ``out_dir``, or None if it is missing, unfinished
     or was made with different settings (another fingerprint)."""
     paths = run_paths(out_dir, method, run_index)

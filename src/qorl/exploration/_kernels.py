@@ -63,8 +63,13 @@ def boltzmann_sample(values: np.ndarray, tau: float, u: float) -> int:
 
 @numba.njit(cache=True)
 def directed_values(
-    q_row: np.ndarray, counts: np.ndarray, last_tried: np.ndarray, step: int,
-    epsilon: float, nu: float, out: np.ndarray,
+    q_row: np.ndarray,
+    counts: np.ndarray,
+    last_tried: np.ndarray,
+    step: int,
+    epsilon: float,
+    nu: float,
+    out: np.ndarray,
 ) -> None:
     """out[a] = Q(s,a) + epsilon * sqrt(m(s,a) / n(s,a)), n = 0 replaced by nu.
 

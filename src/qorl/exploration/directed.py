@@ -48,16 +48,28 @@ class DirectedExploration:
     Each :meth:`select` draws exactly one ``rng.random()``.
     """
 
-    def __init__(self, n_states: int, n_actions: int, epsilon: float = 0.02, nu: float = 0.1,
-                 tau: float | None = None) -> None:
+    def __init__(
+        self,
+        n_states: int,
+        n_actions: int,
+        epsilon: float = 0.02,
+        nu: float = 0.1,
+        tau: float | None = None,
+    ) -> None:
         for name, size in (("n_states", n_states), ("n_actions", n_actions)):
             if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
                 raise ValueError(f"{name} must be a positive integer, got {size!r}")
-        if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float, np.integer, np.floating)) \
-                or not (0.0 <= float(epsilon) < np.inf):
+        if (
+            isinstance(epsilon, bool)
+            or not isinstance(epsilon, (int, float, np.integer, np.floating))
+            or not (0.0 <= float(epsilon) < np.inf)
+        ):
             raise ValueError(f"epsilon must be a finite number >= 0, got {epsilon!r}")
-        if isinstance(nu, bool) or not isinstance(nu, (int, float, np.integer, np.floating)) \
-                or not (0.0 < float(nu) < 1.0):
+        if (
+            isinstance(nu, bool)
+            or not isinstance(nu, (int, float, np.integer, np.floating))
+            or not (0.0 < float(nu) < 1.0)
+        ):
             raise ValueError(f"nu must be a number in (0, 1), got {nu!r}")
         self.n_states = int(n_states)
         self.n_actions = int(n_actions)
@@ -80,8 +92,9 @@ class DirectedExploration:
         if q.shape != (self.n_actions,):
             raise ValueError(f"q_row must have shape ({self.n_actions},), got {q.shape}")
         out = np.empty(self.n_actions, dtype=np.float64)
-        k.directed_values(q, self.counts[state], self.last_tried[state], self.step,
-                          self.epsilon, self.nu, out)
+        k.directed_values(
+            q, self.counts[state], self.last_tried[state], self.step, self.epsilon, self.nu, out
+        )
         return out
 
     def select(self, q_row: FloatArray, state: int, rng: np.random.Generator) -> int:
@@ -90,8 +103,15 @@ class DirectedExploration:
         The hot path: ``q_row`` (float64, length n_actions) and ``state`` are not
         checked here; the agents check ``state``.
         """
-        k.directed_values(q_row, self.counts[state], self.last_tried[state], self.step,
-                          self.epsilon, self.nu, self._buf)
+        k.directed_values(
+            q_row,
+            self.counts[state],
+            self.last_tried[state],
+            self.step,
+            self.epsilon,
+            self.nu,
+            self._buf,
+        )
         return int(k.boltzmann_sample(self._buf, self.tau, rng.random()))
 
     def record(self, state: int, action: int) -> None:
@@ -103,8 +123,11 @@ class DirectedExploration:
         self.step += 1
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        return {"counts": self.counts.copy(), "last_tried": self.last_tried.copy(),
-                "step": np.array([self.step], dtype=np.int64)}
+        return {
+            "counts": self.counts.copy(),
+            "last_tried": self.last_tried.copy(),
+            "step": np.array([self.step], dtype=np.int64),
+        }
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
         counts = np.asarray(state["counts"])
@@ -113,13 +136,20 @@ class DirectedExploration:
         shape = (self.n_states, self.n_actions)
         if counts.shape != shape or last.shape != shape or step.shape != (1,):
             raise ValueError("exploration state has the wrong shapes")
-        if step[0] < 0 or (counts < 0).any() or (last < -1).any() or (last >= step[0]).any() \
-                or ((counts == 0) != (last == -1)).any():
+        if (
+            step[0] < 0
+            or (counts < 0).any()
+            or (last < -1).any()
+            or (last >= step[0]).any()
+            or ((counts == 0) != (last == -1)).any()
+        ):
             raise ValueError("exploration state is inconsistent")
         self.counts[:] = counts
         self.last_tried[:] = last
         self.step = int(step[0])
 
     def __repr__(self) -> str:
-        return (f"DirectedExploration(epsilon={self.epsilon}, nu={self.nu}, tau={self.tau}, "
-                f"step={self.step})")
+        return (
+            f"DirectedExploration(epsilon={self.epsilon}, nu={self.nu}, tau={self.tau}, "
+            f"step={self.step})"
+        )

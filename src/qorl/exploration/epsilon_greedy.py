@@ -20,7 +20,9 @@ class EpsilonGreedy:
     """
 
     def __init__(self, epsilon: float) -> None:
-        if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float, np.integer, np.floating)):
+        if isinstance(epsilon, bool) or not isinstance(
+            epsilon, (int, float, np.integer, np.floating)
+        ):
             raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
         if not 0.0 <= float(epsilon) <= 1.0:
             raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")

@@ -41,8 +41,14 @@ N_EDGES, N_OBSERVED, N_SNAPSHOT, N_RECENT = 0, 1, 2, 3
 
 @numba.njit(cache=True, error_model="numpy")
 def rebuild_predecessors(
-    edges: np.ndarray, sa_count: np.ndarray, pred_head: np.ndarray, pred_ptr: np.ndarray,
-    pred_sa: np.ndarray, pred_prob: np.ndarray, edge_slot: np.ndarray, sizes: np.ndarray,
+    edges: np.ndarray,
+    sa_count: np.ndarray,
+    pred_head: np.ndarray,
+    pred_ptr: np.ndarray,
+    pred_sa: np.ndarray,
+    pred_prob: np.ndarray,
+    edge_slot: np.ndarray,
+    sizes: np.ndarray,
 ) -> None:
     """Rebuild the CSR predecessor snapshot from all non-terminal records."""
     n_edges = sizes[N_EDGES]
@@ -146,14 +152,22 @@ def add_experiences(
                 pred_prob[j] = edges[f, COUNT] / n
             f = edges[f, SUCC]
         if sizes[N_RECENT] > 64 and sizes[N_RECENT] > sizes[N_SNAPSHOT] // 8:
-            rebuild_predecessors(edges, sa_count, pred_head, pred_ptr, pred_sa, pred_prob, edge_slot, sizes)
+            rebuild_predecessors(
+                edges, sa_count, pred_head, pred_ptr, pred_sa, pred_prob, edge_slot, sizes
+            )
     return states.shape[0]
 
 
 @numba.njit(cache=True)
 def check_structure(
-    edges: np.ndarray, succ_head: np.ndarray, pred_head: np.ndarray, sa_count: np.ndarray,
-    pred_ptr: np.ndarray, pred_sa: np.ndarray, pred_prob: np.ndarray, edge_slot: np.ndarray,
+    edges: np.ndarray,
+    succ_head: np.ndarray,
+    pred_head: np.ndarray,
+    sa_count: np.ndarray,
+    pred_ptr: np.ndarray,
+    pred_sa: np.ndarray,
+    pred_prob: np.ndarray,
+    edge_slot: np.ndarray,
     sizes: np.ndarray,
 ) -> int:
     """0 if the linked lists and the predecessor index of a loaded model are consistent.

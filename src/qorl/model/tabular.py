@@ -49,7 +49,9 @@ def check_index(name: str, value: object, size: int) -> int:
 
 def check_reward(value: object) -> float:
     """Return ``value`` as a float if it is a finite real number, else raise ValueError."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
         raise ValueError(f"reward must be a finite real number, got {_show(value)}")
     r = float(value)
     if not math.isfinite(r):
@@ -125,9 +127,20 @@ class TabularModel:
         return int(sum(a.nbytes for a in self._arrays()))
 
     def _arrays(self) -> tuple[np.ndarray, ...]:
-        return (self.edges, self.edge_reward_sum, self.succ_head, self.pred_head, self.sa_count,
-                self.sa_reward_sum, self.observed, self.pred_ptr, self.pred_sa, self.pred_prob,
-                self.edge_slot, self._sizes)
+        return (
+            self.edges,
+            self.edge_reward_sum,
+            self.succ_head,
+            self.pred_head,
+            self.sa_count,
+            self.sa_reward_sum,
+            self.observed,
+            self.pred_ptr,
+            self.pred_sa,
+            self.pred_prob,
+            self.edge_slot,
+            self._sizes,
+        )
 
     # ---------------------------------------------------------------- updates
     def _reserve(self, extra: int) -> None:
@@ -151,7 +164,11 @@ class TabularModel:
 
     def reserve(self, n_transitions: int) -> None:
         """Make room for ``n_transitions`` records in total (optional; avoids regrowth)."""
-        if isinstance(n_transitions, bool) or not isinstance(n_transitions, (int, np.integer)) or n_transitions < 0:
+        if (
+            isinstance(n_transitions, bool)
+            or not isinstance(n_transitions, (int, np.integer))
+            or n_transitions < 0
+        ):
             raise ValueError(f"n_transitions must be a non-negative integer, got {n_transitions!r}")
         self._reserve(max(0, int(n_transitions) - self.n_transitions))
 
@@ -167,21 +184,46 @@ class TabularModel:
         r = check_reward(r)
         if not isinstance(terminal, (bool, np.bool_)):
             raise ValueError(f"terminal must be a bool, got {terminal!r}")
-        self._add(np.array([s], dtype=np.int64), np.array([a], dtype=np.int64),
-                  np.array([r], dtype=np.float64), np.array([s_next], dtype=np.int64),
-                  np.array([bool(terminal)]))
+        self._add(
+            np.array([s], dtype=np.int64),
+            np.array([a], dtype=np.int64),
+            np.array([r], dtype=np.float64),
+            np.array([s_next], dtype=np.int64),
+            np.array([bool(terminal)]),
+        )
         self.version += 1
 
-    def _add(self, states: IntArray, actions: IntArray, rewards: FloatArray, nexts: IntArray,
-             terminals: BoolArray) -> None:
+    def _add(
+        self,
+        states: IntArray,
+        actions: IntArray,
+        rewards: FloatArray,
+        nexts: IntArray,
+        terminals: BoolArray,
+    ) -> None:
         """Hand validated experiences to the kernel, growing the edge arrays when it asks."""
         i = 0
         while True:
             i = k.add_experiences(
-                self.edges, self.edge_reward_sum, self.succ_head, self.pred_head,
-                self.sa_count, self.sa_reward_sum, self.observed, self.pred_ptr, self.pred_sa,
-                self.pred_prob, self.edge_slot, self._sizes,
-                states, actions, rewards, nexts, terminals, self.n_actions, i,
+                self.edges,
+                self.edge_reward_sum,
+                self.succ_head,
+                self.pred_head,
+                self.sa_count,
+                self.sa_reward_sum,
+                self.observed,
+                self.pred_ptr,
+                self.pred_sa,
+                self.pred_prob,
+                self.edge_slot,
+                self._sizes,
+                states,
+                actions,
+                rewards,
+                nexts,
+                terminals,
+                self.n_actions,
+                i,
             )
             if i >= states.shape[0]:
                 return
@@ -201,12 +243,16 @@ class TabularModel:
         n = arrays[0].shape[0]
         for name, arr in zip(names, arrays, strict=True):
             if arr.shape[0] != n:
-                raise ValueError(f"{name} has length {arr.shape[0]}, expected {n} (length of state)")
+                raise ValueError(
+                    f"{name} has length {arr.shape[0]}, expected {n} (length of state)"
+                )
         states = self._check_int_array("state", arrays[0], self.n_states)
         actions = self._check_int_array("action", arrays[1], self.n_actions)
         nexts = self._check_int_array("next_state", arrays[3], self.n_states)
         if n and arrays[2].dtype.kind not in "iuf":
-            raise ValueError(f"reward must be an array of real numbers, got dtype {arrays[2].dtype}")
+            raise ValueError(
+                f"reward must be an array of real numbers, got dtype {arrays[2].dtype}"
+            )
         rewards = arrays[2].astype(np.float64)
         bad = ~np.isfinite(rewards)
         if bad.any():
@@ -251,7 +297,14 @@ class TabularModel:
         e = int(self.succ_head[sa])
         while e >= 0:
             row = self.edges[e]
-            rows.append((int(row[k.NEXT]), int(row[k.TERM]), int(row[k.COUNT]), float(self.edge_reward_sum[e])))
+            rows.append(
+                (
+                    int(row[k.NEXT]),
+                    int(row[k.TERM]),
+                    int(row[k.COUNT]),
+                    float(self.edge_reward_sum[e]),
+                )
+            )
             e = int(row[k.SUCC])
         rows.sort()
         n = int(self.sa_count[sa])
@@ -272,7 +325,10 @@ class TabularModel:
         s_next = check_index("next_state", s_next, self.n_states)
         rows: list[tuple[int, float]] = []
         lo, hi = int(self.pred_ptr[s_next]), int(self.pred_ptr[s_next + 1])
-        rows.extend((int(sa), float(p)) for sa, p in zip(self.pred_sa[lo:hi], self.pred_prob[lo:hi], strict=True))
+        rows.extend(
+            (int(sa), float(p))
+            for sa, p in zip(self.pred_sa[lo:hi], self.pred_prob[lo:hi], strict=True)
+        )
         e = int(self.pred_head[s_next])
         while e >= 0:
             row = self.edges[e]
@@ -281,7 +337,11 @@ class TabularModel:
             e = int(row[k.PRED])
         rows.sort()
         sas = np.array([r[0] for r in rows], dtype=np.int64)
-        return sas // self.n_actions, sas % self.n_actions, np.array([r[1] for r in rows], dtype=np.float64)
+        return (
+            sas // self.n_actions,
+            sas % self.n_actions,
+            np.array([r[1] for r in rows], dtype=np.float64),
+        )
 
     # ------------------------------------------------------------ persistence
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -304,7 +364,9 @@ class TabularModel:
         }
 
     @classmethod
-    def from_state_dict(cls, n_states: int, n_actions: int, state: dict[str, np.ndarray]) -> TabularModel:
+    def from_state_dict(
+        cls, n_states: int, n_actions: int, state: dict[str, np.ndarray]
+    ) -> TabularModel:
         """Rebuild a model saved by :meth:`state_dict`; ValueError if inconsistent."""
         model = cls(n_states, n_actions)
         n_sa = model.n_states * model.n_actions
@@ -313,17 +375,25 @@ class TabularModel:
             rsum = np.asarray(state["edge_reward_sum"])
             n_e = edges.shape[0]
             ok = (
-                edges.dtype == np.int32 and edges.ndim == 2 and edges.shape[1] == k.N_COLUMNS
+                edges.dtype == np.int32
+                and edges.ndim == 2
+                and edges.shape[1] == k.N_COLUMNS
                 and rsum.shape == (n_e,)
-                and state["succ_head"].shape == (n_sa,) and state["pred_head"].shape == (model.n_states,)
-                and state["sa_count"].shape == (n_sa,) and state["sa_reward_sum"].shape == (n_sa,)
-                and state["observed"].ndim == 1 and state["version"].shape == (1,)
+                and state["succ_head"].shape == (n_sa,)
+                and state["pred_head"].shape == (model.n_states,)
+                and state["sa_count"].shape == (n_sa,)
+                and state["sa_reward_sum"].shape == (n_sa,)
+                and state["observed"].ndim == 1
+                and state["version"].shape == (1,)
             )
             if ok and n_e:
                 ok = bool(
-                    (edges[:, k.NEXT] >= 0).all() and (edges[:, k.NEXT] < model.n_states).all()
-                    and (edges[:, k.SA] >= 0).all() and (edges[:, k.SA] < n_sa).all()
-                    and (edges[:, [k.SUCC, k.PRED]] >= -1).all() and (edges[:, [k.SUCC, k.PRED]] < n_e).all()
+                    (edges[:, k.NEXT] >= 0).all()
+                    and (edges[:, k.NEXT] < model.n_states).all()
+                    and (edges[:, k.SA] >= 0).all()
+                    and (edges[:, k.SA] < n_sa).all()
+                    and (edges[:, [k.SUCC, k.PRED]] >= -1).all()
+                    and (edges[:, [k.SUCC, k.PRED]] < n_e).all()
                     and (edges[:, k.COUNT] >= 1).all()
                 )
             ok = ok and bool((state["succ_head"] >= -1).all() and (state["succ_head"] < n_e).all())
@@ -331,23 +401,36 @@ class TabularModel:
             ok = ok and int(state["observed"].shape[0]) == int((state["sa_count"] > 0).sum())
             sizes = np.asarray(state["sizes"])
             n_snap = int(sizes[2]) if sizes.shape == (4,) else -1
-            ok = ok and sizes.shape == (4,) and int(sizes[0]) == n_e and int(sizes[1]) == state["observed"].shape[0]
+            ok = (
+                ok
+                and sizes.shape == (4,)
+                and int(sizes[0]) == n_e
+                and int(sizes[1]) == state["observed"].shape[0]
+            )
             ok = ok and 0 <= n_snap <= n_e and state["pred_ptr"].shape == (model.n_states + 1,)
-            ok = ok and state["pred_sa"].shape == (n_snap,) and state["pred_prob"].shape == (n_snap,)
+            ok = (
+                ok and state["pred_sa"].shape == (n_snap,) and state["pred_prob"].shape == (n_snap,)
+            )
             ok = ok and state["edge_slot"].shape == (n_e,)
             if ok:
                 ptr = state["pred_ptr"]
-                ok = bool(ptr[0] == 0 and ptr[-1] == n_snap and (np.diff(ptr) >= 0).all()
-                          and ((state["edge_slot"] >= -1) & (state["edge_slot"] < n_snap)).all()
-                          and ((state["pred_sa"] >= 0) & (state["pred_sa"] < n_sa)).all())
+                ok = bool(
+                    ptr[0] == 0
+                    and ptr[-1] == n_snap
+                    and (np.diff(ptr) >= 0).all()
+                    and ((state["edge_slot"] >= -1) & (state["edge_slot"] < n_snap)).all()
+                    and ((state["pred_sa"] >= 0) & (state["pred_sa"] < n_sa)).all()
+                )
             if ok:  # counts, rewards and the bookkeeping the kernels trust
                 observed = np.asarray(state["observed"])
                 ok = bool(
                     (state["sa_count"] >= 0).all()
-                    and np.isfinite(rsum).all() and np.isfinite(state["sa_reward_sum"]).all()
+                    and np.isfinite(rsum).all()
+                    and np.isfinite(state["sa_reward_sum"]).all()
                     and np.isfinite(state["pred_prob"]).all()
                     and np.array_equal(np.sort(observed), np.flatnonzero(state["sa_count"] > 0))
-                    and 0 <= int(sizes[3]) <= n_e and int(state["version"][0]) >= 0
+                    and 0 <= int(sizes[3]) <= n_e
+                    and int(state["version"][0]) >= 0
                 )
             if ok:
                 code = k.check_structure(
@@ -362,12 +445,16 @@ class TabularModel:
                     np.ascontiguousarray(sizes, dtype=np.int64),
                 )
                 if code:
-                    raise ValueError(f"model state is inconsistent (record lists or predecessor "
-                                     f"index, check {code} of qorl.model._kernels.check_structure)")
+                    raise ValueError(
+                        f"model state is inconsistent (record lists or predecessor "
+                        f"index, check {code} of qorl.model._kernels.check_structure)"
+                    )
         except (KeyError, AttributeError, IndexError, TypeError) as exc:
             raise ValueError(f"model state is incomplete or malformed: {exc!r}") from exc
         if not ok:
-            raise ValueError("model state is inconsistent (shapes, dtypes, counts or indices out of range)")
+            raise ValueError(
+                "model state is inconsistent (shapes, dtypes, counts or indices out of range)"
+            )
         model._reserve(n_e)
         model.edges[:n_e] = edges
         model.edge_reward_sum[:n_e] = rsum
@@ -386,5 +473,7 @@ class TabularModel:
         return model
 
     def __repr__(self) -> str:
-        return (f"TabularModel(n_states={self.n_states}, n_actions={self.n_actions}, "
-                f"n_observed={self.n_observed}, n_transitions={self.n_transitions})")
+        return (
+            f"TabularModel(n_states={self.n_states}, n_actions={self.n_actions}, "
+            f"n_observed={self.n_observed}, n_transitions={self.n_transitions})"
+        )

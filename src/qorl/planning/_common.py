@@ -40,13 +40,19 @@ def check_budget(max_updates: object, deadline: object) -> tuple[int, float | No
     """Validate ``plan`` arguments; return (budget, deadline)."""
     if max_updates is None:
         budget = UNLIMITED
-    elif isinstance(max_updates, bool) or not isinstance(max_updates, (int, np.integer)) or max_updates < 0:
+    elif (
+        isinstance(max_updates, bool)
+        or not isinstance(max_updates, (int, np.integer))
+        or max_updates < 0
+    ):
         raise ValueError(f"max_updates must be None or an integer >= 0, got {max_updates!r}")
     else:
         budget = int(max_updates)
     if deadline is None:
         return budget, None
-    if isinstance(deadline, bool) or not isinstance(deadline, (int, float, np.integer, np.floating)):
+    if isinstance(deadline, bool) or not isinstance(
+        deadline, (int, float, np.integer, np.floating)
+    ):
         raise ValueError(f"deadline must be None or a time.perf_counter() value, got {deadline!r}")
     d = float(deadline)
     if math.isnan(d):
@@ -67,14 +73,18 @@ def initial_q(q_init: object, n_states: int, n_actions: int) -> npt.NDArray[np.f
     try:
         arr = np.asarray(q_init, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"q_init must be a finite number or an array of them, got {q_init!r}") from None
+        raise ValueError(
+            f"q_init must be a finite number or an array of them, got {q_init!r}"
+        ) from None
     if arr.ndim == 0:
         arr = np.full((n_states, n_actions), float(arr))
     elif arr.shape == (n_states,):
         arr = np.repeat(arr[:, None], n_actions, axis=1)
     elif arr.shape != (n_states, n_actions):
-        raise ValueError(f"q_init must be a scalar or of shape ({n_states},) or ({n_states}, {n_actions}), "
-                         f"got shape {arr.shape}")
+        raise ValueError(
+            f"q_init must be a scalar or of shape ({n_states},) or ({n_states}, {n_actions}), "
+            f"got shape {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"q_init must be finite, got {q_init!r}")
     return np.ascontiguousarray(arr, dtype=np.float64).copy()

@@ -22,8 +22,13 @@ from qorl.model._kernels import COUNT, NEXT, PRED, SA, SUCC, TERM
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def expected_backup(
-    sa: int, v: np.ndarray, edges: np.ndarray, sa_count: np.ndarray,
-    sa_reward_sum: np.ndarray, succ_head: np.ndarray, gamma: float,
+    sa: int,
+    v: np.ndarray,
+    edges: np.ndarray,
+    sa_count: np.ndarray,
+    sa_reward_sum: np.ndarray,
+    succ_head: np.ndarray,
+    gamma: float,
 ) -> float:
     """One full expected backup of pair ``sa`` (which must have n(s, a) > 0)."""
     acc = 0.0
@@ -47,12 +52,20 @@ def row_max(q: np.ndarray, s: int) -> float:
 
 # ---------------------------------------------------------------- priority queue
 # An indexed 4-ary max-heap: heap_sa[i] is the pair at position i, heap_key[i] its
-# priority, pos[sa] its position or -1, sa_key[sa] its priority or 0 if not queued
-# (priorities are > 0; one random read of sa_key decides most promotions). Children of i are 4i+1 .. 4i+4 (shallower
-# than a binary heap: about 20% faster pops on the robot-sized model).
+# priority, pos[sa] its position or -1, sa_key[sa] its priority or 0 if not queued.
+# Priorities are > 0, so one random read of sa_key decides most promotions. The
+# children of i are 4i+1 .. 4i+4: shallower than a binary heap, about 20% faster pops
+# on the robot-sized model.
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def sift_up(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray,
-            i: int, sa: int, key: float, above_equal: bool) -> None:
+def sift_up(
+    heap_sa: np.ndarray,
+    heap_key: np.ndarray,
+    pos: np.ndarray,
+    i: int,
+    sa: int,
+    key: float,
+    above_equal: bool,
+) -> None:
     """Place ``sa`` with ``key`` at hole ``i`` and move it up (past equal keys if asked)."""
     while i > 0:
         parent = (i - 1) >> 2
@@ -70,8 +83,15 @@ def sift_up(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray,
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def sift_down(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray,
-              i: int, sa: int, key: float, size: int) -> None:
+def sift_down(
+    heap_sa: np.ndarray,
+    heap_key: np.ndarray,
+    pos: np.ndarray,
+    i: int,
+    sa: int,
+    key: float,
+    size: int,
+) -> None:
     """Place ``sa`` with ``key`` at hole ``i`` and move it down in a heap of ``size``."""
     while True:
         first = 4 * i + 1
@@ -98,8 +118,16 @@ def sift_down(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def promote(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, sa_key: np.ndarray,
-            size_arr: np.ndarray, sa: int, key: float, above_equal: bool) -> None:
+def promote(
+    heap_sa: np.ndarray,
+    heap_key: np.ndarray,
+    pos: np.ndarray,
+    sa_key: np.ndarray,
+    size_arr: np.ndarray,
+    sa: int,
+    key: float,
+    above_equal: bool,
+) -> None:
     """Insert ``sa`` with priority ``key`` > 0, or raise its priority to ``key`` if higher.
 
     ``sa_key[sa]`` is the priority of a queued pair and 0 for one not queued.
@@ -119,12 +147,25 @@ def promote(heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, sa_key: 
 # ---------------------------------------------------------- prioritized sweeping
 @numba.njit(cache=True, error_model="numpy")
 def prioritized_sweeping(
-    q: np.ndarray, v: np.ndarray, v_ref: np.ndarray,
-    heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, sa_key: np.ndarray,
-    size_arr: np.ndarray, edges: np.ndarray, sa_count: np.ndarray, sa_reward_sum: np.ndarray,
-    succ_head: np.ndarray, pred_head: np.ndarray, pred_ptr: np.ndarray,
-    pred_sa: np.ndarray, pred_prob: np.ndarray,
-    gamma: float, theta: float, max_updates: int,
+    q: np.ndarray,
+    v: np.ndarray,
+    v_ref: np.ndarray,
+    heap_sa: np.ndarray,
+    heap_key: np.ndarray,
+    pos: np.ndarray,
+    sa_key: np.ndarray,
+    size_arr: np.ndarray,
+    edges: np.ndarray,
+    sa_count: np.ndarray,
+    sa_reward_sum: np.ndarray,
+    succ_head: np.ndarray,
+    pred_head: np.ndarray,
+    pred_ptr: np.ndarray,
+    pred_sa: np.ndarray,
+    pred_prob: np.ndarray,
+    gamma: float,
+    theta: float,
+    max_updates: int,
 ) -> int:
     """Run the inner loop of Algorithm 1 for at most ``max_updates`` backups.
 
@@ -202,9 +243,16 @@ def prioritized_sweeping(
 # ---------------------------------------------------------------- value iteration
 @numba.njit(cache=True, error_model="numpy")
 def value_iteration_chunk(
-    q: np.ndarray, v: np.ndarray, observed: np.ndarray, start: int, count: int,
-    edges: np.ndarray, sa_count: np.ndarray, sa_reward_sum: np.ndarray,
-    succ_head: np.ndarray, gamma: float,
+    q: np.ndarray,
+    v: np.ndarray,
+    observed: np.ndarray,
+    start: int,
+    count: int,
+    edges: np.ndarray,
+    sa_count: np.ndarray,
+    sa_reward_sum: np.ndarray,
+    succ_head: np.ndarray,
+    gamma: float,
 ) -> float:
     """Back up ``observed[start:start+count]`` in order (Gauss-Seidel); return max |change|."""
     n_actions = q.shape[1]

@@ -38,8 +38,8 @@ class PrioritizedSweeping:
     held the max before the backup and dropped below another action, V(sp) changed
     but the condition is false, and the predecessors keep stale values forever.
     Small sub-theta changes of V(sp) can also add up. The fix: the planner keeps
-    ``V_ref(sp)``, the value of V(sp) when it was last propagated (initially max_a q_init(sp, a)), and
-    when the paper's condition is false it still propagates if
+    ``V_ref(sp)``, the value of V(sp) when it was last propagated (initially
+    max_a q_init(sp, a)), and when the paper's condition is false it still propagates if
     ``|V(sp) - V_ref(sp)| > theta``, with change = |V(sp) - V_ref(sp)|. Whenever a
     propagation happens V_ref(sp) is set to V(sp). Every propagation of the paper's
     rule happens unchanged (with the paper's priority); the extra ones happen only
@@ -84,8 +84,13 @@ class PrioritizedSweeping:
         Cumulative number of full expected backups.
     """
 
-    def __init__(self, model: TabularModel, gamma: float = 0.95, theta: float = 1e-4,
-                 q_init: float | npt.ArrayLike = 0.0) -> None:
+    def __init__(
+        self,
+        model: TabularModel,
+        gamma: float = 0.95,
+        theta: float = 1e-4,
+        q_init: float | npt.ArrayLike = 0.0,
+    ) -> None:
         if not isinstance(model, TabularModel):
             raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
         self.model = model
@@ -138,8 +143,16 @@ class PrioritizedSweeping:
         """Put (s, a) at the very top of the queue (priority +inf, ahead of equals)."""
         s = check_index("state", s, self.model.n_states)
         a = check_index("action", a, self.model.n_actions)
-        k.promote(self._heap_sa, self._heap_key, self._pos, self._sa_key, self._size,
-                  s * self.model.n_actions + a, np.inf, True)
+        k.promote(
+            self._heap_sa,
+            self._heap_key,
+            self._pos,
+            self._sa_key,
+            self._size,
+            s * self.model.n_actions + a,
+            np.inf,
+            True,
+        )
 
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
         """Back up pairs in priority order until the budget, the deadline or an empty queue.
@@ -152,9 +165,26 @@ class PrioritizedSweeping:
         """
         budget, stop_at = check_budget(max_updates, deadline)
         m = self.model
-        args = (self._q, self._v, self._v_ref, self._heap_sa, self._heap_key, self._pos, self._sa_key, self._size,
-                m.edges, m.sa_count, m.sa_reward_sum, m.succ_head, m.pred_head, m.pred_ptr,
-                m.pred_sa, m.pred_prob, self.gamma, self.theta)
+        args = (
+            self._q,
+            self._v,
+            self._v_ref,
+            self._heap_sa,
+            self._heap_key,
+            self._pos,
+            self._sa_key,
+            self._size,
+            m.edges,
+            m.sa_count,
+            m.sa_reward_sum,
+            m.succ_head,
+            m.pred_head,
+            m.pred_ptr,
+            m.pred_sa,
+            m.pred_prob,
+            self.gamma,
+            self.theta,
+        )
         done = 0
         if stop_at is None:
             done = k.prioritized_sweeping(*args, budget)
@@ -169,8 +199,10 @@ class PrioritizedSweeping:
         """Arrays that, with the model, let a planner continue exactly."""
         size = self.queue_length
         return {
-            "q": self._q.copy(), "v_ref": self._v_ref.copy(),
-            "heap_sa": self._heap_sa[:size].copy(), "heap_key": self._heap_key[:size].copy(),
+            "q": self._q.copy(),
+            "v_ref": self._v_ref.copy(),
+            "heap_sa": self._heap_sa[:size].copy(),
+            "heap_key": self._heap_key[:size].copy(),
             "updates": np.array([self._updates], dtype=np.int64),
         }
 
@@ -181,9 +213,18 @@ class PrioritizedSweeping:
         v_ref = np.asarray(state["v_ref"], dtype=np.float64)
         heap_sa = np.asarray(state["heap_sa"])
         heap_key = np.asarray(state["heap_key"], dtype=np.float64)
-        if q.shape != (n_s, n_a) or v_ref.shape != (n_s,) or heap_sa.ndim != 1 or heap_key.shape != heap_sa.shape:
+        if (
+            q.shape != (n_s, n_a)
+            or v_ref.shape != (n_s,)
+            or heap_sa.ndim != 1
+            or heap_key.shape != heap_sa.shape
+        ):
             raise ValueError("planner state has the wrong shapes")
-        if heap_sa.size and (heap_sa.min() < 0 or heap_sa.max() >= n_s * n_a or np.unique(heap_sa).size != heap_sa.size):
+        if heap_sa.size and (
+            heap_sa.min() < 0
+            or heap_sa.max() >= n_s * n_a
+            or np.unique(heap_sa).size != heap_sa.size
+        ):
             raise ValueError("planner state has an invalid priority queue")
         parents = (np.arange(1, heap_key.size) - 1) // 4  # the queue is a 4-ary heap
         if not ((heap_key > 0).all() and (heap_key[parents] >= heap_key[1:]).all()):
@@ -207,5 +248,7 @@ class PrioritizedSweeping:
         self._updates = int(updates[0])
 
     def __repr__(self) -> str:
-        return (f"PrioritizedSweeping(gamma={self.gamma}, theta={self.theta}, "
-                f"queue_length={self.queue_length}, updates={self._updates})")
+        return (
+            f"PrioritizedSweeping(gamma={self.gamma}, theta={self.theta}, "
+            f"queue_length={self.queue_length}, updates={self._updates})"
+        )

@@ -59,8 +59,13 @@ class ValueIteration:
         :func:`qorl.planning._common.initial_q`); never-tried pairs keep it.
     """
 
-    def __init__(self, model: TabularModel, gamma: float = 0.95, theta: float = 1e-4,
-                 q_init: float | npt.ArrayLike = 0.0) -> None:
+    def __init__(
+        self,
+        model: TabularModel,
+        gamma: float = 0.95,
+        theta: float = 1e-4,
+        q_init: float | npt.ArrayLike = 0.0,
+    ) -> None:
         if not isinstance(model, TabularModel):
             raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
         self.model = model
@@ -112,8 +117,16 @@ class ValueIteration:
             if stop_at is not None:
                 count = min(count, DEADLINE_CHUNK)
             change = k.value_iteration_chunk(
-                self._q, self._v, m.observed, self._pos, count,
-                m.edges, m.sa_count, m.sa_reward_sum, m.succ_head, self.gamma,
+                self._q,
+                self._v,
+                m.observed,
+                self._pos,
+                count,
+                m.edges,
+                m.sa_count,
+                m.sa_reward_sum,
+                m.succ_head,
+                self.gamma,
             )
             done += count
             self._pos += count
@@ -130,8 +143,10 @@ class ValueIteration:
         """Arrays that, with the model, let a planner continue exactly."""
         return {
             "q": self._q.copy(),
-            "counters": np.array([self._pos, self._sweep_version, self._converged_version, self._updates],
-                                 dtype=np.int64),
+            "counters": np.array(
+                [self._pos, self._sweep_version, self._converged_version, self._updates],
+                dtype=np.int64,
+            ),
             "sweep_max": np.array([self._sweep_max], dtype=np.float64),
         }
 
@@ -144,8 +159,15 @@ class ValueIteration:
             raise ValueError("planner state has the wrong shapes")
         if not np.isfinite(q).all() or not 0 <= counters[0] <= self.model.n_observed:
             raise ValueError("planner state is inconsistent with the model")
-        if counters[3] < 0 or min(counters[1], counters[2]) < -1 or not (sweep_max[0] >= 0.0 and np.isfinite(sweep_max[0])):
-            raise ValueError(f"planner state has invalid counters {counters.tolist()} or sweep_max {sweep_max[0]!r}")
+        if (
+            counters[3] < 0
+            or min(counters[1], counters[2]) < -1
+            or not (sweep_max[0] >= 0.0 and np.isfinite(sweep_max[0]))
+        ):
+            raise ValueError(
+                f"planner state has invalid counters {counters.tolist()} or sweep_max "
+                f"{sweep_max[0]!r}"
+            )
         self._q[:] = q
         self._v[:] = q.max(axis=1)
         self._pos = int(counters[0])

@@ -189,7 +189,9 @@ class ExperienceLog:
     def set_meta(self, values: Mapping[str, Any]) -> None:
         with self._transaction():
             for k, v in values.items():
-                self._db.execute("INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)", (k, json.dumps(v)))
+                self._db.execute(
+                    "INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)", (k, json.dumps(v))
+                )
 
     def run_id(self) -> str:
         """This run's id (random, created with the log): part of the robot's idempotency key."""
@@ -198,12 +200,15 @@ class ExperienceLog:
             value: str = json.loads(row[0])
             return value
         run = secrets.token_hex(8)
-        self._db.execute("INSERT OR IGNORE INTO meta(key, value) VALUES ('run', ?)", (json.dumps(run),))
+        self._db.execute(
+            "INSERT OR IGNORE INTO meta(key, value) VALUES ('run', ?)", (json.dumps(run),)
+        )
         return self.run_id()
 
     # ------------------------------------------------------------------ steps
-    def begin_step(self, step: int, episode: int, s: int, a: int, *, boot: str = "",
-                   robot_episode: int = 0) -> None:
+    def begin_step(
+        self, step: int, episode: int, s: int, a: int, *, boot: str = "", robot_episode: int = 0
+    ) -> None:
         """Commit the intent of interaction ``step``: action ``a`` in state ``s``.
 
         ``boot`` / ``robot_episode``: the robot process and episode that reported ``s``.
@@ -217,15 +222,26 @@ class ExperienceLog:
             "VALUES (?, ?, ?, ?, ?, ?, ?)",
             (int(step), int(episode), int(s), int(a), str(boot), int(robot_episode), time.time()),
         )
-        self._intent = Intent(int(step), int(episode), int(s), int(a), str(boot), int(robot_episode))
+        self._intent = Intent(
+            int(step), int(episode), int(s), int(a), str(boot), int(robot_episode)
+        )
         self._next = int(step) + 1
 
-    def complete_step(self, step: int, r: float, s2: int, terminated: bool, truncated: bool) -> None:
+    def complete_step(
+        self, step: int, r: float, s2: int, terminated: bool, truncated: bool
+    ) -> None:
         """Commit the outcome of interaction ``step`` (which must be the open intent)."""
         cur = self._db.execute(
             "UPDATE steps SET r = ?, s2 = ?, terminated = ?, truncated = ?, t_observed = ? "
             "WHERE step = ? AND r IS NULL",
-            (float(r), int(s2), int(bool(terminated)), int(bool(truncated)), time.time(), int(step)),
+            (
+                float(r),
+                int(s2),
+                int(bool(terminated)),
+                int(bool(truncated)),
+                time.time(),
+                int(step),
+            ),
         )
         if cur.rowcount != 1:
             raise ValueError(f"step {step} is not an open intent of the log")
@@ -273,15 +289,23 @@ class ExperienceLog:
         for step, episode, s, a, r, s2, term, trunc, boot, r_ep in cur:
             yield Experience(step, episode, s, a, float(r), s2, bool(term), bool(trunc), boot, r_ep)
 
-    def arrays(self, from_step: int = 0) -> tuple[IntArray, IntArray, FloatArray, IntArray, BoolArray]:
+    def arrays(
+        self, from_step: int = 0
+    ) -> tuple[IntArray, IntArray, FloatArray, IntArray, BoolArray]:
         """``(s, a, r, s2, terminated)`` arrays of completed interactions from ``from_step``."""
         rows = self._db.execute(
-            "SELECT s, a, r, s2, terminated FROM steps WHERE step >= ? AND r IS NOT NULL ORDER BY step",
+            "SELECT s, a, r, s2, terminated FROM steps WHERE step >= ? AND r IS NOT NULL "
+            "ORDER BY step",
             (int(from_step),),
         ).fetchall()
         arr = np.array(rows, dtype=np.float64).reshape(-1, 5)
-        return (arr[:, 0].astype(np.int64), arr[:, 1].astype(np.int64), arr[:, 2].copy(),
-                arr[:, 3].astype(np.int64), arr[:, 4].astype(bool))
+        return (
+            arr[:, 0].astype(np.int64),
+            arr[:, 1].astype(np.int64),
+            arr[:, 2].copy(),
+            arr[:, 3].astype(np.int64),
+            arr[:, 4].astype(bool),
+        )
 
     # ------------------------------------------------------------------ checkpoints
     def save_checkpoint(self, agent: Any, step: int, *, acted: bool) -> Checkpoint:
@@ -316,15 +340,20 @@ class ExperienceLog:
             finally:
                 os.close(fd)
         self._db.execute(
-            "INSERT OR REPLACE INTO checkpoints(step, path, updates, acted, created) VALUES (?, ?, ?, ?, ?)",
+            "INSERT OR REPLACE INTO checkpoints(step, path, updates, acted, created) "
+            "VALUES (?, ?, ?, ?, ?)",
             (int(step), final.name, int(agent.updates), int(bool(acted)), time.time()),
         )
         return Checkpoint(int(step), final / "agent.npz", int(agent.updates), bool(acted))
 
     def checkpoints(self) -> list[Checkpoint]:
-        rows = self._db.execute("SELECT step, path, updates, acted FROM checkpoints ORDER BY step").fetchall()
-        return [Checkpoint(int(s), self.checkpoint_dir / p / "agent.npz", int(u), bool(a))
-                for s, p, u, a in rows]
+        rows = self._db.execute(
+            "SELECT step, path, updates, acted FROM checkpoints ORDER BY step"
+        ).fetchall()
+        return [
+            Checkpoint(int(s), self.checkpoint_dir / p / "agent.npz", int(u), bool(a))
+            for s, p, u, a in rows
+        ]
 
     def latest_checkpoint(self) -> Checkpoint | None:
         """The newest checkpoint whose files exist (None if there is none)."""
@@ -358,8 +387,12 @@ class ExperienceLog:
         self._event(kind, step, detail)
 
     def events(self) -> list[tuple[int | None, str, str]]:
-        return [(s, k, d) for s, k, d in
-                self._db.execute("SELECT step, kind, detail FROM events ORDER BY id").fetchall()]
+        return [
+            (s, k, d)
+            for s, k, d in self._db.execute(
+                "SELECT step, kind, detail FROM events ORDER BY id"
+            ).fetchall()
+        ]
 
     # ------------------------------------------------------------------ plumbing
     class _Tx:

@@ -77,18 +77,29 @@ class RealTimeConfig:
     gc_every: int = 100
 
     def __post_init__(self) -> None:
-        if isinstance(self.interactions, bool) or not isinstance(self.interactions, int) or self.interactions < 0:
+        if (
+            isinstance(self.interactions, bool)
+            or not isinstance(self.interactions, int)
+            or self.interactions < 0
+        ):
             raise ValueError(f"interactions must be an int >= 0, got {self.interactions!r}")
         if not (isinstance(self.plan_slice, (int, float)) and 0 < self.plan_slice <= 1):
             raise ValueError(f"plan_slice must be in (0, 1] seconds, got {self.plan_slice!r}")
-        if isinstance(self.checkpoint_every, bool) or not isinstance(self.checkpoint_every, int) or self.checkpoint_every < 1:
+        if (
+            isinstance(self.checkpoint_every, bool)
+            or not isinstance(self.checkpoint_every, int)
+            or self.checkpoint_every < 1
+        ):
             raise ValueError(f"checkpoint_every must be an int >= 1, got {self.checkpoint_every!r}")
         if not isinstance(self.keep_checkpoints, int) or self.keep_checkpoints < 1:
             raise ValueError(f"keep_checkpoints must be an int >= 1, got {self.keep_checkpoints!r}")
         if self.max_backups_per_action is not None and (
             not isinstance(self.max_backups_per_action, int) or self.max_backups_per_action < 0
         ):
-            raise ValueError(f"max_backups_per_action must be None or an int >= 0, got {self.max_backups_per_action!r}")
+            raise ValueError(
+                "max_backups_per_action must be None or an int >= 0, got "
+                f"{self.max_backups_per_action!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -142,15 +153,21 @@ class RunSummary:
 
     def describe(self) -> str:
         p50, p99 = self.percentile_latency(50), self.percentile_latency(99)
-        lat = "n/a" if p50 is None or p99 is None else f"p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms"
+        lat = (
+            "n/a"
+            if p50 is None or p99 is None
+            else f"p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms"
+        )
         bpa = float(np.mean(self.backups_per_action)) if self.backups_per_action else 0.0
         util = float(np.mean(self.utilisation)) if self.utilisation else 0.0
-        return (f"{self.interactions} interactions this run ({self.total_interactions} in the log), "
-                f"{self.episodes} episodes ended, {self.targets} reached the target; "
-                f"decision latency {lat}; {bpa:.0f} backups/action, idle-time utilisation {util:.0%}; "
-                f"{self.updates} value updates in total; {self.voided} voided intents; "
-                f"{self.resent} requests re-sent, {self.ignored} late or duplicate replies ignored, "
-                f"{self.robot_restarts} robot restarts")
+        return (
+            f"{self.interactions} interactions this run ({self.total_interactions} in the log), "
+            f"{self.episodes} episodes ended, {self.targets} reached the target; "
+            f"decision latency {lat}; {bpa:.0f} backups/action, idle-time utilisation {util:.0%}; "
+            f"{self.updates} value updates in total; {self.voided} voided intents; "
+            f"{self.resent} requests re-sent, {self.ignored} late or duplicate replies ignored, "
+            f"{self.robot_restarts} robot restarts"
+        )
 
 
 class RealTimeLearner:
@@ -167,10 +184,17 @@ class RealTimeLearner:
         say: receives one-line notices (resend, voided step, new episode).
     """
 
-    def __init__(self, robot: Robot, agent: Any, log: ExperienceLog, config: RealTimeConfig,
-                 *, on_step: Callable[[StepMetrics], None] | None = None,
-                 metrics_file: TextIO | None = None,
-                 say: Callable[[str], None] | None = None) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        agent: Any,
+        log: ExperienceLog,
+        config: RealTimeConfig,
+        *,
+        on_step: Callable[[StepMetrics], None] | None = None,
+        metrics_file: TextIO | None = None,
+        say: Callable[[str], None] | None = None,
+    ) -> None:
         if robot.n_observations != agent.n_states or robot.n_actions != agent.n_actions:
             raise ValueError(
                 f"robot has {robot.n_observations} observations and {robot.n_actions} actions, "
@@ -252,7 +276,9 @@ class RealTimeLearner:
         last_ckpt = max([c.step for c in log.checkpoints()], default=0)
         completed = log.count()
         prev_received: float | None = None
-        prev: tuple[Any, ...] | None = None  # the last interaction, turned into metrics in idle time
+        prev: tuple[Any, ...] | None = (
+            None  # the last interaction, turned into metrics in idle time
+        )
         t_logged = t_observed = 0.0
         clock = time.perf_counter
         while completed < cfg.interactions:
@@ -267,8 +293,14 @@ class RealTimeLearner:
                     prev_received = None
                 action = agent.act(state)
                 t_acted = clock()
-                log.begin_step(step, self._episode, state, action, boot=self._robot_ctx[0],
-                               robot_episode=self._robot_ctx[1])
+                log.begin_step(
+                    step,
+                    self._episode,
+                    state,
+                    action,
+                    boot=self._robot_ctx[0],
+                    robot_episode=self._robot_ctx[1],
+                )
                 t_intent = clock()
             robot.send_action(step, action)
             sent = clock()
@@ -277,9 +309,12 @@ class RealTimeLearner:
                 if prev_received is None:
                     timing: tuple[float | None, ...] = (None, None, None, None)
                 else:
-                    timing = (sent - prev_received,
-                              (t_logged - prev_received) + (t_intent - t_acted),
-                              (t_observed - t_logged) + (t_acted - t_observed), sent - t_intent)
+                    timing = (
+                        sent - prev_received,
+                        (t_logged - prev_received) + (t_intent - t_acted),
+                        (t_observed - t_logged) + (t_acted - t_observed),
+                        sent - t_intent,
+                    )
                 self._emit(self._metrics(prev, timing))
                 prev = None
             if step % 500 == 0:
@@ -330,11 +365,19 @@ class RealTimeLearner:
         step, episode, backups, planning, action_s, result = prev
         latency, log_s, agent_s, send_s = timing
         m = StepMetrics(
-            step=step, episode=episode, latency=latency, backups=backups, planning=planning,
-            action=action_s, utilisation=planning / action_s if action_s > 0 else 0.0,
+            step=step,
+            episode=episode,
+            latency=latency,
+            backups=backups,
+            planning=planning,
+            action=action_s,
+            utilisation=planning / action_s if action_s > 0 else 0.0,
             delivery=None if result.robot_sent is None else result.received - result.robot_sent,
-            updates=int(self.agent.updates), reward=result.reward,
-            log_time=log_s, agent_time=agent_s, send_time=send_s,
+            updates=int(self.agent.updates),
+            reward=result.reward,
+            log_time=log_s,
+            agent_time=agent_s,
+            send_time=send_s,
         )
         summary = self.summary
         summary.interactions += 1
@@ -365,18 +408,29 @@ class RealTimeLearner:
         if intent is not None:
             same = status.boot == intent.boot and status.last_run in (None, log.run_id())
             cached = same and status.last_run == log.run_id() and status.last_step == intent.step
-            runnable = (same and status.episode_active and status.episode == intent.robot_episode
-                        and status.obs == intent.s
-                        and (status.last_run != log.run_id() or status.last_step is None
-                             or status.last_step < intent.step))
+            runnable = (
+                same
+                and status.episode_active
+                and status.episode == intent.robot_episode
+                and status.obs == intent.s
+                and (
+                    status.last_run != log.run_id()
+                    or status.last_step is None
+                    or status.last_step < intent.step
+                )
+            )
             if cached or runnable:
                 self._say(f"re-sending the pending action of step {intent.step}")
-                log.event("resend", intent.step, f"robot boot {status.boot}, last step {status.last_step}")
+                log.event(
+                    "resend", intent.step, f"robot boot {status.boot}, last step {status.last_step}"
+                )
                 self._robot_ctx = (intent.boot, intent.robot_episode)
                 return intent.s, intent, episode
-            reason = (f"robot (boot {status.boot}, episode {status.episode}, last step "
-                      f"{status.last_step}) cannot be executing step {intent.step} "
-                      f"(chosen with robot boot {intent.boot}, episode {intent.robot_episode})")
+            reason = (
+                f"robot (boot {status.boot}, episode {status.episode}, last step "
+                f"{status.last_step}) cannot be executing step {intent.step} "
+                f"(chosen with robot boot {intent.boot}, episode {intent.robot_episode})"
+            )
             log.void_step(intent.step, reason)
             self.summary.voided += 1
             self._say(f"voided pending step {intent.step}: {reason}")
@@ -384,15 +438,23 @@ class RealTimeLearner:
         assert last is not None
         if last.terminated or last.truncated:
             return None, None, episode
-        if (status.boot == last.boot and status.episode_active and status.episode == last.robot_episode
-                and status.last_run == log.run_id() and status.last_step == last.step
-                and status.obs == last.s2):
+        if (
+            status.boot == last.boot
+            and status.episode_active
+            and status.episode == last.robot_episode
+            and status.last_run == log.run_id()
+            and status.last_step == last.step
+            and status.obs == last.s2
+        ):
             self._say(f"continuing episode {episode} from observation {last.s2}")
             self._robot_ctx = (last.boot, last.robot_episode)
             return last.s2, None, episode
-        log.event("new-episode", last.step + 1,
-                  f"robot (boot {status.boot}, episode {status.episode}, last step {status.last_step}) "
-                  f"does not continue step {last.step}")
+        log.event(
+            "new-episode",
+            last.step + 1,
+            f"robot (boot {status.boot}, episode {status.episode}, last step {status.last_step}) "
+            f"does not continue step {last.step}",
+        )
         self._say("the robot does not continue the logged episode; starting a new one")
         return None, None, episode
 
@@ -402,9 +464,10 @@ def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -
 
     The checkpointed agent has observed every interaction before ``checkpoint.step``
     (and, if ``checkpoint.acted``, chosen that step's action); None means a fresh
-    agent. Each later row is first recorded as a taken action (:meth:`qorl.agents.base.Agent.record_action`),
-    then observed, so visit counts, recency, the model and the priority queue are
-    rebuilt. A pending intent is recorded as taken too: it will be re-sent.
+    agent. Each later row is first recorded as a taken action
+    (:meth:`qorl.agents.base.Agent.record_action`), then observed, so visit counts,
+    recency, the model and the priority queue are rebuilt. A pending intent is
+    recorded as taken too: it will be re-sent.
     """
     start = 0 if checkpoint is None else checkpoint.step
     acted_through = start if checkpoint is not None and checkpoint.acted else start - 1
@@ -420,8 +483,9 @@ def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -
     return n
 
 
-def resume_agent(log: ExperienceLog, make: Callable[[], Any],
-                 load: Callable[[Path], Any]) -> tuple[Any, int, Checkpoint | None]:
+def resume_agent(
+    log: ExperienceLog, make: Callable[[], Any], load: Callable[[Path], Any]
+) -> tuple[Any, int, Checkpoint | None]:
     """Rebuild the agent of a run from its log: ``(agent, replayed, checkpoint)``.
 
     Loads the newest complete checkpoint with ``load`` (or builds a fresh agent with

@@ -178,7 +178,9 @@ def _parse(frame: bytes) -> dict[str, Any]:
         preview = raw[:60].decode("utf-8", errors="replace")
         raise ProtocolError("malformed", f"not a JSON message ({exc}): {preview!r}") from None
     if not isinstance(body, dict):
-        raise ProtocolError("malformed", f"message must be a JSON object, got {type(body).__name__}")
+        raise ProtocolError(
+            "malformed", f"message must be a JSON object, got {type(body).__name__}"
+        )
     if "v" not in body:
         raise ProtocolError("malformed", "message has no protocol version field 'v'")
     version = body["v"]
@@ -190,7 +192,9 @@ def _parse(frame: bytes) -> dict[str, Any]:
     return body
 
 
-def _int(body: dict[str, Any], key: str, kind: str, *, optional: bool = False, minimum: int = 0) -> Any:
+def _int(
+    body: dict[str, Any], key: str, kind: str, *, optional: bool = False, minimum: int = 0
+) -> Any:
     if key not in body:
         if optional:
             return None

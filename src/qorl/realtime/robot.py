@@ -158,8 +158,14 @@ class EnvRobot:
         action_time: nominal wall time of one action, reported in ``welcome``.
     """
 
-    def __init__(self, env: Any, *, seed: int | None = None, name: str = "cupfinder-sim",
-                 action_time: float = 0.4) -> None:
+    def __init__(
+        self,
+        env: Any,
+        *,
+        seed: int | None = None,
+        name: str = "cupfinder-sim",
+        action_time: float = 0.4,
+    ) -> None:
         n_obs = getattr(env.observation_space, "n", None)
         n_act = getattr(env.action_space, "n", None)
         if n_obs is None or n_act is None:
@@ -187,9 +193,17 @@ class EnvRobot:
 
     def welcome(self, seq: int) -> Welcome:
         return Welcome(
-            seq=seq, robot=self.name, boot=self.boot, n_observations=self.n_observations,
-            n_actions=self.n_actions, action_time=self.action_time, last_run=self.last_run, last_step=self.last_step,
-            episode=None if self.episode < 0 else self.episode, episode_active=self.episode_active, obs=self.obs,
+            seq=seq,
+            robot=self.name,
+            boot=self.boot,
+            n_observations=self.n_observations,
+            n_actions=self.n_actions,
+            action_time=self.action_time,
+            last_run=self.last_run,
+            last_step=self.last_step,
+            episode=None if self.episode < 0 else self.episode,
+            episode_active=self.episode_active,
+            obs=self.obs,
         )
 
     def reset(self, seq: int, seed: int | None = None) -> Observation:
@@ -200,8 +214,16 @@ class EnvRobot:
         self.episode += 1
         self.episode_active = True
         self.obs = int(obs)
-        return Observation(seq=seq, boot=self.boot, step=None, obs=self.obs, reward=0.0,
-                           terminated=False, truncated=False, episode=self.episode)
+        return Observation(
+            seq=seq,
+            boot=self.boot,
+            step=None,
+            obs=self.obs,
+            reward=0.0,
+            terminated=False,
+            truncated=False,
+            episode=self.episode,
+        )
 
     def check_act(self, step: int, action: int, run: str = "") -> Observation | None:
         """Return the cached result if ``(run, step)`` was already executed, None if it may run.
@@ -220,11 +242,14 @@ class EnvRobot:
                 )
             return self._last_result
         if same_run and self.last_step is not None and step < self.last_step:
-            raise ProtocolError("stale_step", f"step {step} is older than the last executed step {self.last_step}")
+            raise ProtocolError(
+                "stale_step", f"step {step} is older than the last executed step {self.last_step}"
+            )
         if not self.episode_active:
             raise ProtocolError(
                 "needs_reset",
-                f"no episode in progress (robot boot {self.boot}, last step {self.last_step}); send reset",
+                f"no episode in progress (robot boot {self.boot}, last step "
+                f"{self.last_step}); send reset",
             )
         return None
 
@@ -241,8 +266,14 @@ class EnvRobot:
         if terminated or truncated:
             self.episode_active = False
         self._last_result = Observation(
-            seq=seq, boot=self.boot, step=step, obs=self.obs, reward=float(reward),
-            terminated=bool(terminated), truncated=bool(truncated), episode=self.episode,
+            seq=seq,
+            boot=self.boot,
+            step=step,
+            obs=self.obs,
+            reward=float(reward),
+            terminated=bool(terminated),
+            truncated=bool(truncated),
+            episode=self.episode,
         )
         return self._last_result
 
@@ -270,8 +301,14 @@ class SimulatedRobot(Robot):
         seed: seed of the first reset.
     """
 
-    def __init__(self, env: Any = "qorl/CupFinder-v0", *, action_time: float = 0.4,
-                 time_scale: float = 1.0, seed: int | None = None) -> None:
+    def __init__(
+        self,
+        env: Any = "qorl/CupFinder-v0",
+        *,
+        action_time: float = 0.4,
+        time_scale: float = 1.0,
+        seed: int | None = None,
+    ) -> None:
         if not (isinstance(action_time, (int, float)) and action_time >= 0):
             raise ValueError(f"action_time must be a number >= 0, got {action_time!r}")
         if not (isinstance(time_scale, (int, float)) and time_scale > 0):
@@ -339,9 +376,16 @@ class SimulatedRobot(Robot):
             raise RobotRefused(err.code, str(err))
         assert self._result is not None
         r = self._result
-        return StepResult(obs=r.obs, reward=r.reward, terminated=r.terminated, truncated=r.truncated,
-                          step=r.step, episode=r.episode, received=time.perf_counter(),
-                          boot=r.boot)
+        return StepResult(
+            obs=r.obs,
+            reward=r.reward,
+            terminated=r.terminated,
+            truncated=r.truncated,
+            step=r.step,
+            episode=r.episode,
+            received=time.perf_counter(),
+            boot=r.boot,
+        )
 
     def close(self) -> None:
         self._core.env.close()

@@ -76,10 +76,20 @@ class SimServer:
         name: the robot's name in ``welcome``.
     """
 
-    def __init__(self, bind: str, *, env: Any = "qorl/CupFinder-v0", action_time: float = 0.4,
-                 time_scale: float = 1.0, seed: int | None = None,
-                 log: Callable[[str], None] | None = None, trace: TextIO | None = None,
-                 simulate_delay: bool = True, name: str = "cupfinder-sim", context: zmq.Context[Any] | None = None) -> None:
+    def __init__(
+        self,
+        bind: str,
+        *,
+        env: Any = "qorl/CupFinder-v0",
+        action_time: float = 0.4,
+        time_scale: float = 1.0,
+        seed: int | None = None,
+        log: Callable[[str], None] | None = None,
+        trace: TextIO | None = None,
+        simulate_delay: bool = True,
+        name: str = "cupfinder-sim",
+        context: zmq.Context[Any] | None = None,
+    ) -> None:
         if not isinstance(bind, str) or "://" not in bind:
             raise ValueError(f"bind address must look like tcp://HOST:PORT, got {bind!r}")
         if not (isinstance(action_time, (int, float)) and action_time >= 0):
@@ -146,7 +156,9 @@ class SimServer:
         pending = self._pending
         if isinstance(request, Reset):
             if pending is not None:
-                self._error(identity, request.seq, "busy", f"step {pending.step} is still executing")
+                self._error(
+                    identity, request.seq, "busy", f"step {pending.step} is still executing"
+                )
                 return
             obs = self.robot.reset(request.seq, request.seed)
             self._say(f"reset: episode {obs.episode}, obs {obs.obs}")
@@ -154,7 +166,11 @@ class SimServer:
             return
         assert isinstance(request, Act)
         if pending is not None:
-            if (request.run, request.step, request.action) == (pending.run, pending.step, pending.action):
+            if (request.run, request.step, request.action) == (
+                pending.run,
+                pending.step,
+                pending.action,
+            ):
                 if (identity, request.seq) not in pending.recipients:
                     pending.recipients.append((identity, request.seq))
                 return
@@ -174,8 +190,12 @@ class SimServer:
             return
         self.executed += 1
         self._pending = _PendingAct(
-            run=request.run, step=request.step, action=request.action, due=time.perf_counter() + self.delay,
-            result=result, recipients=[(identity, request.seq)],
+            run=request.run,
+            step=request.step,
+            action=request.action,
+            due=time.perf_counter() + self.delay,
+            result=result,
+            recipients=[(identity, request.seq)],
         )
 
     def _flush_due(self) -> None:
@@ -187,20 +207,36 @@ class SimServer:
             self._reply_observation(identity, seq, pending.result)
         if self._trace is not None:
             r = pending.result
-            self._trace.write(json.dumps({
-                "run": pending.run, "step": pending.step, "action": pending.action, "obs": r.obs, "reward": r.reward,
-                "terminated": r.terminated, "truncated": r.truncated, "episode": r.episode,
-                "boot": r.boot}) + "\n")
+            self._trace.write(
+                json.dumps(
+                    {
+                        "run": pending.run,
+                        "step": pending.step,
+                        "action": pending.action,
+                        "obs": r.obs,
+                        "reward": r.reward,
+                        "terminated": r.terminated,
+                        "truncated": r.truncated,
+                        "episode": r.episode,
+                        "boot": r.boot,
+                    }
+                )
+                + "\n"
+            )
             self._trace.flush()
 
     # ------------------------------------------------------------------ loop
-    def serve(self, *, should_stop: Callable[[], bool] | None = None,
-              max_seconds: float | None = None) -> None:
+    def serve(
+        self, *, should_stop: Callable[[], bool] | None = None, max_seconds: float | None = None
+    ) -> None:
         """Answer requests until ``should_stop()`` is true or ``max_seconds`` have passed."""
         end = None if max_seconds is None else time.perf_counter() + max_seconds
-        self._say(f"serving {self.robot.name} on {self.bind} (boot {self.robot.boot}, "
-                  f"{self.robot.action_time:.4f} s per action"
-                  f"{'' if self.delay > 0 or self.robot.action_time == 0 else ', timed by the env itself'})")
+        timed_by_env = self.delay <= 0 and self.robot.action_time != 0
+        self._say(
+            f"serving {self.robot.name} on {self.bind} (boot {self.robot.boot}, "
+            f"{self.robot.action_time:.4f} s per action"
+            f"{', timed by the env itself' if timed_by_env else ''})"
+        )
         while True:
             if should_stop is not None and should_stop():
                 return
@@ -218,8 +254,12 @@ class SimServer:
                         break
                     if len(parts) != 2:
                         if parts:
-                            self._error(parts[0], None, "malformed",
-                                        f"expected one frame per message, got {len(parts) - 1}")
+                            self._error(
+                                parts[0],
+                                None,
+                                "malformed",
+                                f"expected one frame per message, got {len(parts) - 1}",
+                            )
                         continue
                     self._handle(parts[0], parts[1])
             elif self._pending is not None:

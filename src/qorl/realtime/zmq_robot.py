@@ -72,7 +72,7 @@ def validate_address(address: str) -> str:
     if not isinstance(address, str) or not address.startswith(_SCHEMES):
         raise ValueError(f"robot address must look like tcp://HOST:PORT, got {address!r}")
     if address.startswith("tcp://"):
-        host, _, port = address[len("tcp://"):].rpartition(":")
+        host, _, port = address[len("tcp://") :].rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
             raise ValueError(f"robot address must look like tcp://HOST:PORT, got {address!r}")
     return address
@@ -95,16 +95,24 @@ class RemoteRobot(Robot):
             placed it (``examples/robot_template.py``), which can take minutes.
     """
 
-    def __init__(self, address: str, *, timeout: float = 2.0, retries: int = 5,
-                 context: zmq.Context[Any] | None = None,
-                 notify: Callable[[str], None] | None = None,
-                 reset_timeout: float | None = None) -> None:
+    def __init__(
+        self,
+        address: str,
+        *,
+        timeout: float = 2.0,
+        retries: int = 5,
+        context: zmq.Context[Any] | None = None,
+        notify: Callable[[str], None] | None = None,
+        reset_timeout: float | None = None,
+    ) -> None:
         self.address = validate_address(address)
         if not (isinstance(timeout, (int, float)) and timeout > 0):
             raise ValueError(f"timeout must be a number > 0, got {timeout!r}")
         if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
             raise ValueError(f"retries must be an int >= 0, got {retries!r}")
-        if reset_timeout is not None and not (isinstance(reset_timeout, (int, float)) and reset_timeout > 0):
+        if reset_timeout is not None and not (
+            isinstance(reset_timeout, (int, float)) and reset_timeout > 0
+        ):
             raise ValueError(f"reset_timeout must be None or a number > 0, got {reset_timeout!r}")
         self.timeout = float(timeout)
         self.reset_timeout = self.timeout if reset_timeout is None else float(reset_timeout)
@@ -144,8 +152,10 @@ class RemoteRobot(Robot):
 
     def _start(self, request: Request, patience: float) -> None:
         if self._out is not None:
-            raise RobotError(f"robot {self.address}: a request is still outstanding "
-                             f"({self._out.request.type} seq {self._out.request.seq})")
+            raise RobotError(
+                f"robot {self.address}: a request is still outstanding "
+                f"({self._out.request.type} seq {self._out.request.seq})"
+            )
         frame = encode(request)
         self._sock.send(frame)
         now = time.perf_counter()
@@ -167,8 +177,10 @@ class RemoteRobot(Robot):
     def send_action(self, step: int, action: int) -> None:
         if not 0 <= action < self.n_actions:
             raise ValueError(f"action {action} is outside 0..{self.n_actions - 1}")
-        self._start(Act(seq=self._next_seq(), step=step, action=action, run=self.run_id),
-                    self.action_time + self.timeout)
+        self._start(
+            Act(seq=self._next_seq(), step=step, action=action, run=self.run_id),
+            self.action_time + self.timeout,
+        )
 
     # ----------------------------------------------------------------- replies
     def _describe(self, out: _Outstanding) -> str:
@@ -191,8 +203,12 @@ class RemoteRobot(Robot):
                 reply = decode_reply(frame, n_observations=self.n_observations or None)
             except ProtocolError as exc:
                 self._out = None
-                raise RobotProtocolError(exc.code, f"robot {self.address} sent a bad message: {exc}") from None
-            if reply.seq != out.request.seq and not (isinstance(reply, Error) and reply.seq is None):
+                raise RobotProtocolError(
+                    exc.code, f"robot {self.address} sent a bad message: {exc}"
+                ) from None
+            if reply.seq != out.request.seq and not (
+                isinstance(reply, Error) and reply.seq is None
+            ):
                 self.ignored += 1
                 continue
             # an error with seq null answers a request the robot could not read: with at
@@ -221,8 +237,10 @@ class RemoteRobot(Robot):
                 out.attempts += 1
                 self.resent += 1
                 if self._notify is not None:
-                    self._notify(f"{self._describe(out)} within {out.patience:.1f} s; re-sending "
-                                 f"(attempt {out.attempts} of {self.retries + 1})")
+                    self._notify(
+                        f"{self._describe(out)} within {out.patience:.1f} s; re-sending "
+                        f"(attempt {out.attempts} of {self.retries + 1})"
+                    )
                 out.next_retry = now + out.patience
             if end is not None and now >= end:
                 return None
@@ -232,7 +250,10 @@ class RemoteRobot(Robot):
         assert out is not None
         self._out = None
         if isinstance(reply, Error):
-            message = f"robot {self.address} refused {out.request.type} seq {out.request.seq}: [{reply.code}] {reply.message}"
+            message = (
+                f"robot {self.address} refused {out.request.type} seq {out.request.seq}: "
+                f"[{reply.code}] {reply.message}"
+            )
             if reply.code == "needs_reset":
                 raise RobotNeedsReset(message)
             if reply.code in ("malformed", "bad_version", "bad_type"):
@@ -244,10 +265,14 @@ class RemoteRobot(Robot):
         self.boot = boot
         if isinstance(out.request, Hello):
             if not isinstance(reply, Welcome):
-                raise RobotProtocolError("bad_type", f"robot {self.address} answered hello with {reply.type!r}")
+                raise RobotProtocolError(
+                    "bad_type", f"robot {self.address} answered hello with {reply.type!r}"
+                )
             return reply
         if not isinstance(reply, Observation):
-            raise RobotProtocolError("bad_type", f"robot {self.address} answered {out.request.type} with {reply.type!r}")
+            raise RobotProtocolError(
+                "bad_type", f"robot {self.address} answered {out.request.type} with {reply.type!r}"
+            )
         expected = out.request.step if isinstance(out.request, Act) else None
         if reply.step != expected:
             raise RobotProtocolError(
@@ -261,9 +286,17 @@ class RemoteRobot(Robot):
         reply = self._wait_reply(max(0.0, timeout))
         if reply is None:
             return None
-        return StepResult(obs=reply.obs, reward=reply.reward, terminated=reply.terminated,
-                          truncated=reply.truncated, step=reply.step, episode=reply.episode,
-                          received=time.perf_counter(), robot_sent=reply.t_robot, boot=reply.boot)
+        return StepResult(
+            obs=reply.obs,
+            reward=reply.reward,
+            terminated=reply.terminated,
+            truncated=reply.truncated,
+            step=reply.step,
+            episode=reply.episode,
+            received=time.perf_counter(),
+            robot_sent=reply.t_robot,
+            boot=reply.boot,
+        )
 
     def close(self) -> None:
         self._sock.close()

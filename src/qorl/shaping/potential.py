@@ -66,12 +66,16 @@ class PotentialShaping:
         else:
             table = np.asarray(potential, dtype=np.float64)
             if table.ndim != 1 or table.size == 0:
-                raise ValueError(f"potential must be a 1-D array (one value per state) or a callable, "
-                                 f"got shape {table.shape}")
+                raise ValueError(
+                    f"potential must be a 1-D array (one value per state) or a callable, "
+                    f"got shape {table.shape}"
+                )
             bad = np.flatnonzero(~np.isfinite(table))
             if bad.size:
                 i = int(bad[0])
-                raise ValueError(f"potential must be finite everywhere, got potential[{i}] = {table[i].item()!r}")
+                raise ValueError(
+                    f"potential must be finite everywhere, got potential[{i}] = {table[i].item()!r}"
+                )
             self._fn = None
             self._table = table.copy()
 
@@ -84,7 +88,9 @@ class PotentialShaping:
         """Phi(s) for s = 0 .. n_states-1 (evaluates a callable once per state)."""
         if self._table is not None:
             if self._table.shape[0] != n_states:
-                raise ValueError(f"potential has {self._table.shape[0]} values, expected n_states = {n_states}")
+                raise ValueError(
+                    f"potential has {self._table.shape[0]} values, expected n_states = {n_states}"
+                )
             return self._table.copy()
         return np.array([self.phi(s) for s in range(n_states)], dtype=np.float64)
 

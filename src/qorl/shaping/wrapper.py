@@ -38,14 +38,20 @@ class PotentialShapingWrapper(gym.Wrapper[Any, Any, Any, Any]):
             space = env.observation_space
             n = getattr(space, "n", None)
             if not isinstance(space, gym.spaces.Discrete) or int(space.start) != 0:
-                raise ValueError(f"an array potential needs observation_space Discrete(n) starting at 0, "
-                                 f"got {space!r}")
+                raise ValueError(
+                    f"an array potential needs observation_space Discrete(n) starting at 0, "
+                    f"got {space!r}"
+                )
             if n != self.shaping.table.shape[0]:
-                raise ValueError(f"potential has {self.shaping.table.shape[0]} values, "
-                                 f"expected {n} (observation_space.n)")
+                raise ValueError(
+                    f"potential has {self.shaping.table.shape[0]} values, "
+                    f"expected {n} (observation_space.n)"
+                )
         self._last_obs: Any = None
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         self._last_obs = obs
         return obs, info

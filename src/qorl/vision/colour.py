@@ -31,10 +31,13 @@ class ColourRange:
     """Lowest value (brightness): keeps a dimly lit cup, drops near-black noise."""
 
     def __post_init__(self) -> None:
-        for name, upper in (("hue_min", 179), ("hue_max", 179), ("sat_min", 255),
-                            ("val_min", 255)):
+        for name, upper in (("hue_min", 179), ("hue_max", 179), ("sat_min", 255), ("val_min", 255)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value <= upper:
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, np.integer))
+                or not 0 <= value <= upper
+            ):
                 raise ValueError(f"{name} must be an int in [0, {upper}], got {value!r}")
 
 
@@ -63,8 +66,14 @@ def colour_mask(frame: UInt8Array, colour: ColourRange = YELLOW) -> UInt8Array:
         lower = np.array([colour.hue_min, colour.sat_min, colour.val_min], dtype=np.uint8)
         upper = np.array([colour.hue_max, 255, 255], dtype=np.uint8)
         return np.asarray(cv2.inRange(hsv, lower, upper), dtype=np.uint8)
-    low = cv2.inRange(hsv, np.array([colour.hue_min, colour.sat_min, colour.val_min], np.uint8),
-                      np.array([179, 255, 255], np.uint8))
-    high = cv2.inRange(hsv, np.array([0, colour.sat_min, colour.val_min], np.uint8),
-                       np.array([colour.hue_max, 255, 255], np.uint8))
+    low = cv2.inRange(
+        hsv,
+        np.array([colour.hue_min, colour.sat_min, colour.val_min], np.uint8),
+        np.array([179, 255, 255], np.uint8),
+    )
+    high = cv2.inRange(
+        hsv,
+        np.array([0, colour.sat_min, colour.val_min], np.uint8),
+        np.array([colour.hue_max, 255, 255], np.uint8),
+    )
     return np.asarray(cv2.bitwise_or(low, high), dtype=np.uint8)

@@ -98,8 +98,10 @@ def detect_target(
             best, best_area = k, area
     if best < 0:
         return None
-    left, top, w, h = (int(stats[best, i]) for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
-                                                      cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+    left, top, w, h = (
+        int(stats[best, i])
+        for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT)
+    )
     return TargetDetection(
         u=float(centroids[best, 0]) + 0.5,
         v=float(centroids[best, 1]) + 0.5,

@@ -86,8 +86,9 @@ def render_frame(
                 x_face = False
         is_obstacle = False
         for k in range(obstacles.shape[0]):
-            t0, t1 = ray_box_interval(x, y, dx, dy, obstacles[k, 0], obstacles[k, 1],
-                                      obstacles[k, 2], obstacles[k, 3])
+            t0, t1 = ray_box_interval(
+                x, y, dx, dy, obstacles[k, 0], obstacles[k, 1], obstacles[k, 2], obstacles[k, 3]
+            )
             if t0 < t1 and t0 > 0.0 and t0 < t_solid:
                 t_solid = t0
                 is_obstacle = True
@@ -147,7 +148,10 @@ def render_frame(
 
 
 def camera_frame(
-    pose: np.ndarray, obstacles: np.ndarray, target: np.ndarray, p: np.ndarray,
+    pose: np.ndarray,
+    obstacles: np.ndarray,
+    target: np.ndarray,
+    p: np.ndarray,
     out: UInt8Array | None = None,
 ) -> UInt8Array:
     """The camera frame at ``pose`` (allocated unless ``out`` is given)."""

@@ -117,5 +117,3 @@ class RandomController:
 
     def __call__(self, obs: int) -> int:
         return self.act(obs)
-
-

@@ -47,9 +47,30 @@ MOVE_SIGN = np.array([1.0, -1.0, 0.0, 0.0, 1.0, 1.0])
 NOISE_PER_STEP = 6
 
 # indices into the parameter vector handed to the kernels
-(P_ARENA, P_ROBOT_R, P_TARGET_R, P_TARGET_H, P_STEP, P_TURN, P_DIST_NOISE, P_HEAD_NOISE,
- P_MARGIN, P_NEAR, P_BUMP, P_RANGE, P_CONE, P_SONAR_NOISE, P_SONAR_TARGET, P_FOCAL,
- P_HORIZON, P_CAM_H, P_CAM_NOISE, P_WIDTH, P_HEIGHT, P_OBST_H) = range(22)
+(
+    P_ARENA,
+    P_ROBOT_R,
+    P_TARGET_R,
+    P_TARGET_H,
+    P_STEP,
+    P_TURN,
+    P_DIST_NOISE,
+    P_HEAD_NOISE,
+    P_MARGIN,
+    P_NEAR,
+    P_BUMP,
+    P_RANGE,
+    P_CONE,
+    P_SONAR_NOISE,
+    P_SONAR_TARGET,
+    P_FOCAL,
+    P_HORIZON,
+    P_CAM_H,
+    P_CAM_NOISE,
+    P_WIDTH,
+    P_HEIGHT,
+    P_OBST_H,
+) = range(22)
 N_PARAMS = 22
 
 
@@ -89,8 +110,14 @@ def wrap_angle(a: float) -> float:
 
 @numba.njit(cache=True)
 def sense(
-    pose: np.ndarray, obstacles: np.ndarray, target: np.ndarray, p: np.ndarray,
-    noise: np.ndarray, row: int, with_camera: bool, out: np.ndarray,
+    pose: np.ndarray,
+    obstacles: np.ndarray,
+    target: np.ndarray,
+    p: np.ndarray,
+    noise: np.ndarray,
+    row: int,
+    with_camera: bool,
+    out: np.ndarray,
 ) -> None:
     """Read both sonars (and, if ``with_camera``, the geometric camera) into ``out[0:3]``.
 
@@ -101,26 +128,70 @@ def sense(
     y = pose[1]
     h = pose[2]
     include = p[P_SONAR_TARGET] > 0.5
-    front = sonar_reading(x, y, h, p[P_CONE], p[P_ROBOT_R], p[P_ARENA], obstacles,
-                          target[0], target[1], p[P_TARGET_R], include, p[P_SONAR_NOISE],
-                          noise[row, 2])
+    front = sonar_reading(
+        x,
+        y,
+        h,
+        p[P_CONE],
+        p[P_ROBOT_R],
+        p[P_ARENA],
+        obstacles,
+        target[0],
+        target[1],
+        p[P_TARGET_R],
+        include,
+        p[P_SONAR_NOISE],
+        noise[row, 2],
+    )
     # the back sonar always echoes off the cup: with no camera behind, the cup is just
     # an object there, and reversing into it is a bump that this reading must show
-    back = sonar_reading(x, y, h + math.pi, p[P_CONE], p[P_ROBOT_R], p[P_ARENA], obstacles,
-                         target[0], target[1], p[P_TARGET_R], True, p[P_SONAR_NOISE],
-                         noise[row, 3])
+    back = sonar_reading(
+        x,
+        y,
+        h + math.pi,
+        p[P_CONE],
+        p[P_ROBOT_R],
+        p[P_ARENA],
+        obstacles,
+        target[0],
+        target[1],
+        p[P_TARGET_R],
+        True,
+        p[P_SONAR_NOISE],
+        noise[row, 3],
+    )
     out[0] = quantize_sonar(front, p[P_BUMP], p[P_NEAR], p[P_RANGE])
     out[1] = quantize_sonar(back, p[P_BUMP], p[P_NEAR], p[P_RANGE])
     if with_camera:
-        out[2] = camera_cell(x, y, h, obstacles, target[0], target[1], p[P_TARGET_R],
-                             p[P_TARGET_H], p[P_CAM_H], p[P_FOCAL], p[P_HORIZON], p[P_WIDTH],
-                             p[P_HEIGHT], p[P_CAM_NOISE], noise[row, 4], noise[row, 5])
+        out[2] = camera_cell(
+            x,
+            y,
+            h,
+            obstacles,
+            target[0],
+            target[1],
+            p[P_TARGET_R],
+            p[P_TARGET_H],
+            p[P_CAM_H],
+            p[P_FOCAL],
+            p[P_HORIZON],
+            p[P_WIDTH],
+            p[P_HEIGHT],
+            p[P_CAM_NOISE],
+            noise[row, 4],
+            noise[row, 5],
+        )
 
 
 @numba.njit(cache=True)
 def move(
-    pose: np.ndarray, action: int, obstacles: np.ndarray, target: np.ndarray,
-    p: np.ndarray, noise: np.ndarray, row: int,
+    pose: np.ndarray,
+    action: int,
+    obstacles: np.ndarray,
+    target: np.ndarray,
+    p: np.ndarray,
+    noise: np.ndarray,
+    row: int,
 ) -> tuple[float, bool, bool]:
     """Apply ``action`` to ``pose`` in place; returns ``(reward, terminated, bumped)``."""
     heading = wrap_angle(pose[2] + TURN_SIGN[action] * p[P_TURN] + p[P_HEAD_NOISE] * noise[row, 0])
@@ -134,17 +205,54 @@ def move(
     dx = sign * math.cos(heading)
     dy = sign * math.sin(heading)
     # 1. the body must not touch anything (side contacts, e.g. grazing a corner)
-    t, hit = sweep(pose[0], pose[1], dx, dy, length, p[P_ARENA], obstacles,
-                   target[0], target[1], p[P_TARGET_R], p[P_ROBOT_R])
+    t, hit = sweep(
+        pose[0],
+        pose[1],
+        dx,
+        dy,
+        length,
+        p[P_ARENA],
+        obstacles,
+        target[0],
+        target[1],
+        p[P_TARGET_R],
+        p[P_ROBOT_R],
+    )
     # 2. the sonar facing the motion stops it at the safety margin
     stop = p[P_ROBOT_R] + p[P_MARGIN]
-    t_scene = cone_sweep(pose[0], pose[1], dx, dy, length, p[P_CONE], p[P_ARENA], obstacles,
-                         target[0], target[1], p[P_TARGET_R], False, stop)
+    t_scene = cone_sweep(
+        pose[0],
+        pose[1],
+        dx,
+        dy,
+        length,
+        p[P_CONE],
+        p[P_ARENA],
+        obstacles,
+        target[0],
+        target[1],
+        p[P_TARGET_R],
+        False,
+        stop,
+    )
     if t_scene <= t:
         t, hit = t_scene, HIT_OBSTACLE
     # 3. the cup inside the cone at the margin: bumped (forward) or an obstacle (reversing)
-    t_cup = cone_sweep(pose[0], pose[1], dx, dy, length, p[P_CONE], p[P_ARENA], obstacles,
-                       target[0], target[1], p[P_TARGET_R], True, stop)
+    t_cup = cone_sweep(
+        pose[0],
+        pose[1],
+        dx,
+        dy,
+        length,
+        p[P_CONE],
+        p[P_ARENA],
+        obstacles,
+        target[0],
+        target[1],
+        p[P_TARGET_R],
+        True,
+        stop,
+    )
     cup_bumped = False
     if t_cup <= t:
         t = t_cup
@@ -163,8 +271,15 @@ def move(
 
 @numba.njit(cache=True)
 def step_kernel(
-    pose: np.ndarray, action: int, obstacles: np.ndarray, target: np.ndarray,
-    p: np.ndarray, noise: np.ndarray, row: int, with_camera: bool, out: np.ndarray,
+    pose: np.ndarray,
+    action: int,
+    obstacles: np.ndarray,
+    target: np.ndarray,
+    p: np.ndarray,
+    noise: np.ndarray,
+    row: int,
+    with_camera: bool,
+    out: np.ndarray,
 ) -> tuple[float, bool, bool]:
     """One full step: :func:`move`, then :func:`sense` into ``out``."""
     reward, terminated, bumped = move(pose, action, obstacles, target, p, noise, row)
@@ -174,8 +289,13 @@ def step_kernel(
 
 @numba.njit(cache=True)
 def rollout_table_policy(
-    pose: np.ndarray, table: np.ndarray, obstacles: np.ndarray, target: np.ndarray,
-    p: np.ndarray, noise: np.ndarray, max_steps: int,
+    pose: np.ndarray,
+    table: np.ndarray,
+    obstacles: np.ndarray,
+    target: np.ndarray,
+    p: np.ndarray,
+    noise: np.ndarray,
+    max_steps: int,
 ) -> tuple[int, bool]:
     """Run the memoryless policy ``action = table[obs]`` from ``pose`` (modified in place).
 
@@ -186,8 +306,9 @@ def rollout_table_policy(
     sense(pose, obstacles, target, p, noise, 0, True, out)
     for k in range(max_steps):
         obs = (out[0] * 3 + out[1]) * 21 + out[2]
-        _, terminated, _ = step_kernel(pose, table[obs], obstacles, target, p, noise, k + 1,
-                                       True, out)
+        _, terminated, _ = step_kernel(
+            pose, table[obs], obstacles, target, p, noise, k + 1, True, out
+        )
         if terminated:
             return k + 1, True
     return max_steps, False
@@ -218,7 +339,8 @@ def transition(
     pose = np.array(state.pose, dtype=np.float64)
     noise = rng.standard_normal((1, NOISE_PER_STEP))
     out = np.zeros(3, dtype=np.int64)
-    reward, terminated, _ = step_kernel(pose, int(action), state.obstacles, state.target,
-                                        param_vector(params), noise, 0, True, out)
+    reward, terminated, _ = step_kernel(
+        pose, int(action), state.obstacles, state.target, param_vector(params), noise, 0, True, out
+    )
     nxt = CupFinderState(pose=pose, obstacles=state.obstacles, target=state.target)
     return nxt, (int(out[0]), int(out[1]), int(out[2])), float(reward), bool(terminated)

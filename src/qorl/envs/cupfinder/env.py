@@ -96,7 +96,9 @@ class CupFinderEnv(gym.Env[int, int]):
         **overrides: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}"
+            )
         if perception not in ("geometry", "camera"):
             raise ValueError(f"perception must be 'geometry' or 'camera', got {perception!r}")
         if params is not None and not isinstance(params, CupFinderParams):
@@ -132,8 +134,16 @@ class CupFinderEnv(gym.Env[int, int]):
 
     def _sense(self, row: int) -> int:
         camera = self.perception == "camera"
-        sense(self._pose, self._obstacles, self._target, self._p, self._noise, row,
-              not camera, self._out)
+        sense(
+            self._pose,
+            self._obstacles,
+            self._target,
+            self._p,
+            self._noise,
+            row,
+            not camera,
+            self._out,
+        )
         if camera:
             self._out[2] = self._camera_cell(row)
         out = self._out
@@ -142,8 +152,7 @@ class CupFinderEnv(gym.Env[int, int]):
     def _camera_cell(self, row: int) -> int:
         from qorl.vision import NOT_SEEN, detect_target, grid_cell
 
-        self._frame = camera_frame(self._pose, self._obstacles, self._target, self._p,
-                                   self._frame)
+        self._frame = camera_frame(self._pose, self._obstacles, self._target, self._p, self._frame)
         detection = detect_target(self._frame)
         if detection is None:
             return NOT_SEEN
@@ -200,8 +209,9 @@ class CupFinderEnv(gym.Env[int, int]):
         if isinstance(action, (bool, np.bool_)) or not 0 <= a < N_ACTIONS or a != action:
             raise ValueError(f"action must be an int in [0, 6), got {action!r}")
         row = self._next_noise_row()
-        reward, terminated, bump = move(self._pose, a, self._obstacles, self._target,
-                                        self._p, self._noise, row)
+        reward, terminated, bump = move(
+            self._pose, a, self._obstacles, self._target, self._p, self._noise, row
+        )
         obs = self._sense(row)
         self._steps += 1
         self._last_reward = reward
@@ -215,8 +225,9 @@ class CupFinderEnv(gym.Env[int, int]):
         For evaluation loops (:func:`qorl.envs.cupfinder.evaluate_policy`).
         """
         row = self._next_noise_row()
-        reward, terminated, _ = move(self._pose, action, self._obstacles, self._target,
-                                     self._p, self._noise, row)
+        reward, terminated, _ = move(
+            self._pose, action, self._obstacles, self._target, self._p, self._noise, row
+        )
         obs = self._sense(row)
         self._steps += 1
         self._last_reward = reward
@@ -238,7 +249,7 @@ class CupFinderEnv(gym.Env[int, int]):
         return camera_frame(self._pose, self._obstacles, self._target, self._p)
 
     def render(self) -> UInt8Array | None:
-        """Top-down view with the camera inset (``rgb_array``) or the same in a window (``human``)."""
+        """Top-down view with the camera inset (``rgb_array``); ``human``: in a window."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
             return None
@@ -248,8 +259,9 @@ class CupFinderEnv(gym.Env[int, int]):
         if self.render_mode == "rgb_array":
             return image
         if self._renderer is None:
-            self._renderer = HumanWindow(image.shape[1], image.shape[0],
-                                         fps=int(self.metadata["render_fps"]))
+            self._renderer = HumanWindow(
+                image.shape[1], image.shape[0], fps=int(self.metadata["render_fps"])
+            )
         self._renderer.show(image)
         return None
 
@@ -265,12 +277,19 @@ def _check_layout(layout: object) -> None:
         raise ValueError(f"options['layout'] must be a Layout, got {type(layout).__name__}")
     for name, shape in (("obstacles", (-1, 4)), ("target", (2,)), ("start", (3,))):
         arr = np.asarray(getattr(layout, name))
-        ok = arr.dtype.kind in "iuf" and arr.ndim == len(shape) and all(
-            want in (-1, got) for want, got in zip(shape, arr.shape, strict=True))
+        ok = (
+            arr.dtype.kind in "iuf"
+            and arr.ndim == len(shape)
+            and all(want in (-1, got) for want, got in zip(shape, arr.shape, strict=True))
+        )
         if not ok or not np.isfinite(arr).all():
-            raise ValueError(f"options['layout'].{name} must be a finite array of shape "
-                             f"{'(n, 4)' if name == 'obstacles' else shape}, got {arr!r}")
+            raise ValueError(
+                f"options['layout'].{name} must be a finite array of shape "
+                f"{'(n, 4)' if name == 'obstacles' else shape}, got {arr!r}"
+            )
     boxes = np.asarray(layout.obstacles, dtype=np.float64)
     if (boxes[:, 2] <= boxes[:, 0]).any() or (boxes[:, 3] <= boxes[:, 1]).any():
-        raise ValueError(f"options['layout'].obstacles rows must be (xmin, ymin, xmax, ymax) with "
-                         f"xmin < xmax and ymin < ymax, got {boxes!r}")
+        raise ValueError(
+            f"options['layout'].obstacles rows must be (xmin, ymin, xmax, ymax) with "
+            f"xmin < xmax and ymin < ymax, got {boxes!r}"
+        )

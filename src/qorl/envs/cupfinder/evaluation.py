@@ -78,7 +78,10 @@ def evaluate_policy(
     table: np.ndarray | None = None
     if isinstance(policy, np.ndarray):
         if policy.shape != (N_STATES,) or not np.issubdtype(policy.dtype, np.integer):
-            raise ValueError(f"a policy table must be an int array of shape (189,), got {policy.dtype} {policy.shape}")
+            raise ValueError(
+                f"a policy table must be an int array of shape (189,), got {policy.dtype} "
+                f"{policy.shape}"
+            )
         if policy.min() < 0 or policy.max() >= N_ACTIONS:
             raise ValueError("a policy table must hold actions in [0, 6)")
         table = policy.astype(np.int64)
@@ -87,7 +90,9 @@ def evaluate_policy(
     elif callable(policy):
         act = policy
     else:
-        raise ValueError(f"policy must be a controller, a callable or a (189,) table, got {policy!r}")
+        raise ValueError(
+            f"policy must be a controller, a callable or a (189,) table, got {policy!r}"
+        )
     if table is not None:
         lookup = table
 
@@ -98,13 +103,16 @@ def evaluate_policy(
     env = CupFinderEnv(**env_kwargs)
     actions = np.zeros(len(seed_list), dtype=np.int64)
     success = np.zeros(len(seed_list), dtype=np.bool_)
-    compiled = table is not None and env.perception == "geometry" and max_steps + 1 <= env._noise.shape[0]
+    compiled = (
+        table is not None and env.perception == "geometry" and max_steps + 1 <= env._noise.shape[0]
+    )
     for i, seed in enumerate(seed_list):
         obs, _ = env.reset(seed=seed)
         if compiled:
             assert table is not None
-            n, ok = rollout_table_policy(env._pose, table, env._obstacles, env._target, env._p,
-                                         env._noise, int(max_steps))
+            n, ok = rollout_table_policy(
+                env._pose, table, env._obstacles, env._target, env._p, env._noise, int(max_steps)
+            )
             actions[i], success[i] = n, ok
             continue
         if isinstance(policy, Controller):

@@ -31,10 +31,16 @@ HIT_TARGET = 2
 
 @numba.njit(cache=True)
 def ray_box_interval(
-    ox: float, oy: float, dx: float, dy: float,
-    xmin: float, ymin: float, xmax: float, ymax: float,
+    ox: float,
+    oy: float,
+    dx: float,
+    dy: float,
+    xmin: float,
+    ymin: float,
+    xmax: float,
+    ymax: float,
 ) -> tuple[float, float]:
-    """Slab test: the parameter interval (t0, t1) of ``o + t d`` inside the open box (t0 > t1: miss)."""
+    """Slab test: the interval (t0, t1) of t with ``o + t d`` in the open box (t0 > t1: miss)."""
     t0 = -INF
     t1 = INF
     if dx != 0.0:
@@ -60,8 +66,14 @@ def ray_box_interval(
 
 @numba.njit(cache=True)
 def _box_entry(
-    ox: float, oy: float, dx: float, dy: float,
-    xmin: float, ymin: float, xmax: float, ymax: float,
+    ox: float,
+    oy: float,
+    dx: float,
+    dy: float,
+    xmin: float,
+    ymin: float,
+    xmax: float,
+    ymax: float,
 ) -> float:
     """First t >= 0 at which ``o + t d`` enters the box from outside (INF if never).
 
@@ -97,8 +109,16 @@ def ray_circle_entry(
 
 @numba.njit(cache=True)
 def sweep(
-    x: float, y: float, dx: float, dy: float, length: float,
-    arena: float, obstacles: np.ndarray, tx: float, ty: float, target_radius: float,
+    x: float,
+    y: float,
+    dx: float,
+    dy: float,
+    length: float,
+    arena: float,
+    obstacles: np.ndarray,
+    tx: float,
+    ty: float,
+    target_radius: float,
     inflated: float,
 ) -> tuple[float, int]:
     """How far the robot centre can move from (x, y) along unit (dx, dy), at most ``length``.
@@ -149,8 +169,14 @@ def sweep(
 
 @numba.njit(cache=True)
 def _clip_min_distance(
-    ax: float, ay: float, bx: float, by: float,
-    rx: float, ry: float, lx: float, ly: float,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    rx: float,
+    ry: float,
+    lx: float,
+    ly: float,
 ) -> float:
     """Distance from the origin to segment AB clipped to the wedge between rays r and l.
 
@@ -186,8 +212,14 @@ def _clip_min_distance(
 
 @numba.njit(cache=True)
 def _scene_wedge_distance(
-    x: float, y: float, rx: float, ry: float, lx: float, ly: float,
-    arena: float, obstacles: np.ndarray,
+    x: float,
+    y: float,
+    rx: float,
+    ry: float,
+    lx: float,
+    ly: float,
+    arena: float,
+    obstacles: np.ndarray,
 ) -> float:
     """Nearest wall/obstacle point inside the wedge between unit rays r and l at (x, y)."""
     best = INF
@@ -214,9 +246,16 @@ def _scene_wedge_distance(
 
 @numba.njit(cache=True)
 def wedge_distance(
-    x: float, y: float, heading: float, half_angle: float,
-    arena: float, obstacles: np.ndarray,
-    tx: float, ty: float, target_radius: float, include_target: bool,
+    x: float,
+    y: float,
+    heading: float,
+    half_angle: float,
+    arena: float,
+    obstacles: np.ndarray,
+    tx: float,
+    ty: float,
+    target_radius: float,
+    include_target: bool,
     include_scene: bool = True,
 ) -> float:
     """Distance from (x, y) to the nearest wall/obstacle (``include_scene``) and/or target
@@ -255,9 +294,7 @@ def wedge_distance(
 
 
 @numba.njit(cache=True)
-def segment_blocked(
-    x0: float, y0: float, x1: float, y1: float, obstacles: np.ndarray
-) -> bool:
+def segment_blocked(x0: float, y0: float, x1: float, y1: float, obstacles: np.ndarray) -> bool:
     """True if the segment from (x0, y0) to (x1, y1) passes through an obstacle box."""
     dx = x1 - x0
     dy = y1 - y0
@@ -276,9 +313,19 @@ CONE_SUBSTEP = 0.01
 
 @numba.njit(cache=True)
 def cone_sweep(
-    x: float, y: float, dx: float, dy: float, length: float, half_angle: float,
-    arena: float, obstacles: np.ndarray, tx: float, ty: float, target_radius: float,
-    target: bool, stop_distance: float,
+    x: float,
+    y: float,
+    dx: float,
+    dy: float,
+    length: float,
+    half_angle: float,
+    arena: float,
+    obstacles: np.ndarray,
+    tx: float,
+    ty: float,
+    target_radius: float,
+    target: bool,
+    stop_distance: float,
 ) -> float:
     """First distance t in [0, length] at which, moving the sensor from (x, y) along unit
     (dx, dy), something inside the cone around the motion direction is within
@@ -289,21 +336,47 @@ def cone_sweep(
     """
     direction = math.atan2(dy, dx)
     scene = not target
-    if wedge_distance(x, y, direction, half_angle, arena, obstacles, tx, ty, target_radius,
-                      target, scene) <= stop_distance:
+    if (
+        wedge_distance(
+            x, y, direction, half_angle, arena, obstacles, tx, ty, target_radius, target, scene
+        )
+        <= stop_distance
+    ):
         return 0.0
     n = int(math.ceil(length / CONE_SUBSTEP))
     lo = 0.0
     for k in range(1, n + 1):
         t = min(k * CONE_SUBSTEP, length)
-        d = wedge_distance(x + t * dx, y + t * dy, direction, half_angle, arena, obstacles,
-                           tx, ty, target_radius, target, scene)
+        d = wedge_distance(
+            x + t * dx,
+            y + t * dy,
+            direction,
+            half_angle,
+            arena,
+            obstacles,
+            tx,
+            ty,
+            target_radius,
+            target,
+            scene,
+        )
         if d <= stop_distance:
             hi = t
             for _ in range(24):
                 mid = 0.5 * (lo + hi)
-                dm = wedge_distance(x + mid * dx, y + mid * dy, direction, half_angle, arena,
-                                    obstacles, tx, ty, target_radius, target, scene)
+                dm = wedge_distance(
+                    x + mid * dx,
+                    y + mid * dy,
+                    direction,
+                    half_angle,
+                    arena,
+                    obstacles,
+                    tx,
+                    ty,
+                    target_radius,
+                    target,
+                    scene,
+                )
                 if dm <= stop_distance:
                     hi = mid
                 else:

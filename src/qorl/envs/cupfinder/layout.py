@@ -53,8 +53,15 @@ def box_distance(px: float, py: float, obstacles: np.ndarray, k: int) -> float:
 
 @numba.njit(cache=True)
 def target_reachable(
-    sx: float, sy: float, arena: float, obstacles: np.ndarray, tx: float, ty: float,
-    target_radius: float, inflated: float, resolution: float,
+    sx: float,
+    sy: float,
+    arena: float,
+    obstacles: np.ndarray,
+    tx: float,
+    ty: float,
+    target_radius: float,
+    inflated: float,
+    resolution: float,
 ) -> bool:
     """Flood fill of the free-space grid from the start cell; True if it meets the cup."""
     n = int(arena / resolution)
@@ -129,8 +136,9 @@ def sample_layout(rng: np.random.Generator, params: CupFinderParams) -> Layout:
                 break
             cx, cy = rng.uniform(s / 2, L - s / 2, size=2)
             box = (cx - s / 2, cy - s / 2, cx + s / 2, cy + s / 2)
-            if all(box[0] >= b[2] or box[2] <= b[0] or box[1] >= b[3] or box[3] <= b[1]
-                   for b in boxes):
+            if all(
+                box[0] >= b[2] or box[2] <= b[0] or box[1] >= b[3] or box[3] <= b[1] for b in boxes
+            ):
                 boxes.append(box)
         if len(boxes) < params.n_obstacles:
             continue
@@ -147,6 +155,7 @@ def sample_layout(rng: np.random.Generator, params: CupFinderParams) -> Layout:
             continue
         if not target_reachable(sx, sy, L, obstacles, tx, ty, rt, R, GRID_RESOLUTION):
             continue
-        return Layout(obstacles=obstacles, target=np.array([tx, ty]),
-                      start=np.array([sx, sy, heading]))
+        return Layout(
+            obstacles=obstacles, target=np.array([tx, ty]), start=np.array([sx, sy, heading])
+        )
     raise RuntimeError(f"no solvable layout found in {MAX_TRIES} tries; check the parameters")

@@ -38,7 +38,12 @@ SONAR_NAMES: tuple[str, str, str] = ("far", "near", "bump")
 #: Action indices (paper, Sec. IV-A): the robot's six basic motor commands.
 FORWARD, BACKWARD, TURN_LEFT, TURN_RIGHT, LEFT_FORWARD, RIGHT_FORWARD = range(6)
 ACTION_NAMES: tuple[str, ...] = (
-    "forward", "backward", "turn left", "turn right", "left+forward", "right+forward",
+    "forward",
+    "backward",
+    "turn left",
+    "turn right",
+    "left+forward",
+    "right+forward",
 )
 
 

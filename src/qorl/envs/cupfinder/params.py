@@ -98,33 +98,62 @@ class CupFinderParams:
         # numbers may come from numpy or a config file: accept any real (never a bool)
         # and normalise to float / int, so that the kernels and repr see plain values
         positive = (
-            "arena_size", "robot_radius", "target_radius", "target_height", "obstacle_size",
-            "obstacle_height", "step_distance", "turn_angle", "safety_margin", "sonar_near",
-            "sonar_bump", "sonar_range", "sonar_cone", "camera_fov", "camera_height",
+            "arena_size",
+            "robot_radius",
+            "target_radius",
+            "target_height",
+            "obstacle_size",
+            "obstacle_height",
+            "step_distance",
+            "turn_angle",
+            "safety_margin",
+            "sonar_near",
+            "sonar_bump",
+            "sonar_range",
+            "sonar_cone",
+            "camera_fov",
+            "camera_height",
         )
         for name in positive:
             value = _real(name, getattr(self, name), "a positive finite number")
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"{name} must be a positive finite number, got {getattr(self, name)!r}"
+                )
             object.__setattr__(self, name, value)
-        non_negative = ("distance_noise", "heading_noise", "sonar_noise", "camera_noise",
-                        "min_start_distance")
+        non_negative = (
+            "distance_noise",
+            "heading_noise",
+            "sonar_noise",
+            "camera_noise",
+            "min_start_distance",
+        )
         for name in non_negative:
             value = _real(name, getattr(self, name), "a non-negative finite number")
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a non-negative finite number, got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"{name} must be a non-negative finite number, got {getattr(self, name)!r}"
+                )
             object.__setattr__(self, name, value)
         horizon = _real("camera_horizon_row", self.camera_horizon_row, "a finite number")
         if not math.isfinite(horizon):
-            raise ValueError(f"camera_horizon_row must be a finite number, got {self.camera_horizon_row!r}")
+            raise ValueError(
+                f"camera_horizon_row must be a finite number, got {self.camera_horizon_row!r}"
+            )
         object.__setattr__(self, "camera_horizon_row", horizon)
         for name in ("n_obstacles", "image_width", "image_height", "grid_cols", "grid_rows"):
             value = getattr(self, name)
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+            if (
+                isinstance(value, (bool, np.bool_))
+                or not isinstance(value, (int, np.integer))
+                or value < 0
+            ):
                 raise ValueError(f"{name} must be a non-negative int, got {value!r}")
             object.__setattr__(self, name, int(value))
         if not isinstance(self.sonar_detects_target, (bool, np.bool_)):
-            raise ValueError(f"sonar_detects_target must be a bool, got {self.sonar_detects_target!r}")
+            raise ValueError(
+                f"sonar_detects_target must be a bool, got {self.sonar_detects_target!r}"
+            )
         object.__setattr__(self, "sonar_detects_target", bool(self.sonar_detects_target))
         if (self.grid_cols, self.grid_rows) != (5, 4):
             raise ValueError(
@@ -132,8 +161,10 @@ class CupFinderParams:
                 f"{self.grid_cols} x {self.grid_rows}"
             )
         if self.image_width < self.grid_cols or self.image_height < self.grid_rows:
-            raise ValueError(f"image_width x image_height must be at least the 5 x 4 grid, got "
-                             f"{self.image_width} x {self.image_height}")
+            raise ValueError(
+                f"image_width x image_height must be at least the 5 x 4 grid, got "
+                f"{self.image_width} x {self.image_height}"
+            )
         if not self.sonar_bump < self.sonar_near:
             raise ValueError(f"sonar_bump must be below sonar_near, got {self.sonar_bump!r}")
         if not self.sonar_cone < 90.0:
@@ -158,8 +189,10 @@ class CupFinderParams:
         # the robot centre keeps `inflated` from the fence: no start is farther from the cup
         farthest = math.sqrt(2.0) * (self.arena_size - inflated - self.target_radius)
         if not self.min_start_distance < farthest:
-            raise ValueError(f"min_start_distance must be below {farthest:.3f} m (the arena's "
-                             f"diagonal less the margins), got {self.min_start_distance!r}")
+            raise ValueError(
+                f"min_start_distance must be below {farthest:.3f} m (the arena's "
+                f"diagonal less the margins), got {self.min_start_distance!r}"
+            )
 
     # --- derived quantities ---------------------------------------------------------
     @property
@@ -183,6 +216,8 @@ class CupFinderParams:
 
 def _real(name: str, value: object, what: str) -> float:
     """``value`` as a float if it is a real number (not a bool), else ValueError naming it."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
         raise ValueError(f"{name} must be {what}, got {value!r}")
     return float(value)

@@ -54,10 +54,22 @@ def render_top_down(env: CupFinderEnv, frame: UInt8Array | None = None) -> UInt8
         cv2.rectangle(arena, p0, p1, (200, 190, 175), 1, lineType=cv2.LINE_AA)
         cv2.rectangle(arena, px(box[0], box[3]), px(box[2], box[1]), (70, 92, 150), -1)
     tx, ty = float(layout.target[0]), float(layout.target[1])
-    cv2.circle(arena, px(tx, ty), max(2, int(params.target_radius * scale)), (240, 205, 25), -1,
-               lineType=cv2.LINE_AA)
-    cv2.circle(arena, px(tx, ty), max(2, int(params.target_radius * scale)), (120, 100, 0), 1,
-               lineType=cv2.LINE_AA)
+    cv2.circle(
+        arena,
+        px(tx, ty),
+        max(2, int(params.target_radius * scale)),
+        (240, 205, 25),
+        -1,
+        lineType=cv2.LINE_AA,
+    )
+    cv2.circle(
+        arena,
+        px(tx, ty),
+        max(2, int(params.target_radius * scale)),
+        (120, 100, 0),
+        1,
+        lineType=cv2.LINE_AA,
+    )
 
     x, y, heading = (float(v) for v in env.pose)
     obs_front, obs_back, cell = (int(v) for v in env._out)
@@ -73,12 +85,21 @@ def render_top_down(env: CupFinderEnv, frame: UInt8Array | None = None) -> UInt8
         cv2.addWeighted(overlay, 0.22, arena, 0.78, 0, dst=arena)
     half_fov = math.radians(params.camera_fov) / 2
     for a in (heading - half_fov, heading + half_fov):
-        cv2.line(arena, px(x, y), px(x + 4.5 * math.cos(a), y + 4.5 * math.sin(a)),
-                 (200, 160, 0), 1, lineType=cv2.LINE_AA)
+        cv2.line(
+            arena,
+            px(x, y),
+            px(x + 4.5 * math.cos(a), y + 4.5 * math.sin(a)),
+            (200, 160, 0),
+            1,
+            lineType=cv2.LINE_AA,
+        )
     cv2.circle(arena, px(x, y), int(inflated * scale), (150, 150, 150), 1, lineType=cv2.LINE_AA)
-    cv2.circle(arena, px(x, y), int(params.robot_radius * scale), (40, 40, 40), -1,
-               lineType=cv2.LINE_AA)
-    nose = px(x + params.robot_radius * math.cos(heading), y + params.robot_radius * math.sin(heading))
+    cv2.circle(
+        arena, px(x, y), int(params.robot_radius * scale), (40, 40, 40), -1, lineType=cv2.LINE_AA
+    )
+    nose = px(
+        x + params.robot_radius * math.cos(heading), y + params.robot_radius * math.sin(heading)
+    )
     cv2.line(arena, px(x, y), nose, (250, 250, 250), 2, lineType=cv2.LINE_AA)
     cv2.rectangle(arena, (0, 0), (ARENA_PX - 1, ARENA_PX - 1), (90, 90, 90), 2)
 
@@ -94,21 +115,36 @@ def render_top_down(env: CupFinderEnv, frame: UInt8Array | None = None) -> UInt8
         cv2.line(big, (0, int(r * bh / 4)), (bw, int(r * bh / 4)), (255, 255, 255), 1)
     if cell != NOT_SEEN:
         row, col = divmod(cell, 5)
-        cv2.rectangle(big, (int(col * bw / 5), int(row * bh / 4)),
-                      (int((col + 1) * bw / 5), int((row + 1) * bh / 4)), (30, 120, 255), 2)
+        cv2.rectangle(
+            big,
+            (int(col * bw / 5), int(row * bh / 4)),
+            (int((col + 1) * bw / 5), int((row + 1) * bh / 4)),
+            (30, 120, 255),
+            2,
+        )
     panel = img[:, ARENA_PX:]
-    panel[10:10 + bh, 10:10 + bw] = big
+    panel[10 : 10 + bh, 10 : 10 + bw] = big
     lines = [
         f"step {env._steps}   reward {env._last_reward:+.0f}",
         f"front sonar: {SONAR_NAMES[obs_front]}",
         f"back sonar:  {SONAR_NAMES[obs_back]}",
-        "cup: not seen" if cell == NOT_SEEN else f"cup: cell {cell} (row {cell // 5}, col {cell % 5})",
+        "cup: not seen"
+        if cell == NOT_SEEN
+        else f"cup: cell {cell} (row {cell // 5}, col {cell % 5})",
         f"pose: x {x:.2f} y {y:.2f} th {math.degrees(heading):+.0f}",
         f"perception: {env.perception}",
     ]
     for k, text in enumerate(lines):
-        cv2.putText(panel, text, (12, 40 + bh + 26 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
-                    (230, 230, 230), 1, cv2.LINE_AA)
+        cv2.putText(
+            panel,
+            text,
+            (12, 40 + bh + 26 * k),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.5,
+            (230, 230, 230),
+            1,
+            cv2.LINE_AA,
+        )
     return img
 
 
@@ -124,8 +160,8 @@ def annotate_detection(frame: UInt8Array) -> UInt8Array:
     if detection is None:
         return out
     left, top, w, h = detection.bbox
-    mask = colour_mask(frame)[top:top + h, left:left + w] > 0
-    out[top:top + h, left:left + w][mask] = (40, 80, 255)
+    mask = colour_mask(frame)[top : top + h, left : left + w] > 0
+    out[top : top + h, left : left + w][mask] = (40, 80, 255)
     u, v = int(detection.u), int(detection.v)
     cv2.line(out, (u - 3, v), (u + 3, v), (255, 255, 0), 1)
     cv2.line(out, (u, v - 3), (u, v + 3), (255, 255, 0), 1)
@@ -135,7 +171,9 @@ def annotate_detection(frame: UInt8Array) -> UInt8Array:
 class HumanWindow:
     """A pygame window that shows RGB frames at (at most) ``fps`` frames per second."""
 
-    def __init__(self, width: int, height: int, fps: int = 8, title: str = "qorl CupFinder") -> None:
+    def __init__(
+        self, width: int, height: int, fps: int = 8, title: str = "qorl CupFinder"
+    ) -> None:
         os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
         try:
             import pygame

@@ -40,8 +40,9 @@ SONAR_BUMP = 2
 
 
 @numba.njit(cache=True)
-def quantize_sonar(reading: float, bump_threshold: float, near_threshold: float,
-                   max_range: float) -> int:
+def quantize_sonar(
+    reading: float, bump_threshold: float, near_threshold: float, max_range: float
+) -> int:
     """The paper's three ultrasound categories of a (noisy) surface distance."""
     if reading > max_range:
         return SONAR_FAR
@@ -54,23 +55,45 @@ def quantize_sonar(reading: float, bump_threshold: float, near_threshold: float,
 
 @numba.njit(cache=True)
 def sonar_reading(
-    x: float, y: float, direction: float, half_angle: float, robot_radius: float,
-    arena: float, obstacles: np.ndarray, tx: float, ty: float, target_radius: float,
-    include_target: bool, noise_fraction: float, unit_noise: float,
+    x: float,
+    y: float,
+    direction: float,
+    half_angle: float,
+    robot_radius: float,
+    arena: float,
+    obstacles: np.ndarray,
+    tx: float,
+    ty: float,
+    target_radius: float,
+    include_target: bool,
+    noise_fraction: float,
+    unit_noise: float,
 ) -> float:
     """Noisy surface distance seen by a sonar pointing along ``direction`` (radians).
 
     INF if nothing is inside the cone (cannot happen inside the fenced arena).
     """
-    d = wedge_distance(x, y, direction, half_angle, arena, obstacles,
-                       tx, ty, target_radius, include_target) - robot_radius
+    d = (
+        wedge_distance(
+            x, y, direction, half_angle, arena, obstacles, tx, ty, target_radius, include_target
+        )
+        - robot_radius
+    )
     return d * (1.0 + noise_fraction * unit_noise)
 
 
 @numba.njit(cache=True)
 def project_target(
-    x: float, y: float, heading: float, tx: float, ty: float, target_radius: float,
-    target_height: float, camera_height: float, focal: float, horizon_row: float,
+    x: float,
+    y: float,
+    heading: float,
+    tx: float,
+    ty: float,
+    target_radius: float,
+    target_height: float,
+    camera_height: float,
+    focal: float,
+    horizon_row: float,
     width: float,
 ) -> tuple[float, float, float, float]:
     """Noise-free image position ``(u, v)`` of the cup centre, its forward depth Z and distance.
@@ -108,9 +131,19 @@ def grid_cell_of(u: float, v: float, width: float, height: float) -> int:
 
 @numba.njit(cache=True)
 def cup_pixels(
-    x: float, y: float, heading: float, obstacles: np.ndarray,
-    tx: float, ty: float, target_radius: float, target_height: float,
-    camera_height: float, focal: float, horizon_row: float, width: float, height: float,
+    x: float,
+    y: float,
+    heading: float,
+    obstacles: np.ndarray,
+    tx: float,
+    ty: float,
+    target_radius: float,
+    target_height: float,
+    camera_height: float,
+    focal: float,
+    horizon_row: float,
+    width: float,
+    height: float,
 ) -> tuple[int, float, float]:
     """``(count, u, v)``: how many pixels of the cup the camera sees and their centroid.
 
@@ -120,8 +153,19 @@ def cup_pixels(
     """
     c = math.cos(heading)
     s = math.sin(heading)
-    u_c, v_c, z, dist = project_target(x, y, heading, tx, ty, target_radius, target_height,
-                                       camera_height, focal, horizon_row, width)
+    u_c, v_c, z, dist = project_target(
+        x,
+        y,
+        heading,
+        tx,
+        ty,
+        target_radius,
+        target_height,
+        camera_height,
+        focal,
+        horizon_row,
+        width,
+    )
     if z <= target_radius:
         return 0, np.nan, np.nan
     reach = 1.5 * focal * target_radius / z + 2.0
@@ -139,8 +183,9 @@ def cup_pixels(
             continue
         hidden = False
         for k in range(obstacles.shape[0]):
-            t0, t1 = ray_box_interval(x, y, dx, dy, obstacles[k, 0], obstacles[k, 1],
-                                      obstacles[k, 2], obstacles[k, 3])
+            t0, t1 = ray_box_interval(
+                x, y, dx, dy, obstacles[k, 0], obstacles[k, 1], obstacles[k, 2], obstacles[k, 3]
+            )
             if t0 < t1 and t0 > 0.0 and t0 < t_in:
                 hidden = True
                 break
@@ -170,14 +215,39 @@ def cup_pixels(
 
 @numba.njit(cache=True)
 def camera_cell(
-    x: float, y: float, heading: float, obstacles: np.ndarray,
-    tx: float, ty: float, target_radius: float, target_height: float,
-    camera_height: float, focal: float, horizon_row: float, width: float, height: float,
-    noise_px_per_m: float, unit_noise_u: float, unit_noise_v: float,
+    x: float,
+    y: float,
+    heading: float,
+    obstacles: np.ndarray,
+    tx: float,
+    ty: float,
+    target_radius: float,
+    target_height: float,
+    camera_height: float,
+    focal: float,
+    horizon_row: float,
+    width: float,
+    height: float,
+    noise_px_per_m: float,
+    unit_noise_u: float,
+    unit_noise_v: float,
 ) -> int:
     """The visual state from geometry: grid cell of the (noisy) cup centroid, or NOT_SEEN."""
-    count, u, v = cup_pixels(x, y, heading, obstacles, tx, ty, target_radius, target_height,
-                             camera_height, focal, horizon_row, width, height)
+    count, u, v = cup_pixels(
+        x,
+        y,
+        heading,
+        obstacles,
+        tx,
+        ty,
+        target_radius,
+        target_height,
+        camera_height,
+        focal,
+        horizon_row,
+        width,
+        height,
+    )
     if count < MIN_VISIBLE_PIXELS:
         return NOT_SEEN
     sigma = noise_px_per_m * math.sqrt((tx - x) ** 2 + (ty - y) ** 2)
