@@ -1,31 +1,34 @@
-"""The README's Python examples run as written, and its two commands exist."""
+"""The README's two commands exist, and the agent its example saves loads again.
+
+That the README's Python example runs and prints what the README shows is checked by
+``tests/test_doc_examples.py``.
+"""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import pytest
 
+import qorl
+from test_doc_examples import examples, run
+
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
-BLOCKS = re.findall(r"```python\n(.*?)```", README, re.S)
 
 
-def test_readme_has_a_python_example() -> None:
-    assert BLOCKS
-
-
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_readme_example_runs(index: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_readme_example_saves_an_agent_that_loads(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.chdir(tmp_path)
-    namespace: dict[str, object] = {"__name__": "__readme__"}
-    exec(compile(BLOCKS[index], f"README example {index}", "exec"), namespace)
-    if "agent" in namespace and (tmp_path / "agent.npz").exists():
-        import qorl
-
-        loaded = qorl.load_agent(tmp_path / "agent.npz")
-        assert loaded.steps == namespace["agent"].steps  # type: ignore[attr-defined]
+    saving = [e for e in examples("README.md") if "agent.save(" in e.code]
+    assert saving
+    namespace: dict[str, object] = {}
+    run(saving[0], namespace)
+    loaded = qorl.load_agent(tmp_path / "agent.npz")
+    agent = namespace["agent"]
+    assert isinstance(agent, qorl.Agent)
+    assert loaded.steps == agent.steps
 
 
 def test_readme_commands_are_the_scripts_ci_uses() -> None:

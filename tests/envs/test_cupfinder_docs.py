@@ -1,35 +1,15 @@
-"""The examples of docs/cupfinder.md run as written; rendering imports pygame only for "human"."""
+"""Rendering imports pygame only for "human" (as docs/cupfinder.md says).
+
+That the guide's examples run and print what it shows is checked by
+``tests/test_doc_examples.py``.
+"""
 
 from __future__ import annotations
 
 import importlib.util
 import os
-import re
 import subprocess
 import sys
-from pathlib import Path
-
-import pytest
-
-DOC = Path(__file__).resolve().parents[2] / "docs" / "cupfinder.md"
-BLOCKS = (
-    re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), re.S)
-    if DOC.exists()
-    else []
-)
-
-
-def test_the_guide_has_examples() -> None:
-    assert len(BLOCKS) >= 2
-
-
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_example_runs(index: int, capsys: pytest.CaptureFixture[str]) -> None:
-    exec(
-        compile(BLOCKS[index], f"docs/cupfinder.md example {index}", "exec"),
-        {"__name__": "__doc_example__"},
-    )
-    capsys.readouterr()
 
 
 def test_pygame_is_imported_only_for_human_rendering() -> None:
