@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from qorl.model.tabular import TabularModel
@@ -17,6 +17,8 @@ from ._reference import dense_model, naive_value_iteration
 
 PLANNERS = [PrioritizedSweeping, ValueIteration]
 FLOAT_SLACK = 1e-9
+#: The planner property tests run at least 200 examples (more under a larger profile).
+PROPERTY = settings(max_examples=max(200, settings.default.max_examples))
 
 
 def bound(planner: type, gamma: float, theta: float) -> float:
@@ -50,6 +52,7 @@ def build(n_states: int, n_actions: int, experiences: list) -> TabularModel:
 
 
 @pytest.mark.parametrize("planner", PLANNERS)
+@PROPERTY
 @given(mdps())
 def test_converges_to_naive_fixed_point(planner: type, case: tuple) -> None:
     n_states, n_actions, experiences, gamma, theta = case
@@ -61,6 +64,7 @@ def test_converges_to_naive_fixed_point(planner: type, case: tuple) -> None:
     assert p.plan() == 0  # PS: queue empty; VI: converged -> nothing left to do
 
 
+@PROPERTY
 @given(mdps(), st.integers(1, 7))
 def test_ps_interleaved_with_model_updates_converges(case: tuple, chunk: int) -> None:
     """As in the agents: update the model, promote the pair, plan a little; finally plan out."""
@@ -76,6 +80,7 @@ def test_ps_interleaved_with_model_updates_converges(case: tuple, chunk: int) ->
     assert np.abs(ps.q - q_star).max() <= bound(PrioritizedSweeping, gamma, theta)
 
 
+@PROPERTY
 @given(mdps(), st.integers(1, 7))
 def test_vi_interleaved_with_model_updates_converges(case: tuple, chunk: int) -> None:
     n_states, n_actions, experiences, gamma, theta = case
@@ -91,6 +96,7 @@ def test_vi_interleaved_with_model_updates_converges(case: tuple, chunk: int) ->
 
 
 @pytest.mark.parametrize("planner", PLANNERS)
+@PROPERTY
 @given(mdps(), st.integers(1, 5))
 def test_stopped_and_resumed_equals_uninterrupted(planner: type, case: tuple, step: int) -> None:
     n_states, n_actions, experiences, gamma, theta = case
@@ -142,14 +148,15 @@ def test_max_condition_fix_propagates_a_dropped_max() -> None:
     m.update(1, 0, 1.0, 2, True)
     m.update(1, 1, 0.5, 2, True)
     ps = PrioritizedSweeping(m, gamma=0.95, theta=1e-4)
+    tol = bound(PrioritizedSweeping, 0.95, 1e-4)
     ps.plan()
-    assert ps.q[0, 0] == pytest.approx(0.95)
+    assert ps.q[0, 0] == pytest.approx(0.95, abs=tol)
     for _ in range(3):
         m.update(1, 0, -1.0, 2, True)  # mean reward of (1,0) becomes -0.5
     ps.promote(1, 0)
     ps.plan()
-    assert ps.q[1, 0] == pytest.approx(-0.5)
-    assert ps.q[0, 0] == pytest.approx(0.95 * 0.5)
+    assert ps.q[1, 0] == pytest.approx(-0.5, abs=tol)
+    assert ps.q[0, 0] == pytest.approx(0.95 * 0.5, abs=tol)  # without the fix: 0.95
 
 
 def test_promote_goes_to_the_top_and_queue_priorities() -> None:
@@ -164,9 +171,9 @@ def test_promote_goes_to_the_top_and_queue_priorities() -> None:
     ps2.promote(1, 0)
     assert ps2.plan(max_updates=1) == 1
     assert ps2.q[1, 0] == 1.0
-    assert ps2.priority(0, 0) == pytest.approx(1.0)  # p(1|0,0) * delta = 1 * 1
+    assert ps2.priority(0, 0) == 1.0  # p(1|0,0) * delta = 1 * 1
     ps2.plan()
-    assert ps2.q[0, 0] == pytest.approx(0.5)
+    assert ps2.q[0, 0] == pytest.approx(0.5, abs=bound(PrioritizedSweeping, 0.5, 0.0))
     assert ps2.queue_length == 0
     # a promoted pair is backed up next, ahead of others at equal (infinite) priority
     m3 = TabularModel(4, 1)
@@ -211,7 +218,7 @@ def test_vi_idles_when_converged_until_the_model_changes() -> None:
     m.update(1, 0, 2.0, 1, True)  # mean of (1,0): 1.0
     assert not vi.converged
     assert vi.plan() > 0
-    assert vi.q[0, 0] == pytest.approx(1.0 + 0.5 * 1.0)
+    assert vi.q[0, 0] == pytest.approx(1.0 + 0.5 * 1.0, abs=bound(ValueIteration, 0.5, 1e-9))
 
 
 def test_q_is_read_only() -> None:
