@@ -20,7 +20,6 @@ from qorl.envs import register_envs
 __version__ = "0.1.0"
 
 _LAZY: dict[str, str] = {
-    # core (issue: core library)
     "TabularModel": "qorl.model.tabular",
     "ValueIteration": "qorl.planning.value_iteration",
     "PrioritizedSweeping": "qorl.planning.prioritized_sweeping",
@@ -37,6 +36,9 @@ _LAZY: dict[str, str] = {
     "make_agent": "qorl.agents.registry",
     "METHODS": "qorl.agents.registry",
     "load_agent": "qorl.agents.persistence",
+    "evaluate": "qorl.evaluation",
+    "EvaluationSummary": "qorl.evaluation",
+    "TablePolicy": "qorl.evaluation",
 }
 
 __all__ = [
@@ -44,6 +46,7 @@ __all__ = [
     "BoltzmannExploration",
     "DirectedExploration",
     "EpsilonGreedy",
+    "EvaluationSummary",
     "METHODS",
     "ModelBasedAgent",
     "PotentialShaping",
@@ -51,9 +54,11 @@ __all__ = [
     "PrioritizedSweeping",
     "QLearningAgent",
     "TabularModel",
+    "TablePolicy",
     "ValueIteration",
     "__version__",
     "boltzmann_probabilities",
+    "evaluate",
     "load_agent",
     "make_agent",
     "register_envs",
@@ -80,6 +85,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only
     from qorl.agents.persistence import load_agent
     from qorl.agents.q_learning import QLearningAgent
     from qorl.agents.registry import METHODS, make_agent
+    from qorl.evaluation import EvaluationSummary, TablePolicy, evaluate
     from qorl.exploration.boltzmann import BoltzmannExploration, boltzmann_probabilities
     from qorl.exploration.directed import DirectedExploration
     from qorl.exploration.epsilon_greedy import EpsilonGreedy

@@ -21,7 +21,9 @@ from __future__ import annotations
 import abc
 from pathlib import Path
 
-from qorl._types import FloatArray
+import numpy as np
+
+from qorl._types import FloatArray, IntArray
 
 
 class Agent(abc.ABC):
@@ -42,8 +44,12 @@ class Agent(abc.ABC):
       returns how many it did; anytime: it may stop after any backup and the next
       call continues. ``deadline`` is a ``time.perf_counter()`` value. Agents
       without a model return 0.
-    * ``q``: the current ``(n_states, n_actions)`` float64 value table (a view; do
-      not modify).
+    * ``q``: the current ``(n_states, n_actions)`` float64 value table: a read-only
+      *live* view that changes as the agent learns (copy it to keep a snapshot).
+    * ``greedy_policy()``: a snapshot (new array) of argmax_a Q(s, a) for every state,
+      ties to the lowest index, as ``greedy_action`` chooses.
+    * ``action_probabilities()``: a snapshot (new ``(n_states, n_actions)`` array) of
+      the behaviour policy, the distribution ``act`` draws from in each state now.
     * ``updates``: cumulative number of value updates (Q-learning: one per
       ``observe``; model-based: one per full expected backup).
     * ``steps``: number of ``act`` calls so far.
@@ -70,6 +76,18 @@ class Agent(abc.ABC):
 
     @abc.abstractmethod
     def greedy_action(self, state: int) -> int: ...
+
+    def greedy_policy(self) -> IntArray:
+        """argmax_a Q(s, a) for every state (ties to the lowest index): a new array."""
+        return np.argmax(self.q, axis=1).astype(np.int64)
+
+    @abc.abstractmethod
+    def action_probabilities(self) -> FloatArray:
+        """The behaviour policy now, p(a | s) of ``act`` for every state: a new array.
+
+        A frozen snapshot: later learning does not change it. Directed exploration's
+        recency and counts enter at their current values.
+        """
 
     @abc.abstractmethod
     def observe(

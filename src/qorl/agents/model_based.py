@@ -131,6 +131,9 @@ class ModelBasedAgent(Agent):
         if isinstance(self.planner, PrioritizedSweeping):
             self.planner.promote(s, a)
 
+    def action_probabilities(self) -> FloatArray:
+        return self.explorer.probabilities(self.planner.q)
+
     def greedy_action(self, state: int) -> int:
         return c.greedy(self.planner._q[check_index("state", state, self.n_states)])
 

@@ -108,6 +108,9 @@ class QLearningAgent(Agent):
         self.explorer.record(s, a)
         self._steps += 1
 
+    def action_probabilities(self) -> FloatArray:
+        return self.explorer.probabilities(self._q)
+
     def greedy_action(self, state: int) -> int:
         return c.greedy(self._q[check_index("state", state, self.n_states)])
 

@@ -80,3 +80,28 @@ def directed_values(
         m = step if last_tried[a] < 0 else step - last_tried[a]
         n = nu if counts[a] == 0 else float(counts[a])
         out[a] = q_row[a] + epsilon * math.sqrt(m / n)
+
+
+@numba.njit(cache=True)
+def boltzmann_table(q: np.ndarray, tau: float, out: np.ndarray) -> None:
+    """out[s] = the Boltzmann distribution over q[s] for every row s (see boltzmann_into)."""
+    for s in range(q.shape[0]):
+        boltzmann_into(q[s], tau, out[s])
+
+
+@numba.njit(cache=True)
+def directed_table(
+    q: np.ndarray,
+    counts: np.ndarray,
+    last_tried: np.ndarray,
+    step: int,
+    epsilon: float,
+    nu: float,
+    tau: float,
+    out: np.ndarray,
+) -> None:
+    """out[s] = the Boltzmann distribution over Q_E(s, .) for every row s."""
+    buf = np.empty(q.shape[1])
+    for s in range(q.shape[0]):
+        directed_values(q[s], counts[s], last_tried[s], step, epsilon, nu, buf)
+        boltzmann_into(buf, tau, out[s])

@@ -10,7 +10,7 @@ import numpy as np
 
 from qorl._types import FloatArray
 from qorl.exploration import _kernels as k
-from qorl.exploration.base import check_q_row, check_tau
+from qorl.exploration.base import check_q_row, check_q_table, check_tau
 
 
 def boltzmann_probabilities(q_row: FloatArray, tau: float) -> FloatArray:
@@ -51,6 +51,13 @@ class BoltzmannExploration:
 
     def record(self, state: int, action: int) -> None:
         """Nothing to count."""
+
+    def probabilities(self, q: FloatArray) -> FloatArray:
+        """p(a | s) = exp(Q(s, a) / tau) / sum_b exp(Q(s, b) / tau) for every s (a new array)."""
+        values = check_q_table(q)
+        out = np.empty_like(values)
+        k.boltzmann_table(values, self.tau, out)
+        return out
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {}

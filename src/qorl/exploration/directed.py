@@ -15,7 +15,7 @@ import numpy as np
 
 from qorl._types import FloatArray, IntArray
 from qorl.exploration import _kernels as k
-from qorl.exploration.base import check_tau
+from qorl.exploration.base import check_q_table, check_tau
 from qorl.model.tabular import check_index
 
 
@@ -113,6 +113,23 @@ class DirectedExploration:
             self._buf,
         )
         return int(k.boltzmann_sample(self._buf, self.tau, rng.random()))
+
+    def probabilities(self, q: FloatArray) -> FloatArray:
+        """The distribution :meth:`select` draws from in every state now (a new array).
+
+        Boltzmann over Q_E(s, .) with the current counters: a frozen snapshot (the
+        recency m(s, a) stays at its value at this step).
+        """
+        values = check_q_table(q)
+        if values.shape != (self.n_states, self.n_actions):
+            raise ValueError(
+                f"q must have shape ({self.n_states}, {self.n_actions}), got {values.shape}"
+            )
+        out = np.empty_like(values)
+        k.directed_table(
+            values, self.counts, self.last_tried, self.step, self.epsilon, self.nu, self.tau, out
+        )
+        return out
 
     def record(self, state: int, action: int) -> None:
         """Count one executed action: n(s, a) += 1, last tried now, one more time step."""

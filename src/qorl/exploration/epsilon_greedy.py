@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from qorl._types import FloatArray
+from qorl.exploration.base import check_q_table
 
 
 class EpsilonGreedy:
@@ -36,6 +37,13 @@ class EpsilonGreedy:
 
     def record(self, state: int, action: int) -> None:
         """Nothing to count."""
+
+    def probabilities(self, q: FloatArray) -> FloatArray:
+        """epsilon / n_actions everywhere, plus 1 - epsilon on the greedy action (a new array)."""
+        values = check_q_table(q)
+        out = np.full(values.shape, self.epsilon / values.shape[1])
+        out[np.arange(values.shape[0]), np.argmax(values, axis=1)] += 1.0 - self.epsilon
+        return out
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {}

@@ -83,7 +83,9 @@ class CupFinderEnv(gym.Env[int, int]):
     ``sonar_cone=15.0``.
 
     ``info`` holds ``front``, ``back``, ``cell`` (the decoded observation), ``pose``
-    ``(x, y, heading)`` and ``bump`` (the motion was stopped by a wall or obstacle).
+    ``(x, y, heading)``, ``bump`` (the motion was stopped by a wall or obstacle) and
+    ``is_success`` (the cup was bumped: the Gymnasium/SB3 success flag that
+    :func:`qorl.evaluation.evaluate` reads).
     """
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 8}
@@ -163,7 +165,7 @@ class CupFinderEnv(gym.Env[int, int]):
         v = detection.v + sigma * self._noise[row, 5]
         return grid_cell(u, v, self.params.image_width, self.params.image_height)
 
-    def _info(self, bump: bool) -> dict[str, Any]:
+    def _info(self, bump: bool, reached: bool = False) -> dict[str, Any]:
         out = self._out
         pose = self._pose
         return {
@@ -172,6 +174,7 @@ class CupFinderEnv(gym.Env[int, int]):
             "cell": int(out[2]),
             "pose": (float(pose[0]), float(pose[1]), float(pose[2])),
             "bump": bump,
+            "is_success": reached,
         }
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -217,7 +220,7 @@ class CupFinderEnv(gym.Env[int, int]):
         self._last_reward = reward
         if self.render_mode == "human":
             self.render()
-        return obs, reward, terminated, False, self._info(bump)
+        return obs, reward, terminated, False, self._info(bump, bool(terminated))
 
     def fast_step(self, action: int) -> tuple[int, float, bool]:
         """:meth:`step` without validation and ``info``: ``(obs, reward, terminated)``.
