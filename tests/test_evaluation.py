@@ -234,3 +234,59 @@ def test_bad_policies() -> None:
         TablePolicy(np.array([0, 1]))
     with pytest.raises(ValueError, match="exposes no model"):
         model_arrays(gym.make("CartPole-v1"))
+
+
+class _Chain(gym.Env[int, int]):
+    """A noisy 5-state chain that can also run a table policy itself (a TableRollout)."""
+
+    observation_space = gym.spaces.Discrete(5)
+    action_space = gym.spaces.Discrete(2)
+
+    def __init__(self) -> None:
+        self.calls = 0
+        self.s = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[int, dict]:
+        super().reset(seed=seed)
+        self.s = 0
+        return 0, {}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict]:
+        slip = self.np_random.random() < 0.2
+        self.s = max(0, min(4, self.s + (1 if (action == 1) != slip else -1)))
+        done = self.s == 4
+        return self.s, 1.0 if done else -0.1, done, False, {"is_success": done}
+
+    def rollout_table(self, actions, cumulative, seeds, max_steps, rng):  # type: ignore[no-untyped-def]
+        self.calls += 1
+        out = []
+        for seed in seeds:
+            s, _ = self.reset(seed=seed)
+            total, n, done = 0.0, 0, False
+            while n < max_steps and not done:
+                if actions is not None:
+                    a = int(actions[s])
+                else:
+                    row = cumulative[s]
+                    a = min(int(np.searchsorted(row, rng.random() * row[-1], side="right")), 1)
+                s, r, done, _, _ = self.step(a)
+                total += r
+                n += 1
+            out.append((n, total, done, not done, done))
+        return out
+
+
+@pytest.mark.parametrize("table", [np.array([1, 1, 0, 1, 1]), np.full((5, 2), 0.5)])
+def test_compiled_rollout_path_gives_the_python_loop_results(table: np.ndarray) -> None:
+    policy = TablePolicy(table, 2) if table.ndim == 1 else TablePolicy(table)
+    fast_env = gym.wrappers.TimeLimit(_Chain(), max_episode_steps=30)
+    fast = evaluate(policy, fast_env, episodes=25, seed=4)
+    assert fast_env.unwrapped.calls == 1  # type: ignore[attr-defined]
+    # any other wrapper (it might change observations or rewards) forces the Python loop
+    slow_env = gym.wrappers.TransformReward(
+        gym.wrappers.TimeLimit(_Chain(), max_episode_steps=30), lambda r: r
+    )
+    slow = evaluate(policy, slow_env, episodes=25, seed=4)
+    assert slow_env.unwrapped.calls == 0  # type: ignore[attr-defined]
+    assert fast.episodes == slow.episodes
+    assert 0 < fast.success_rate < 1  # type: ignore[operator]

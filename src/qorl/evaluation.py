@@ -23,6 +23,16 @@ of earlier episodes; a sequence of seeds gives one episode per seed. A stochasti
 policy draws its actions from its own stream, ``SeedSequence(seed, spawn_key=(1,))``,
 never from the env's.
 
+Compiled rollouts
+-----------------
+An env may run a table policy itself, in compiled code, by implementing
+:class:`TableRollout` on its unwrapped class (CupFinder does). ``evaluate`` then hands
+the table over instead of stepping in Python, when nothing but Gymnasium's own
+bookkeeping wrappers (time limit, order enforcing, env checker) sit in between and no
+custom ``success`` is given. The contract is strict: the same episodes as the Python
+loop, drawing the same random numbers (one ``rng.random()`` per step for a
+probability table, none for an action table), so results do not depend on the path.
+
 Exact return
 ------------
 For environments that expose their true model the way Gymnasium's toy-text envs do
@@ -62,6 +72,46 @@ class Policy(Protocol):
     """
 
     def __call__(self, observation: Any, rng: np.random.Generator) -> Any: ...
+
+
+@runtime_checkable
+class TableRollout(Protocol):
+    """An env that runs a stationary table policy itself (see the module docstring)."""
+
+    def rollout_table(
+        self,
+        actions: IntArray | None,
+        cumulative: FloatArray | None,
+        seeds: Sequence[int | None],
+        max_steps: int,
+        rng: np.random.Generator,
+    ) -> list[tuple[int, float, bool, bool, bool | None]]:
+        """One episode per seed: ``reset(seed=seed)``, then the policy until it ends.
+
+        Exactly one of ``actions`` (``(n_states,)``, the action per state) and
+        ``cumulative`` (``(n_states, n_actions)``, cumulative probabilities per row; the
+        action is the first index whose entry exceeds ``rng.random() * row[-1]``) is
+        given. Returns ``(length, total_reward, terminated, truncated, success)`` per
+        episode, ``truncated`` True for an episode cut at ``max_steps`` or by the env.
+        """
+        ...
+
+
+#: Wrappers that do not change what a policy sees or gets (gymnasium.make adds them).
+_BOOKKEEPING_WRAPPERS = (
+    gym.wrappers.TimeLimit,
+    gym.wrappers.OrderEnforcing,
+    gym.wrappers.PassiveEnvChecker,
+)
+
+
+def _compiled_rollout(env: gym.Env[Any, Any]) -> TableRollout | None:
+    inner: Any = env
+    while isinstance(inner, gym.Wrapper):
+        if type(inner) not in _BOOKKEEPING_WRAPPERS:
+            return None
+        inner = inner.env
+    return inner if isinstance(inner, TableRollout) else None
 
 
 class TablePolicy:
@@ -112,6 +162,11 @@ class TablePolicy:
         else:
             raise ValueError(f"table must be 1-D (actions) or 2-D (probabilities), got {arr.shape}")
         self._cumulative = np.cumsum(self._probs, axis=1)
+
+    @property
+    def cumulative(self) -> FloatArray:
+        """Cumulative probabilities per row (what a :class:`TableRollout` is given)."""
+        return self._cumulative.copy()
 
     @property
     def n_states(self) -> int:
@@ -246,9 +301,17 @@ def _episode_seeds(episodes: int | None, seed: int | Sequence[int] | None) -> li
 
 
 def _time_limit(env: gym.Env[Any, Any]) -> int | None:
-    spec = getattr(env, "spec", None)
-    limit = getattr(spec, "max_episode_steps", None)
-    return int(limit) if limit is not None else None
+    """The tightest ``TimeLimit`` in the wrapper chain, else the spec's, else None."""
+    limits = []
+    inner: Any = env
+    while isinstance(inner, gym.Wrapper):
+        if isinstance(inner, gym.wrappers.TimeLimit):
+            limits.append(int(inner._max_episode_steps))
+        inner = inner.env
+    spec_limit = getattr(getattr(env, "spec", None), "max_episode_steps", None)
+    if not limits and spec_limit is not None:
+        limits.append(int(spec_limit))
+    return min(limits) if limits else None
 
 
 def _resolve_policy(
@@ -323,7 +386,16 @@ def evaluate(
     entropy = None if seed is None else [int(s) for s in seeds if s is not None]
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy, spawn_key=(1,))))
     results: list[EvaluationEpisode] = []
-    for episode_seed in seeds:
+    rollout = _compiled_rollout(env) if table is not None and success is None else None
+    if rollout is not None and table is not None:
+        actions = table.actions
+        cumulative = None if actions is not None else table.cumulative
+        outcomes = rollout.rollout_table(actions, cumulative, seeds, cap, rng)
+        results = [
+            EvaluationEpisode(seed_k, int(n), float(ret), bool(term), bool(trunc), ok)
+            for seed_k, (n, ret, term, trunc, ok) in zip(seeds, outcomes, strict=True)
+        ]
+    for episode_seed in seeds if rollout is None else ():
         obs, info = env.reset(seed=episode_seed)
         total = 0.0
         n = 0
