@@ -156,6 +156,41 @@ class RobotEnv(gymnasium.Env[Any, Any]):
         return self._observe(), reward, terminated, truncated, {}
 
 
+# --- Observation memory (opt-in, --memory K): the simulator's `memory=K` option -------
+class MemoryRobotEnv(gymnasium.Wrapper):  # type: ignore[type-arg]
+    """The robot with the simulator's observation memory (``memory=K``): while the cup
+    is not in view, the observation tells on which side of the image it was last seen,
+    if that was within the last K actions (216 observations; see
+    ``qorl.envs.cupfinder.memory``). The same :class:`SightingMemory` rule as in the
+    simulator, applied to the robot's own percepts."""
+
+    def __init__(self, env: RobotEnv, steps: int) -> None:
+        from qorl.envs.cupfinder.memory import N_MEMORY_STATES, SightingMemory
+
+        super().__init__(env)
+        self.memory = SightingMemory(steps)
+        self.observation_space = spaces.Discrete(N_MEMORY_STATES)
+
+    def _with_memory(self, obs: int, first: bool) -> int:
+        from qorl.envs.cupfinder.memory import N_MEMORY_CELLS
+        from qorl.envs.cupfinder.observation import decode
+
+        front, back, cell = decode(obs)
+        cell = self.memory.reset(cell) if first else self.memory.update(cell)
+        return (3 * front + back) * N_MEMORY_CELLS + cell
+
+    def reset(self, **kwargs: Any) -> tuple[int, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        return self._with_memory(obs, True), info
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._with_memory(obs, False), reward, terminated, truncated, info
+
+
+# --------------------------------------------------------------------------------------
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--bind", default="tcp://0.0.0.0:5555")
@@ -167,14 +202,20 @@ def main() -> int:
         help="nominal seconds per action, reported to the learner",
     )
     parser.add_argument("--fake", action="store_true", help="use FakeHardware (no robot)")
+    parser.add_argument(
+        "--memory", type=int, default=0, help="observation memory K (0 = off, 189 states)"
+    )
     args = parser.parse_args()
     camera: int | str = int(args.camera) if args.camera.isdigit() else args.camera
     hardware = FakeHardware(camera) if args.fake else Hardware(camera)
     # The server loop, caches and idempotency are the simulator's; the env's step
     # takes the real motion's time, so no artificial delay is added.
+    env: Any = RobotEnv(hardware)
+    if args.memory > 0:
+        env = MemoryRobotEnv(env, args.memory)  # 216 observations
     server = SimServer(
         args.bind,
-        env=RobotEnv(hardware),
+        env=env,
         action_time=args.action_time,
         simulate_delay=False,
         name="cupfinder-robot",

@@ -19,6 +19,11 @@ held-out layouts (the yardstick; it sees the same kind of random layouts).
 * **Held-out criterion** (SPEC section 5): the interaction count of the first
   evaluation whose greedy policy reaches the target on at least 90% of the held-out
   layouts with mean actions (failures counted as the cap) ``<= 2 * S``.
+* **Behaviour criterion** (no 50-episode floor): the same test on the *behaviour*
+  policy (the stochastic policy the agent acts with, frozen), in two readings: the
+  first passing evaluation (as the held-out criterion), and the first evaluation from
+  which every later one passes (lasting, as the training criterion "stays"). Its only
+  floor is the evaluation interval (1000 interactions).
 """
 
 from __future__ import annotations
@@ -84,6 +89,28 @@ def heldout_criterion(
         raise ValueError("interactions, mean_actions and success_rate must have the same length")
     ok = np.nonzero((success >= min_success) & (mean <= threshold))[0]
     return int(inter[ok[0]]) if ok.size else None
+
+
+def lasting_criterion(
+    interactions: Sequence[int] | np.ndarray,
+    mean_actions: Sequence[float] | np.ndarray,
+    success_rate: Sequence[float] | np.ndarray,
+    threshold: float,
+    min_success: float,
+) -> int | None:
+    """Interactions of the first evaluation from which *every* later evaluation has
+    ``success_rate >= min_success`` and ``mean_actions <= threshold``; None if the last
+    one fails (or there is none)."""
+    inter = np.asarray(interactions, dtype=np.int64)
+    mean = np.asarray(mean_actions, dtype=np.float64)
+    success = np.asarray(success_rate, dtype=np.float64)
+    if not (inter.shape == mean.shape == success.shape):
+        raise ValueError("interactions, mean_actions and success_rate must have the same length")
+    ok = (success >= min_success) & (mean <= threshold)
+    if not ok.size or not ok[-1]:
+        return None
+    failing = np.nonzero(~ok)[0]
+    return int(inter[failing[-1] + 1 if failing.size else 0])
 
 
 def episode_curve(
@@ -181,6 +208,21 @@ def run_heldout_criterion(
     )
 
 
+def run_behaviour_criterion(
+    result: RunResult, reference: float, config: ExperimentConfig, *, lasting: bool
+) -> int | None:
+    """The held-out test on the behaviour policy's evaluations: the first passing one,
+    or (``lasting``) the first from which all later ones pass."""
+    rule = lasting_criterion if lasting else heldout_criterion
+    return rule(
+        [v.interactions for v in result.evaluations],
+        [v.behaviour_mean_actions for v in result.evaluations],
+        [v.behaviour_success_rate for v in result.evaluations],
+        config.heldout_factor * reference,
+        config.heldout_success,
+    )
+
+
 def _stat(values: Sequence[float | int | None]) -> dict[str, Any]:
     present = [float(v) for v in values if v is not None]
     return {
@@ -235,6 +277,20 @@ def summarize(
             "episodes": _stat([len(r.episodes) for r in runs]),
             "wall_seconds": _stat([r.wall_seconds for r in runs]),
             "eval_seconds": _stat([r.eval_seconds for r in runs]),
+            "behaviour_final_actions_to_target": _stat(
+                [f.behaviour_mean_actions if f else None for f in final]
+            ),
+            "behaviour_final_success_rate": _stat(
+                [f.behaviour_success_rate if f else None for f in final]
+            ),
+            "behaviour_heldout_interactions_to_criterion": _criterion_stat(
+                [run_behaviour_criterion(r, scripted, config, lasting=False) for r in runs],
+                config.interactions,
+            ),
+            "behaviour_heldout_interactions_to_lasting_criterion": _criterion_stat(
+                [run_behaviour_criterion(r, scripted, config, lasting=True) for r in runs],
+                config.interactions,
+            ),
         }
     return {
         "interactions": config.interactions,
@@ -259,6 +315,11 @@ def summarize(
                 f"the scripted controller's mean"
             ),
             "heldout_threshold": config.heldout_factor * scripted,
+            "behaviour_heldout": (
+                "the held-out test on the behaviour policy (the agent's stochastic action "
+                "selection, frozen): first passing evaluation, and first evaluation from "
+                "which every later one passes (lasting)"
+            ),
         },
         "methods": methods,
     }
@@ -273,14 +334,18 @@ def _fmt(value: Any, digits: int = 0) -> str:
 
 
 def format_table(summary: Mapping[str, Any]) -> str:
-    """The summary as a fixed-width text table (also valid Markdown)."""
+    """The summary as a fixed-width text table (also valid Markdown): per method the
+    training and held-out criteria, then the final greedy and behaviour policies on the
+    held-out layouts; then the ceiling (if known) and the scripted controller."""
     header = (
-        "| method | to criterion (train) | reached | to criterion (held-out) | reached "
-        "| value updates | final actions (held-out) | final success | wall s/run |"
+        "| method | to criterion (train) | reached | held-out greedy | reached "
+        "| held-out behaviour, lasting | reached | value updates | greedy actions "
+        "| greedy success | behaviour actions | behaviour success | wall s/run |"
     )
-    lines = [header, "|" + "---|" * 9]
+    lines = [header, "|" + "---|" * 13]
     for name, m in summary["methods"].items():
         tc, hc = m["interactions_to_criterion"], m["heldout_interactions_to_criterion"]
+        bc = m.get("behaviour_heldout_interactions_to_lasting_criterion")
         runs = m["runs"]
         lines.append(
             "| "
@@ -291,15 +356,32 @@ def format_table(summary: Mapping[str, Any]) -> str:
                     f"{tc['reached']}/{runs}",
                     _fmt(hc["mean"]),
                     f"{hc['reached']}/{runs}",
+                    _fmt(bc["mean"]) if bc else "-",
+                    f"{bc['reached']}/{runs}" if bc else "-",
                     _fmt(m["total_value_updates"]["mean"]),
                     _fmt(m["final_actions_to_target"]["mean"], 1),
                     _fmt(m["final_success_rate"]["mean"], 2),
+                    _fmt(m.get("behaviour_final_actions_to_target", {}).get("mean"), 1),
+                    _fmt(m.get("behaviour_final_success_rate", {}).get("mean"), 2),
                     _fmt(m["wall_seconds"]["mean"], 2),
                 ]
             )
             + " |"
         )
     sc = summary["scripted_controller"]
+    ceiling = summary.get("ceiling")
+    if ceiling:
+        lines.append(
+            f"| ceiling ({ceiling['label']}) | | | | | | | | "
+            f"{_fmt(ceiling['greedy']['mean_actions'], 1)} | "
+            f"{_fmt(ceiling['greedy']['success_rate'], 2)} | "
+            f"{_fmt(ceiling['behaviour']['mean_actions'], 1)} | "
+            f"{_fmt(ceiling['behaviour']['success_rate'], 2)} | |"
+        )
+    lines.append(
+        f"| scripted controller (has memory) | | | | | | | | | | "
+        f"{_fmt(float(sc['mean_actions']), 1)} | {_fmt(float(sc['success_rate']), 2)} | |"
+    )
     lines.append("")
     lines.append(
         f"scripted controller on the {sc['layouts']} held-out layouts: mean "

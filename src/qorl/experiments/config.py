@@ -38,7 +38,7 @@ import hashlib
 import json
 import zlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -47,12 +47,12 @@ import numpy as np
 #: The methods of the paper's Fig. 2, in its order (each adds one technique).
 METHOD_ORDER: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
 
-
-def _default_tau() -> float:
-    """The project-wide Boltzmann temperature, ``qorl.agents.registry.DEFAULT_TAU``."""
-    from qorl.agents.registry import DEFAULT_TAU
-
-    return float(DEFAULT_TAU)
+#: The Boltzmann temperature of the paper experiment, shared by all methods (the paper
+#: gives none; chosen by the sweep in docs/experiments.md, "Choosing tau"). Written out
+#: here so that the experiment does not depend on the library's defaults.
+PAPER_TAU: float = 0.02
+#: The paper's discount factor.
+PAPER_GAMMA: float = 0.95
 
 
 @dataclass(frozen=True)
@@ -74,12 +74,30 @@ class MethodSpec:
     transformed_reward: bool = False
     """Pass the CupFinder potential ``Phi`` (:func:`qorl.envs.cupfinder.potential_table`)
     so that the agent learns from r + gamma*Phi(s') - Phi(s)."""
+    agent: str = ""
+    """Registry name for :func:`qorl.make_agent` when it differs from ``name`` (a named
+    variant, e.g. ``ps+de`` for a variant called ``ps+de@q1``); empty: ``name``. A
+    variant's runs use the seeds of its agent's paper method (common random numbers)."""
+    tau: float | None = None
+    """This method's own Boltzmann temperature; None: the experiment's ``tau``."""
 
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("MethodSpec.name must be non-empty")
         if self.planning_budget < 0:
             raise ValueError(f"planning_budget must be >= 0, got {self.planning_budget!r}")
+        if self.tau is not None and not (np.isfinite(self.tau) and self.tau > 0):
+            raise ValueError(f"MethodSpec.tau must be a positive number, got {self.tau!r}")
+
+    @property
+    def agent_name(self) -> str:
+        """The registry name passed to :func:`qorl.make_agent`."""
+        return self.agent or self.name
+
+    @property
+    def seed_name(self) -> str:
+        """The name whose run seeds this spec uses: its agent's (see :attr:`agent`)."""
+        return self.agent_name
 
     @property
     def kwargs(self) -> dict[str, Any]:
@@ -95,14 +113,20 @@ class MethodSpec:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict (inverse: :meth:`from_dict`)."""
-        return {
+        """A JSON-ready dict (inverse: :meth:`from_dict`); ``agent`` and ``tau`` only
+        when set."""
+        data: dict[str, Any] = {
             "name": self.name,
             "label": self.label,
             "planning_budget": self.planning_budget,
             "agent_kwargs": self.kwargs,
             "transformed_reward": self.transformed_reward,
         }
+        if self.agent:
+            data["agent"] = self.agent
+        if self.tau is not None:
+            data["tau"] = self.tau
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> MethodSpec:
@@ -113,24 +137,34 @@ class MethodSpec:
             planning_budget=int(data["planning_budget"]),
             agent_kwargs=tuple(sorted(dict(data.get("agent_kwargs", {})).items())),
             transformed_reward=bool(data.get("transformed_reward", False)),
+            agent=str(data.get("agent", "")),
+            tau=None if data.get("tau") is None else float(data["tau"]),
         )
 
 
-#: The five methods with the paper's parameters (SPEC section 5): Q-learning with
+#: The five methods with the paper's parameters (SPEC section 5), every one written
+#: out (none is left to :func:`qorl.make_agent`'s defaults): Q-learning with
 #: alpha = 0.3 (the best in [0.1, 0.8]); Dyna = value iteration on the ML model with
-#: at most 2000 backups per real step; PS with at most 2000 backups per step and
-#: theta = 1e-4; PS+DE adds directed exploration (epsilon = 0.02, nu = 0.1); PS+DE+TR
-#: adds the transformed reward with the CupFinder potential.
+#: at most 2000 backups per real step and theta = 1e-4; PS with at most 2000 backups
+#: per step and theta = 1e-4; PS+DE adds directed exploration (epsilon = 0.02,
+#: nu = 0.1); PS+DE+TR adds the transformed reward with the CupFinder potential. All
+#: start from Q = 0 (q_init); gamma = 0.95 and tau = 0.02 are the experiment's
+#: (:data:`PAPER_GAMMA`, :data:`PAPER_TAU`).
 PAPER_METHODS: tuple[MethodSpec, ...] = (
-    MethodSpec("q", "Q-learning", 0, (("alpha", 0.3),)),
-    MethodSpec("dyna", "Dyna", 2000),
-    MethodSpec("ps", "PS", 2000, (("theta", 1e-4),)),
-    MethodSpec("ps+de", "PS+DE", 2000, (("epsilon", 0.02), ("nu", 0.1), ("theta", 1e-4))),
+    MethodSpec("q", "Q-learning", 0, (("alpha", 0.3), ("q_init", 0.0))),
+    MethodSpec("dyna", "Dyna", 2000, (("q_init", 0.0), ("theta", 1e-4))),
+    MethodSpec("ps", "PS", 2000, (("q_init", 0.0), ("theta", 1e-4))),
+    MethodSpec(
+        "ps+de",
+        "PS+DE",
+        2000,
+        (("epsilon", 0.02), ("nu", 0.1), ("q_init", 0.0), ("theta", 1e-4)),
+    ),
     MethodSpec(
         "ps+de+tr",
         "PS+DE+TR",
         2000,
-        (("epsilon", 0.02), ("nu", 0.1), ("theta", 1e-4)),
+        (("epsilon", 0.02), ("nu", 0.1), ("q_init", 0.0), ("theta", 1e-4)),
         transformed_reward=True,
     ),
 )
@@ -159,13 +193,15 @@ class ExperimentConfig:
     """Independent runs per method (paper: 10)."""
     interactions: int = DEFAULT_INTERACTIONS
     """Real interactions (state-action-reward-next-state iterations) per run."""
-    tau: float = field(default_factory=_default_tau)
+    tau: float = PAPER_TAU
     """Boltzmann temperature, one value for all methods (the paper does not give it;
-    the default ``qorl.agents.registry.DEFAULT_TAU`` was picked by a small sweep)."""
-    gamma: float = 0.95
+    the default :data:`PAPER_TAU` was picked by a small sweep); a method's own
+    ``MethodSpec.tau`` overrides it."""
+    gamma: float = PAPER_GAMMA
     """Discount factor (paper: 0.95)."""
     eval_every: int = 1000
-    """Evaluate the greedy policy every this many interactions (0: only at the end)."""
+    """Evaluate the greedy and the behaviour policy every this many interactions (0:
+    only at the end)."""
     eval_layouts: int = 50
     """Number of held-out layouts per evaluation (SPEC: 50)."""
     eval_seed_base: int = 2**32
@@ -177,7 +213,8 @@ class ExperimentConfig:
     """Root entropy of every run's :class:`numpy.random.SeedSequence`."""
     env_kwargs: tuple[tuple[str, Any], ...] = (("perception", "geometry"),)
     """Keyword arguments of ``gymnasium.make("qorl/CupFinder-v0", ...)`` and of
-    :func:`qorl.envs.cupfinder.evaluate_policy`, as sorted pairs."""
+    :func:`qorl.envs.cupfinder.evaluate_policy`, as sorted pairs (e.g.
+    ``("memory", 6)`` for the observation with memory)."""
     criterion_window: int = 50
     """K: training-episode criterion uses the moving average of the last K episodes
     (50: layout difficulty varies so much that a 20-episode mean is very noisy)."""
@@ -228,6 +265,11 @@ class ExperimentConfig:
             if spec.name == name:
                 return spec
         raise ValueError(f"method {name!r} is not part of this experiment")
+
+    def method_tau(self, name: str) -> float:
+        """The temperature of method ``name``: its own, else the experiment's."""
+        own = self.method(name).tau
+        return self.tau if own is None else float(own)
 
     def eval_seeds(self) -> list[int]:
         """The held-out layout seeds, ``eval_seed_base + k`` for ``k < eval_layouts``."""

@@ -8,8 +8,9 @@ come from the pure functions of :mod:`qorl.experiments.analysis`.
   band of +- one standard error; the scripted controller's mean as a dashed line.
 * ``fig2c.png``: cumulative value updates vs. real interactions (log y), mean across
   runs with a band spanning the runs' minimum and maximum.
-* ``heldout.png``: the greedy policy on the held-out layouts (mean actions, failures
-  counted as the cap) at each evaluation, mean +- standard error across runs.
+* ``heldout.png``: the greedy and the behaviour policy on the held-out layouts (mean
+  actions, failures counted as the cap) at each evaluation, mean +- standard error
+  across runs, with the scripted controller and the ceiling.
 """
 
 from __future__ import annotations
@@ -141,38 +142,58 @@ def plot_heldout(
     results: Sequence[RunResult],
     reference: Mapping[str, Any],
     path: str | Path,
+    ceiling: Mapping[str, Any] | None = None,
 ) -> None:
-    """Held-out evaluation: greedy mean actions on the fixed layouts vs. interactions."""
+    """Held-out evaluation vs. interactions, two panels: the greedy policy (left) and the
+    behaviour policy (right, the stochastic policy the agent acts with, frozen); mean
+    actions on the fixed layouts (failures = cap), mean +- s.e. across runs; the
+    scripted controller, the criterion and (if known) the ceiling as lines."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for spec in config.methods:
-        runs = _group(config, results)[spec.name]
-        if not runs:
-            continue
-        points = sorted({v.interactions for r in runs for v in r.evaluations})
-        table = np.full((len(runs), len(points)), np.nan)
-        for i, r in enumerate(runs):
-            for v in r.evaluations:
-                table[i, points.index(v.interactions)] = v.mean_actions
-        mean, sem = across_runs(table)
-        color = _COLORS.get(spec.name)
-        ax.plot(points, mean, marker="o", markersize=3, label=spec.label, color=color)
-        ax.fill_between(points, mean - sem, mean + sem, color=color, alpha=0.2, linewidth=0)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
     scripted = float(reference["mean_actions"])
-    ax.axhline(scripted, color="black", linestyle="--", linewidth=1, label="scripted controller")
-    ax.axhline(
-        config.heldout_factor * scripted,
-        color="black",
-        linestyle=":",
-        linewidth=1,
-        label=f"criterion ({config.heldout_factor:g} x scripted)",
-    )
-    ax.set_xlabel("real interactions")
-    ax.set_ylabel(f"greedy actions to target ({config.eval_layouts} held-out layouts)")
-    ax.set_title("CupFinder: held-out greedy evaluation (failures = cap)")
-    ax.set_xlim(0, config.interactions)
-    ax.set_ylim(0, config.eval_max_steps * 1.02)
-    ax.legend(fontsize=8)
+    for ax, attr, title in (
+        (axes[0], "mean_actions", "greedy policy (argmax Q)"),
+        (axes[1], "behaviour_mean_actions", "behaviour policy (as it acts, frozen)"),
+    ):
+        for spec in config.methods:
+            runs = _group(config, results)[spec.name]
+            if not runs:
+                continue
+            points = sorted({v.interactions for r in runs for v in r.evaluations})
+            table = np.full((len(runs), len(points)), np.nan)
+            for i, r in enumerate(runs):
+                for v in r.evaluations:
+                    table[i, points.index(v.interactions)] = getattr(v, attr)
+            mean, sem = across_runs(table)
+            color = _COLORS.get(spec.name)
+            ax.plot(points, mean, marker="o", markersize=3, label=spec.label, color=color)
+            ax.fill_between(points, mean - sem, mean + sem, color=color, alpha=0.2, linewidth=0)
+        ax.axhline(
+            scripted, color="black", linestyle="--", linewidth=1, label="scripted controller"
+        )
+        ax.axhline(
+            config.heldout_factor * scripted,
+            color="black",
+            linestyle=":",
+            linewidth=1,
+            label=f"criterion ({config.heldout_factor:g} x scripted)",
+        )
+        if ceiling:
+            key = "greedy" if attr == "mean_actions" else "behaviour"
+            ax.axhline(
+                float(ceiling[key]["mean_actions"]),
+                color="tab:purple",
+                linestyle="-.",
+                linewidth=1,
+                label=f"ceiling ({ceiling['label']}, {key})",
+            )
+        ax.set_xlabel("real interactions")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlim(0, config.interactions)
+        ax.set_ylim(0, config.eval_max_steps * 1.02)
+    axes[0].set_ylabel(f"actions to target ({config.eval_layouts} held-out layouts)")
+    axes[1].legend(fontsize=7)
+    fig.suptitle("CupFinder: held-out evaluation (failures = cap)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -11,7 +11,14 @@ calls. It writes into the output folder:
 * ``summary.json`` (:func:`~qorl.experiments.analysis.summarize`, plus the criterion's
   sensitivity to K and F, :func:`~qorl.experiments.analysis.criterion_grid`) and
   ``table.md``;
-* ``fig2b.png``, ``fig2c.png``, ``heldout.png`` (skipped with ``figures=False``).
+* ``fig2b.png``, ``fig2c.png``, ``heldout.png`` (greedy and behaviour policies; skipped
+  with ``figures=False``).
+
+The summary also holds the *ceiling* when one is stored for the experiment's env
+options (``qorl/experiments/data/ceiling*.npz``, found by
+:mod:`qorl.experiments.ceiling`): the best memoryless table known, evaluated here on
+the same held-out layouts as the learners, as a behaviour (stochastic) and a greedy
+policy.
 """
 
 from __future__ import annotations
@@ -23,6 +30,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from qorl.experiments.analysis import (
     criterion_grid,
@@ -83,6 +92,42 @@ def load_reference(config: ExperimentConfig, out_dir: Path) -> dict[str, Any]:
     return reference
 
 
+#: Where stored ceiling tables live (written by :mod:`qorl.experiments.ceiling`).
+CEILING_DIR = Path(__file__).resolve().parent / "data"
+
+
+def ceiling_reference(config: ExperimentConfig) -> dict[str, Any] | None:
+    """The stored ceiling table for the config's env options, evaluated on the held-out
+    layouts (as the learners' policies), or None if none is stored for them."""
+    from qorl.evaluation import TablePolicy, evaluate
+    from qorl.experiments.ceiling import load_ceiling
+    from qorl.experiments.runner import make_eval_env
+
+    for path in sorted(CEILING_DIR.glob("ceiling*.npz")):
+        table, meta = load_ceiling(path)
+        if dict(meta.get("env_kwargs", {})) != config.env_options:
+            continue
+        env = make_eval_env(config)
+        seeds, cap = config.eval_seeds(), config.eval_max_steps
+        greedy = evaluate(TablePolicy(np.argmax(table, axis=1), 6), env, seed=seeds, max_steps=cap)
+        behaviour = evaluate(TablePolicy(table), env, seed=seeds, max_steps=cap)
+        env.close()
+        return {
+            "label": "policy search",
+            "file": path.name,
+            "greedy": {
+                "mean_actions": greedy.mean_length,
+                "success_rate": greedy.success_rate,
+            },
+            "behaviour": {
+                "mean_actions": behaviour.mean_length,
+                "success_rate": behaviour.success_rate,
+            },
+            "search": meta,
+        }
+    return None
+
+
 @dataclass(frozen=True)
 class ExperimentOutput:
     """What :func:`run_experiment` produced."""
@@ -119,6 +164,9 @@ def finish(
     summary = summarize(config, results, reference)
     sensitivity = criterion_grid(config, results, reference)
     summary["criterion_sensitivity"] = sensitivity
+    ceiling = ceiling_reference(config)
+    if ceiling is not None:
+        summary["ceiling"] = ceiling
     _write_json(out / "summary.json", summary)
     table = format_table(summary)
     (out / "table.md").write_text(
@@ -134,7 +182,7 @@ def finish(
 
         plot_fig2b(config, results, reference, out / "fig2b.png")
         plot_fig2c(config, results, out / "fig2c.png")
-        plot_heldout(config, results, reference, out / "heldout.png")
+        plot_heldout(config, results, reference, out / "heldout.png", ceiling)
     return ExperimentOutput(out, tuple(results), reference, summary, table, resumed)
 
 

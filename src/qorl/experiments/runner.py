@@ -6,9 +6,15 @@
 
 * ``on_episode``: every finished training episode becomes one row of
   ``runs/<method>/run_<i>.episodes.csv``, appended and flushed as it happens;
-* ``on_step``: every ``eval_every`` interactions the current greedy policy
-  (``agent.greedy_action``, no learning) is evaluated on the held-out layouts with
-  :func:`qorl.envs.cupfinder.evaluate_policy`; one row of ``run_<i>.evaluations.csv``.
+* ``on_step``: every ``eval_every`` interactions two frozen policies of the agent are
+  evaluated on the held-out layouts with :func:`qorl.evaluation.evaluate` (no
+  learning; CupFinder runs them in compiled code): the *greedy* policy (argmax Q) and
+  the *behaviour* policy, the stochastic policy the agent acts with
+  (``agent.action_probabilities()``); one row of ``run_<i>.evaluations.csv``.
+
+The behaviour policy's action draws come from evaluate's own stream (a function of the
+held-out seeds only), never from the agent's or the training env's generator, so
+adding this evaluation changed nothing else a run produces.
 
 When the run is complete an atomic marker ``run_<i>.done.json`` (written to a
 temporary file, then ``os.replace``) records the run's totals and the config
@@ -52,6 +58,8 @@ EVALUATION_COLUMNS: tuple[str, ...] = (
     "mean_actions",
     "success_rate",
     "eval_seconds",
+    "behaviour_mean_actions",
+    "behaviour_success_rate",
 )
 
 
@@ -62,7 +70,7 @@ EpisodeRow = EpisodeRecord
 
 @dataclass(frozen=True)
 class EvaluationRow:
-    """One held-out evaluation of the greedy policy."""
+    """One held-out evaluation of the greedy and of the behaviour policy."""
 
     interactions: int
     """Real interactions of the run when the evaluation was made."""
@@ -73,7 +81,12 @@ class EvaluationRow:
     success_rate: float
     """Fraction of held-out layouts on which the target was reached within the cap."""
     eval_seconds: float
-    """Wall time of this evaluation."""
+    """Wall time of this evaluation (both policies)."""
+    behaviour_mean_actions: float = float("nan")
+    """As ``mean_actions``, for the behaviour policy (the agent's own stochastic action
+    selection, frozen)."""
+    behaviour_success_rate: float = float("nan")
+    """As ``success_rate``, for the behaviour policy."""
 
 
 @dataclass(frozen=True)
@@ -244,24 +257,33 @@ def make_env(config: ExperimentConfig) -> Any:
     return gymnasium.make("qorl/CupFinder-v0", **config.env_options)
 
 
+def make_eval_env(config: ExperimentConfig) -> Any:
+    """The held-out evaluation environment: a bare :class:`CupFinderEnv` with the
+    config's env options (episodes are capped by ``eval_max_steps``)."""
+    from qorl.envs.cupfinder import CupFinderEnv
+
+    return CupFinderEnv(**config.env_options)
+
+
 def make_run_agent(
     config: ExperimentConfig, spec: MethodSpec, n_states: int, n_actions: int, seed: Any
 ) -> Any:
-    """The agent of ``spec`` via :func:`qorl.make_agent` with the config's tau/gamma."""
+    """The agent of ``spec`` via :func:`qorl.make_agent` with the config's gamma and the
+    method's tau (its own, else the config's)."""
     from qorl.agents.registry import make_agent
 
     potential = None
     if spec.transformed_reward:
-        from qorl.envs.cupfinder import potential_table
+        from qorl.envs.cupfinder.memory import potential_table
 
-        potential = potential_table()
+        potential = potential_table(int(config.env_options.get("memory", 0)))
     return make_agent(
-        spec.name,
+        spec.agent_name,
         n_states,
         n_actions,
         seed=seed,
         gamma=config.gamma,
-        tau=config.tau,
+        tau=config.method_tau(spec.name),
         potential=potential,
         **spec.kwargs,
     )
@@ -270,11 +292,29 @@ def make_run_agent(
 def check_methods_buildable(config: ExperimentConfig) -> None:
     """Construct each method's agent once (cheap) so that a bad setting fails in the
     driver with a ``ValueError`` naming it, not later inside a worker."""
+    from qorl.envs.cupfinder.memory import n_states
+
+    try:
+        states = n_states(config.env_options.get("memory", 0))
+    except ValueError as exc:
+        raise ValueError(f"env option: {exc}") from None
     for spec in config.methods:
         try:
-            make_run_agent(config, spec, 189, 6, seed=0)
+            make_run_agent(config, spec, states, 6, seed=0)
         except TypeError as exc:  # e.g. an unknown keyword argument
             raise ValueError(f"method {spec.name!r}: {exc}") from None
+
+
+def evaluate_agent(config: ExperimentConfig, agent: Any, env: Any) -> tuple[Any, Any]:
+    """The greedy and the behaviour policy of ``agent`` on the held-out layouts, each a
+    :class:`qorl.evaluation.EvaluationSummary` (``env``: :func:`make_eval_env`)."""
+    from qorl.evaluation import evaluate
+
+    seeds = config.eval_seeds()
+    cap = config.eval_max_steps
+    greedy = evaluate(agent, env, policy="greedy", seed=seeds, max_steps=cap)
+    behaviour = evaluate(agent, env, policy="behaviour", seed=seeds, max_steps=cap)
+    return greedy, behaviour
 
 
 def greedy_table(agent: Any) -> Any:
@@ -297,14 +337,19 @@ def evaluate_greedy(config: ExperimentConfig, policy: Any) -> tuple[float, float
 
 
 def scripted_reference(config: ExperimentConfig) -> dict[str, Any]:
-    """The scripted controller on the held-out layouts: the yardstick of both criteria."""
+    """The scripted controller on the held-out layouts: the yardstick of both criteria.
+
+    It has a memory of its own and reads the memoryless observation, so it runs without
+    the env's ``memory`` option (which changes only the observation, not the episodes).
+    """
     from qorl.envs.cupfinder import ScriptedController, evaluate_policy
 
+    options = {k: v for k, v in config.env_options.items() if k != "memory"}
     result = evaluate_policy(
         ScriptedController(),
         config.eval_seeds(),
         max_steps=config.eval_max_steps,
-        **config.env_options,
+        **options,
     )
     return {
         "mean_actions": float(result.mean_actions),
@@ -330,8 +375,9 @@ def run_one(
     """
     spec = config.method(method)
     fingerprint = config.run_fingerprint(method)
-    agent_seed, env_seed = run_seed_sequence(config.master_seed, method, run_index).spawn(2)
+    agent_seed, env_seed = run_seed_sequence(config.master_seed, spec.seed_name, run_index).spawn(2)
     env = make_env(config)
+    eval_env = make_eval_env(config)
     agent = make_run_agent(
         config, spec, int(env.observation_space.n), int(env.action_space.n), agent_seed
     )
@@ -349,10 +395,18 @@ def run_one(
 
     def evaluate(interactions: int) -> None:
         start = time.perf_counter()
-        mean_actions, success_rate = evaluate_greedy(config, greedy_table(agent))
+        greedy, behaviour = evaluate_agent(config, agent, eval_env)
         seconds = time.perf_counter() - start
         eval_clock[0] += seconds
-        row = EvaluationRow(interactions, int(agent.updates), mean_actions, success_rate, seconds)
+        row = EvaluationRow(
+            interactions,
+            int(agent.updates),
+            greedy.mean_length,
+            float(greedy.success_rate),
+            seconds,
+            behaviour.mean_length,
+            float(behaviour.success_rate),
+        )
         evaluations.append(row)
         if writers:
             writers["evaluations"].write(row)
@@ -383,6 +437,7 @@ def run_one(
             evaluate(config.interactions)  # the final policy is always evaluated
     finally:
         env.close()
+        eval_env.close()
         for writer in writers.values():
             writer.close()
 

@@ -36,6 +36,7 @@ import numpy as np
 
 from qorl._types import FloatArray
 from qorl.envs.cupfinder.geometry import HIT_NONE, HIT_OBSTACLE, HIT_TARGET, cone_sweep, sweep
+from qorl.envs.cupfinder.memory import memory_observation, memory_update
 from qorl.envs.cupfinder.params import CupFinderParams
 from qorl.envs.cupfinder.sensors import camera_cell, quantize_sonar, sonar_reading
 
@@ -288,30 +289,55 @@ def step_kernel(
 
 
 @numba.njit(cache=True)
-def rollout_table_policy(
+def rollout_segment(
     pose: np.ndarray,
-    table: np.ndarray,
     obstacles: np.ndarray,
     target: np.ndarray,
     p: np.ndarray,
     noise: np.ndarray,
+    row: int,
+    out: np.ndarray,
+    mem: np.ndarray,
+    memory_steps: int,
+    actions: np.ndarray,
+    cumulative: np.ndarray,
+    stochastic: bool,
+    rng: np.random.Generator,
     max_steps: int,
-) -> tuple[int, bool]:
-    """Run the memoryless policy ``action = table[obs]`` from ``pose`` (modified in place).
+    total: float,
+) -> tuple[int, float, bool, int]:
+    """Run a memoryless table policy from the current percept ``out`` (geometry perception).
 
-    ``noise`` holds ``max_steps + 1`` rows (row 0 for the first observation). Returns
-    ``(actions taken, target reached)``.
+    The policy is ``actions[obs]`` or, with ``stochastic``, the first index whose entry
+    of ``cumulative[obs]`` exceeds ``rng.random() * cumulative[obs, -1]`` (one draw per
+    step, as :class:`qorl.evaluation.TablePolicy`). Step ``k`` uses noise row
+    ``row + k``; the segment stops when the episode terminates, after ``max_steps``
+    actions, or when ``noise`` has no rows left (the caller draws the next block and
+    continues). ``pose``, ``out`` and the memory ``mem = [side, age]`` (see
+    :mod:`.memory`) are updated in place; rewards are added to ``total`` one by one.
+    Returns ``(actions taken, total, terminated, next row)``.
     """
-    out = np.zeros(3, dtype=np.int64)
-    sense(pose, obstacles, target, p, noise, 0, True, out)
-    for k in range(max_steps):
-        obs = (out[0] * 3 + out[1]) * 21 + out[2]
-        _, terminated, _ = step_kernel(
-            pose, table[obs], obstacles, target, p, noise, k + 1, True, out
-        )
+    n_actions = cumulative.shape[1]
+    k = 0
+    while k < max_steps and row < noise.shape[0]:
+        obs = memory_observation(out, mem, memory_steps)
+        if stochastic:
+            cum = cumulative[obs]
+            u = rng.random() * cum[n_actions - 1]
+            a = 0
+            while a < n_actions - 1 and cum[a] <= u:
+                a += 1
+        else:
+            a = actions[obs]
+        reward, terminated, _ = step_kernel(pose, a, obstacles, target, p, noise, row, True, out)
+        row += 1
+        k += 1
+        total += reward
+        if memory_steps > 0:
+            memory_update(out[2], mem)
         if terminated:
-            return k + 1, True
-    return max_steps, False
+            return k, total, True, row
+    return k, total, False, row
 
 
 @dataclass(frozen=True)

@@ -3,22 +3,25 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from qorl._types import FloatArray, UInt8Array
+from qorl._types import FloatArray, IntArray, UInt8Array
 from qorl.envs.cupfinder.camera import camera_frame
 from qorl.envs.cupfinder.dynamics import (
     NOISE_PER_STEP,
     move,
     param_vector,
+    rollout_segment,
     sense,
 )
 from qorl.envs.cupfinder.layout import Layout, sample_layout
-from qorl.envs.cupfinder.observation import N_ACTIONS, N_CELLS, N_SONAR, N_STATES
+from qorl.envs.cupfinder.memory import N_MEMORY_CELLS, check_memory, n_states, side_of
+from qorl.envs.cupfinder.observation import N_ACTIONS, N_CELLS, N_SONAR, NOT_SEEN
 from qorl.envs.cupfinder.params import CupFinderParams
 
 Perception = Literal["geometry", "camera"]
@@ -57,6 +60,12 @@ class CupFinderEnv(gym.Env[int, int]):
     within a +-30 deg cone, and ``cell = 5 * row + col`` (row 0 at the top of the image)
     or 20 = target not seen. See :mod:`qorl.envs.cupfinder.observation`.
 
+    With ``memory=K`` (K >= 1, opt-in; default 0 = the paper's task): ``Discrete(216)``,
+    ``obs = (3 * front + back) * 24 + cell'``, where a *not seen* cell becomes
+    21 / 22 / 23 when the cup was last seen on the left / in the centre / on the right
+    of the image within the last K actions (20 otherwise). See
+    :mod:`qorl.envs.cupfinder.memory`; ``memory.decode_memory`` unpacks it.
+
     ## Rewards
     -1 when a wall or obstacle stops the motion at the 15 cm safety margin (not
     terminal); +1 when the robot bumps into the cup (moving forward; terminal); 0
@@ -80,12 +89,21 @@ class CupFinderEnv(gym.Env[int, int]):
     :mod:`qorl.vision` on it. ``render_mode`` is ``None``, ``"rgb_array"`` (top-down
     view with the camera frame inset) or ``"human"`` (the same in a pygame window).
     Any field of :class:`CupFinderParams` can be passed by name, e.g.
-    ``sonar_cone=15.0``.
+    ``sonar_cone=15.0``. ``memory=K`` adds the last sighting's side to the
+    observation (see Observation Space).
 
     ``info`` holds ``front``, ``back``, ``cell`` (the decoded observation), ``pose``
     ``(x, y, heading)``, ``bump`` (the motion was stopped by a wall or obstacle) and
     ``is_success`` (the cup was bumped: the Gymnasium/SB3 success flag that
-    :func:`qorl.evaluation.evaluate` reads).
+    :func:`qorl.evaluation.evaluate` reads); with memory also ``memory`` (the
+    remembered side, 0 = none, 1 left, 2 centre, 3 right, as it enters the observation).
+
+    ## Compiled rollouts
+    :meth:`rollout_table` runs a table policy (actions, or cumulative probabilities
+    per state) for whole episodes in compiled code (geometry perception) with exactly
+    the episodes and random draws of a Python loop over :meth:`step`; it is the
+    :class:`qorl.evaluation.TableRollout` protocol that :func:`qorl.evaluation.evaluate`
+    uses.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 8}
@@ -95,6 +113,7 @@ class CupFinderEnv(gym.Env[int, int]):
         render_mode: str | None = None,
         perception: Perception = "geometry",
         params: CupFinderParams | None = None,
+        memory: int = 0,
         **overrides: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -105,18 +124,20 @@ class CupFinderEnv(gym.Env[int, int]):
             raise ValueError(f"perception must be 'geometry' or 'camera', got {perception!r}")
         if params is not None and not isinstance(params, CupFinderParams):
             raise ValueError(f"params must be a CupFinderParams, got {type(params).__name__}")
+        self.memory: int = check_memory(memory)
         base = params if params is not None else CupFinderParams()
         self.params: CupFinderParams = base.replace(**overrides) if overrides else base
         self.render_mode = render_mode
         self.perception: Perception = perception
         # Discrete spaces hold np.int64; the env returns plain ints, which they contain
-        self.observation_space = spaces.Discrete(N_STATES)  # type: ignore[assignment]
+        self.observation_space = spaces.Discrete(n_states(self.memory))  # type: ignore[assignment]
         self.action_space = spaces.Discrete(N_ACTIONS)  # type: ignore[assignment]
         self._p = param_vector(self.params)
         self._pose = np.zeros(3, dtype=np.float64)
         self._obstacles = np.zeros((0, 4), dtype=np.float64)
         self._target = np.zeros(2, dtype=np.float64)
         self._out = np.zeros(3, dtype=np.int64)
+        self._mem = np.zeros(2, dtype=np.int64)  # memory: [side of last sighting, age]
         self._noise = np.zeros((_NOISE_BLOCK, NOISE_PER_STEP), dtype=np.float64)
         self._noise_row = _NOISE_BLOCK
         self._frame: UInt8Array | None = None
@@ -149,7 +170,21 @@ class CupFinderEnv(gym.Env[int, int]):
         if camera:
             self._out[2] = self._camera_cell(row)
         out = self._out
-        return int((out[0] * N_SONAR + out[1]) * N_CELLS + out[2])
+        if self.memory == 0:
+            return int((out[0] * N_SONAR + out[1]) * N_CELLS + out[2])
+        return self._memory_observation()
+
+    def _memory_observation(self) -> int:
+        """Update the memory with the current percept, then encode it (memory on)."""
+        out, mem = self._out, self._mem
+        cell = int(out[2])
+        if cell != NOT_SEEN:
+            mem[0], mem[1] = side_of(cell), 0
+        else:
+            mem[1] += 1
+            if mem[0] > 0 and mem[1] <= self.memory:
+                cell = NOT_SEEN + int(mem[0])
+        return int((out[0] * N_SONAR + out[1]) * N_MEMORY_CELLS + cell)
 
     def _camera_cell(self, row: int) -> int:
         from qorl.vision import NOT_SEEN, detect_target, grid_cell
@@ -168,7 +203,7 @@ class CupFinderEnv(gym.Env[int, int]):
     def _info(self, bump: bool, reached: bool = False) -> dict[str, Any]:
         out = self._out
         pose = self._pose
-        return {
+        info = {
             "front": int(out[0]),
             "back": int(out[1]),
             "cell": int(out[2]),
@@ -176,6 +211,11 @@ class CupFinderEnv(gym.Env[int, int]):
             "bump": bump,
             "is_success": reached,
         }
+        if self.memory:
+            mem = self._mem
+            recent = out[2] == NOT_SEEN and mem[0] > 0 and mem[1] <= self.memory
+            info["memory"] = int(mem[0]) if recent else 0
+        return info
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
@@ -194,6 +234,7 @@ class CupFinderEnv(gym.Env[int, int]):
         self._obstacles = np.ascontiguousarray(layout.obstacles, dtype=np.float64).reshape(-1, 4)
         self._target = np.ascontiguousarray(layout.target, dtype=np.float64)
         self._pose[:] = layout.start
+        self._mem[:] = 0
         self._steps = 0
         self._last_reward = 0.0
         obs = self._sense(self._next_noise_row())
@@ -235,6 +276,90 @@ class CupFinderEnv(gym.Env[int, int]):
         self._steps += 1
         self._last_reward = reward
         return obs, reward, terminated
+
+    def rollout_table(
+        self,
+        actions: IntArray | None,
+        cumulative: FloatArray | None,
+        seeds: Sequence[int | None],
+        max_steps: int,
+        rng: np.random.Generator,
+    ) -> list[tuple[int, float, bool, bool, bool | None]]:
+        """Run a table policy for one episode per seed (the ``TableRollout`` protocol).
+
+        Each episode is ``reset(seed=seed)`` followed by the policy until the cup is
+        bumped or ``max_steps`` actions: ``actions[obs]``, or with ``cumulative``
+        (cumulative probabilities per observation) the first action whose entry
+        exceeds ``rng.random() * row[-1]``, one draw per step. Returns
+        ``(length, total reward, terminated, truncated, success)`` per episode, equal
+        to a Python loop over :meth:`step` with the same draws; geometry perception
+        runs in compiled code, camera perception steps in Python.
+        """
+        n_obs = n_states(self.memory)
+        if (actions is None) == (cumulative is None):
+            raise ValueError("give exactly one of actions and cumulative")
+        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)):
+            raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
+        if max_steps < 1:
+            raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
+        if actions is not None:
+            table = np.ascontiguousarray(actions, dtype=np.int64)
+            if table.shape != (n_obs,) or table.min() < 0 or table.max() >= N_ACTIONS:
+                raise ValueError(
+                    f"actions must be ({n_obs},) ints in [0, {N_ACTIONS}), got {table.shape}"
+                )
+            cum = np.ones((1, N_ACTIONS))
+        else:
+            cum = np.ascontiguousarray(cumulative, dtype=np.float64)
+            if cum.shape != (n_obs, N_ACTIONS) or not np.isfinite(cum).all():
+                raise ValueError(
+                    f"cumulative must be a finite ({n_obs}, {N_ACTIONS}) array, got {cum.shape}"
+                )
+            table = np.zeros(1, dtype=np.int64)
+        stochastic = cumulative is not None
+        results: list[tuple[int, float, bool, bool, bool | None]] = []
+        for seed in seeds:
+            obs, _ = self.reset(seed=seed)
+            n, total, terminated = 0, 0.0, False
+            if self.perception == "geometry":
+                while n < max_steps and not terminated:
+                    if self._noise_row >= _NOISE_BLOCK:
+                        self._noise = self.np_random.standard_normal((_NOISE_BLOCK, NOISE_PER_STEP))
+                        self._noise_row = 0
+                    k, total, terminated, self._noise_row = rollout_segment(
+                        self._pose,
+                        self._obstacles,
+                        self._target,
+                        self._p,
+                        self._noise,
+                        self._noise_row,
+                        self._out,
+                        self._mem,
+                        self.memory,
+                        table,
+                        cum,
+                        stochastic,
+                        rng,
+                        int(max_steps) - n,
+                        total,
+                    )
+                    n += k
+            else:
+                while n < max_steps:
+                    if stochastic:
+                        row = cum[obs]
+                        a = int(np.searchsorted(row, rng.random() * row[-1], side="right"))
+                        a = min(a, N_ACTIONS - 1)
+                    else:
+                        a = int(table[obs])
+                    obs, reward, terminated = self.fast_step(a)
+                    n += 1
+                    total += float(reward)
+                    if terminated:
+                        break
+            self._steps = n
+            results.append((n, total, terminated, not terminated, terminated))
+        return results
 
     # ------------------------------------------------------------------ views
     @property

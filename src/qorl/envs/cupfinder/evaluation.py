@@ -8,7 +8,9 @@ evaluation).
 
 Policies: a controller object (``reset()`` and ``act(obs)``), a plain callable
 ``obs -> action`` (e.g. ``agent.greedy_action``), or an integer array of shape (189,)
-(``action = table[obs]``), which runs entirely in a compiled loop.
+(``action = table[obs]``; (216,) with ``memory``), which runs entirely in a compiled
+loop (:meth:`CupFinderEnv.rollout_table`). Stochastic policies are evaluated with
+:func:`qorl.evaluation.evaluate`.
 """
 
 from __future__ import annotations
@@ -20,9 +22,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from qorl._types import BoolArray, IntArray
-from qorl.envs.cupfinder.dynamics import rollout_table_policy
 from qorl.envs.cupfinder.env import CupFinderEnv
-from qorl.envs.cupfinder.observation import N_ACTIONS, N_STATES
+from qorl.envs.cupfinder.memory import n_states
+from qorl.envs.cupfinder.observation import N_ACTIONS
 
 
 @runtime_checkable
@@ -75,46 +77,38 @@ def evaluate_policy(
         raise ValueError("seeds must not be empty")
     if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
         raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
-    table: np.ndarray | None = None
+    env_kwargs.pop("render_mode", None)
+    env = CupFinderEnv(**env_kwargs)
+    n_obs = n_states(env.memory)
     if isinstance(policy, np.ndarray):
-        if policy.shape != (N_STATES,) or not np.issubdtype(policy.dtype, np.integer):
+        if policy.shape != (n_obs,) or not np.issubdtype(policy.dtype, np.integer):
             raise ValueError(
-                f"a policy table must be an int array of shape (189,), got {policy.dtype} "
+                f"a policy table must be an int array of shape ({n_obs},), got {policy.dtype} "
                 f"{policy.shape}"
             )
         if policy.min() < 0 or policy.max() >= N_ACTIONS:
             raise ValueError("a policy table must hold actions in [0, 6)")
-        table = policy.astype(np.int64)
-    elif isinstance(policy, Controller):
+        outcomes = env.rollout_table(
+            policy.astype(np.int64), None, seed_list, int(max_steps), np.random.default_rng(0)
+        )
+        env.close()
+        return EvaluationResult(
+            actions_to_target=np.array([o[0] for o in outcomes], dtype=np.int64),
+            success=np.array([o[2] for o in outcomes], dtype=np.bool_),
+        )
+    if isinstance(policy, Controller):
         act: Callable[[int], int] = policy.act
     elif callable(policy):
         act = policy
     else:
+        env.close()
         raise ValueError(
-            f"policy must be a controller, a callable or a (189,) table, got {policy!r}"
+            f"policy must be a controller, a callable or a ({n_obs},) table, got {policy!r}"
         )
-    if table is not None:
-        lookup = table
-
-        def act(o: int) -> int:
-            return int(lookup[o])
-
-    env_kwargs.pop("render_mode", None)
-    env = CupFinderEnv(**env_kwargs)
     actions = np.zeros(len(seed_list), dtype=np.int64)
     success = np.zeros(len(seed_list), dtype=np.bool_)
-    compiled = (
-        table is not None and env.perception == "geometry" and max_steps + 1 <= env._noise.shape[0]
-    )
     for i, seed in enumerate(seed_list):
         obs, _ = env.reset(seed=seed)
-        if compiled:
-            assert table is not None
-            n, ok = rollout_table_policy(
-                env._pose, table, env._obstacles, env._target, env._p, env._noise, int(max_steps)
-            )
-            actions[i], success[i] = n, ok
-            continue
         if isinstance(policy, Controller):
             policy.reset()
         steps = 0

@@ -1,0 +1,201 @@
+"""Beyond the paper: named variants of the five methods, and the experiments that measure them.
+
+The paper's five methods (:data:`~qorl.experiments.config.PAPER_METHODS`) stay exactly
+as the paper defines them. Every change measured here is a *new, named* method spec
+(``<paper method>@<change>``) that runs beside them with the seeds of its paper method
+(common random numbers, :attr:`MethodSpec.seed_name`), on the same runner, analysis
+and figures as ``qorl reproduce``.
+
+Suites (``python -m qorl.experiments.variants SUITE --out DIR``):
+
+* ``memory``: the five methods (unchanged) on CupFinder with the opt-in observation
+  memory (``memory=MEMORY_STEPS``), plus the optimistic variants there;
+* ``candidates``: the variants on the paper's task (no memory), for the comparison
+  with PPO's final training level (``PPO_TARGET`` actions);
+* ``own-tau``: each paper method at its own temperature (:data:`OWN_TAU`, chosen by a
+  sweep with a rule fixed in advance, docs/experiments.md).
+
+Besides the usual files, each suite writes ``target.md``: per method the mean of the
+last 50 training episodes, the interactions after which that mean stays <=
+``PPO_TARGET``, and the final greedy/behaviour held-out numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qorl.experiments.config import (
+    PAPER_METHODS,
+    ExperimentConfig,
+    MethodSpec,
+    paper_method,
+)
+
+#: The memory horizon of the ``memory`` suite: remember the last sighting's side for
+#: this many actions (six 20-degree turns sweep 120 degrees, two fields of view).
+#: Fixed before any measurement; not tuned.
+MEMORY_STEPS: int = 6
+
+#: PPO's final level on the paper's task (mean actions of the last training episodes,
+#: Stable-Baselines3 PPO, one-hot observations), the target of the ``candidates``.
+PPO_TARGET: float = 85.0
+#: ... to be reached within this many interactions.
+TARGET_INTERACTIONS: int = 10_000
+
+
+def variant(base: str, tag: str, label: str, **changes: Any) -> MethodSpec:
+    """The paper method ``base`` with agent keyword changes (or ``tau``) as a new spec
+    called ``base@tag``."""
+    spec = paper_method(base)
+    tau = changes.pop("tau", None)
+    changed = spec.with_overrides(**changes) if changes else spec
+    return dataclasses.replace(
+        changed, name=f"{base}@{tag}", label=f"{spec.label} {label}", agent=base, tau=tau
+    )
+
+
+#: Optimism at the return bound: every Q starts at 1, the largest return in this task
+#: (+1 for the cup, never more), so untried actions look as good as reaching the cup.
+OPTIMISTIC: tuple[MethodSpec, ...] = (
+    variant("dyna", "q1", "(Q0=1)", q_init=1.0),
+    variant("ps", "q1", "(Q0=1)", q_init=1.0),
+    variant("ps+de", "q1", "(Q0=1)", q_init=1.0),
+)
+
+#: Each method's own temperature, from the per-method tau sweep (docs/experiments.md,
+#: "Per-method temperature"); None until that sweep has been run.
+OWN_TAU: dict[str, float] = {}
+
+
+def own_tau_methods() -> tuple[MethodSpec, ...]:
+    """The paper methods at their own temperatures :data:`OWN_TAU`."""
+    if not OWN_TAU:
+        raise ValueError("OWN_TAU is empty: run the per-method tau sweep first")
+    return tuple(
+        variant(
+            m.name, f"tau={OWN_TAU[m.name]:g}", f"(tau {OWN_TAU[m.name]:g})", tau=OWN_TAU[m.name]
+        )
+        for m in PAPER_METHODS
+    )
+
+
+def suite_config(name: str, *, runs: int, interactions: int, seed: int = 0) -> ExperimentConfig:
+    """The experiment of suite ``name`` (``memory``, ``candidates``, ``own-tau``)."""
+    base = ExperimentConfig(runs=runs, interactions=interactions, master_seed=seed)
+    if name == "memory":
+        env = tuple(sorted({**base.env_options, "memory": MEMORY_STEPS}.items()))
+        return base.replace(methods=PAPER_METHODS + OPTIMISTIC, env_kwargs=env)
+    if name == "candidates":
+        return base.replace(methods=OPTIMISTIC)
+    if name == "own-tau":
+        return base.replace(methods=own_tau_methods())
+    raise ValueError(f"unknown suite {name!r} (known: memory, candidates, own-tau)")
+
+
+def target_rows(
+    config: ExperimentConfig, results: Sequence[Any], summary: Mapping[str, Any]
+) -> list[dict[str, Any]]:
+    """Per method: final training level (mean of the last K episodes), interactions to
+    the PPO target (trailing K-episode mean stays <= PPO_TARGET), and the held-out
+    greedy / behaviour numbers of the final policy."""
+    from qorl.experiments.analysis import training_criterion
+
+    rows = []
+    for spec in config.methods:
+        runs = sorted((r for r in results if r.method == spec.name), key=lambda r: r.run_index)
+        reach = [
+            training_criterion(
+                [e.interactions for e in r.episodes],
+                [e.actions for e in r.episodes],
+                PPO_TARGET,
+                config.criterion_window,
+            )
+            for r in runs
+        ]
+        within = [v is not None and v <= TARGET_INTERACTIONS for v in reach]
+        m = summary["methods"][spec.name]
+        rows.append(
+            {
+                "method": spec.name,
+                "final_training_actions": m["final_training_actions"]["mean"],
+                "reached_target": sum(v is not None for v in reach),
+                "reached_within": sum(within),
+                "runs": len(runs),
+                "target_interactions": [v for v in reach],
+                "mean_target_interactions": (
+                    float(np.mean([v for v in reach if v is not None]))
+                    if any(v is not None for v in reach)
+                    else None
+                ),
+                "greedy_actions": m["final_actions_to_target"]["mean"],
+                "greedy_success": m["final_success_rate"]["mean"],
+                "behaviour_actions": m["behaviour_final_actions_to_target"]["mean"],
+                "behaviour_success": m["behaviour_final_success_rate"]["mean"],
+            }
+        )
+    return rows
+
+
+def format_target(rows: Sequence[Mapping[str, Any]]) -> str:
+    """:func:`target_rows` as a Markdown table."""
+
+    def fmt(v: Any, digits: int = 1) -> str:
+        return "-" if v is None else f"{v:,.{digits}f}"
+
+    lines = [
+        f"| method | last-50 training mean | stays <= {PPO_TARGET:g} (runs) | "
+        f"within {TARGET_INTERACTIONS:,} | mean interactions to it | greedy actions / success "
+        "| behaviour actions / success |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['method']} | {fmt(r['final_training_actions'])} | "
+            f"{r['reached_target']}/{r['runs']} | {r['reached_within']}/{r['runs']} | "
+            f"{fmt(r['mean_target_interactions'], 0)} | "
+            f"{fmt(r['greedy_actions'])} / {fmt(r['greedy_success'], 2)} | "
+            f"{fmt(r['behaviour_actions'])} / {fmt(r['behaviour_success'], 2)} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from qorl.experiments.reproduction import run_experiment
+
+    parser = argparse.ArgumentParser(
+        prog="python -m qorl.experiments.variants",
+        description="Run a suite of named variants (memory, candidates, own-tau).",
+    )
+    parser.add_argument("suite", choices=("memory", "candidates", "own-tau"))
+    parser.add_argument("--out", required=True, help="output folder (resumable)")
+    parser.add_argument("--runs", type=int, default=10)
+    parser.add_argument("--interactions", type=int, default=30_000)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if min(args.runs, args.interactions, args.workers) < 1 or args.seed < 0:
+        parser.error("--runs, --interactions, --workers must be positive, --seed >= 0")
+    try:
+        config = suite_config(
+            args.suite, runs=args.runs, interactions=args.interactions, seed=args.seed
+        )
+    except ValueError as exc:
+        parser.error(str(exc))
+    output = run_experiment(config, args.out, workers=args.workers)
+    target = format_target(target_rows(config, output.results, output.summary))
+    (Path(args.out) / "target.md").write_text(target + "\n", encoding="utf-8")
+    print(output.table)
+    print()
+    print(target)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
