@@ -343,8 +343,37 @@ def search(
         writer.writerow([iteration, episodes, total / batch, ok / batch, val_mean, val_ok])
         fh.flush()
     fh.close()
-    table = probabilities(best_theta)
-    meta = {
+    meta = _metadata(
+        memory,
+        options,
+        iteration,
+        episodes,
+        batch,
+        learning_rate,
+        pool_size,
+        validation_size,
+        best,
+        max_steps,
+    )
+    np.savez(
+        out_dir / "ceiling.npz", probabilities=probabilities(best_theta), meta=json.dumps(meta)
+    )
+    return meta
+
+
+def _metadata(
+    memory: int,
+    options: dict[str, Any],
+    iteration: int,
+    episodes: int,
+    batch: int,
+    learning_rate: float,
+    pool_size: int,
+    validation_size: int,
+    best: float,
+    max_steps: int,
+) -> dict[str, Any]:
+    return {
         "method": "REINFORCE with per-observation baseline, Adam on softmax logits",
         "memory": memory,
         "env_kwargs": options,
@@ -357,10 +386,33 @@ def search(
         "validation_mean_actions": best,
         "max_steps": max_steps,
         "seed_base": SEARCH_SEED_BASE,
-        "cpu_seconds": time.process_time(),
     }
-    np.savez(out_dir / "ceiling.npz", probabilities=table, meta=json.dumps(meta))
-    return meta
+
+
+def export(out_dir: Path, path: Path, *, memory: int, cpu_seconds: float | None = None) -> None:
+    """Write the best table of ``out_dir``'s checkpoint to ``path`` (a ``ceiling.npz``),
+    e.g. while or after a search runs; ``cpu_seconds`` is recorded if given."""
+    saved = np.load(out_dir / "checkpoint.npz")
+    options: dict[str, Any] = {"perception": "geometry"}
+    if memory:
+        options["memory"] = memory
+    meta = _metadata(
+        memory,
+        options,
+        int(saved["iteration"]),
+        int(saved["episodes"]),
+        1000,
+        0.05,
+        20_000,
+        2_000,
+        float(saved["best"]),
+        500,
+    )
+    if cpu_seconds is not None:
+        meta["cpu_seconds"] = cpu_seconds
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, probabilities=probabilities(saved["best_theta"]), meta=json.dumps(meta))
+    os.replace(tmp, path)
 
 
 def load_ceiling(path: str | Path) -> tuple[FloatArray, dict[str, Any]]:
@@ -382,7 +434,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--memory", type=int, default=0, help="the env's memory option")
     parser.add_argument("--batch", type=int, default=1000, help="episodes per gradient step")
     parser.add_argument("--learning-rate", type=float, default=0.05, help="Adam step size")
+    parser.add_argument(
+        "--export", default=None, help="only write the checkpoint's best table to this file"
+    )
+    parser.add_argument("--cpu-seconds", type=float, default=None, help="with --export: record")
     args = parser.parse_args(argv)
+    if args.export:
+        export(Path(args.out), Path(args.export), memory=args.memory, cpu_seconds=args.cpu_seconds)
+        return 0
     if args.minutes <= 0 or args.batch <= 0 or args.memory < 0 or args.learning_rate <= 0:
         parser.error("--minutes, --batch, --learning-rate must be positive, --memory >= 0")
     env_kwargs: dict[str, Any] = {"perception": "geometry"}

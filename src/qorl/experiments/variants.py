@@ -33,6 +33,7 @@ import numpy as np
 
 from qorl.experiments.config import (
     PAPER_METHODS,
+    PAPER_TAU,
     ExperimentConfig,
     MethodSpec,
     paper_method,
@@ -69,20 +70,22 @@ OPTIMISTIC: tuple[MethodSpec, ...] = (
     variant("ps+de", "q1", "(Q0=1)", q_init=1.0),
 )
 
-#: Each method's own temperature, from the per-method tau sweep (docs/experiments.md,
-#: "Per-method temperature"); None until that sweep has been run.
-OWN_TAU: dict[str, float] = {}
+#: Each method's own temperature, from the per-method tau sweep with the rule fixed
+#: before it (docs/experiments.md, "Per-method temperature"): the most training
+#: episodes in 20,000 interactions, 5 runs of master seed 1, tau in {0.005, 0.01,
+#: 0.02, 0.05, 0.1}.
+OWN_TAU: dict[str, float] = {"q": 0.02, "dyna": 0.02, "ps": 0.01, "ps+de": 0.005, "ps+de+tr": 0.01}
 
 
 def own_tau_methods() -> tuple[MethodSpec, ...]:
-    """The paper methods at their own temperatures :data:`OWN_TAU`."""
-    if not OWN_TAU:
-        raise ValueError("OWN_TAU is empty: run the per-method tau sweep first")
+    """The paper methods whose own temperature (:data:`OWN_TAU`) is not the shared
+    :data:`PAPER_TAU` (the others' runs would be those of the main reproduction)."""
     return tuple(
         variant(
             m.name, f"tau={OWN_TAU[m.name]:g}", f"(tau {OWN_TAU[m.name]:g})", tau=OWN_TAU[m.name]
         )
         for m in PAPER_METHODS
+        if OWN_TAU[m.name] != PAPER_TAU
     )
 
 
