@@ -13,7 +13,8 @@ Suites (``python -m qorl.experiments.variants SUITE --out DIR``):
 * ``candidates``: the variants on the paper's task (no memory), for the comparison
   with PPO's final training level (``PPO_TARGET`` actions);
 * ``own-tau``: each paper method at its own temperature (:data:`OWN_TAU`, chosen by a
-  sweep with a rule fixed in advance, docs/experiments.md).
+  sweep with a rule fixed in advance, docs/experiments.md);
+* ``combined``: own tau and optimism together, with memory (:data:`COMBINED`).
 
 Besides the usual files, each suite writes ``target.md``: per method the mean of the
 last 50 training episodes, the interactions after which that mean stays <=
@@ -77,6 +78,15 @@ OPTIMISTIC: tuple[MethodSpec, ...] = (
 OWN_TAU: dict[str, float] = {"q": 0.02, "dyna": 0.02, "ps": 0.01, "ps+de": 0.005, "ps+de+tr": 0.01}
 
 
+#: The promising changes together, on the task with memory: each method's own tau, and
+#: optimism at the return bound for the PS variants without the transformed reward.
+COMBINED: tuple[MethodSpec, ...] = (
+    variant("ps+de+tr", "tau=0.01", "(tau 0.01)", tau=0.01),
+    variant("ps", "q1,tau=0.01", "(Q0=1, tau 0.01)", q_init=1.0, tau=0.01),
+    variant("ps+de", "q1,tau=0.005", "(Q0=1, tau 0.005)", q_init=1.0, tau=0.005),
+)
+
+
 def own_tau_methods() -> tuple[MethodSpec, ...]:
     """The paper methods whose own temperature (:data:`OWN_TAU`) is not the shared
     :data:`PAPER_TAU` (the others' runs would be those of the main reproduction)."""
@@ -89,17 +99,24 @@ def own_tau_methods() -> tuple[MethodSpec, ...]:
     )
 
 
+#: The suites :func:`suite_config` knows.
+SUITES: tuple[str, ...] = ("memory", "candidates", "own-tau", "combined")
+
+
 def suite_config(name: str, *, runs: int, interactions: int, seed: int = 0) -> ExperimentConfig:
-    """The experiment of suite ``name`` (``memory``, ``candidates``, ``own-tau``)."""
+    """The experiment of suite ``name`` (one of :data:`SUITES`)."""
     base = ExperimentConfig(runs=runs, interactions=interactions, master_seed=seed)
     if name == "memory":
         env = tuple(sorted({**base.env_options, "memory": MEMORY_STEPS}.items()))
         return base.replace(methods=PAPER_METHODS + OPTIMISTIC, env_kwargs=env)
     if name == "candidates":
         return base.replace(methods=OPTIMISTIC)
+    if name == "combined":
+        env = tuple(sorted({**base.env_options, "memory": MEMORY_STEPS}.items()))
+        return base.replace(methods=COMBINED, env_kwargs=env)
     if name == "own-tau":
         return base.replace(methods=own_tau_methods())
-    raise ValueError(f"unknown suite {name!r} (known: memory, candidates, own-tau)")
+    raise ValueError(f"unknown suite {name!r} (known: {', '.join(SUITES)})")
 
 
 def target_rows(
@@ -176,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m qorl.experiments.variants",
         description="Run a suite of named variants (memory, candidates, own-tau).",
     )
-    parser.add_argument("suite", choices=("memory", "candidates", "own-tau"))
+    parser.add_argument("suite", choices=SUITES)
     parser.add_argument("--out", required=True, help="output folder (resumable)")
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--interactions", type=int, default=30_000)
