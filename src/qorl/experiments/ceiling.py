@@ -51,6 +51,11 @@ from qorl.envs.cupfinder.memory import memory_observation, memory_update
 #: Search layouts are ``reset(seed=SEARCH_SEED_BASE + k)``; validation layouts follow
 #: the pool. Far from the training (< 2**32) and held-out (2**32 + k) seeds.
 SEARCH_SEED_BASE: int = 3 * 2**32
+#: How the stored tables in ``qorl/experiments/data/`` were made (docs/experiments.md).
+CEILING_SEEDS_NOTE: str = (
+    "ceiling tables are made by `python -m qorl.experiments.ceiling --out DIR` and "
+    "exported with `--export src/qorl/experiments/data/ceiling_<name>.npz`"
+)
 
 
 @numba.njit(cache=True)
