@@ -10,7 +10,16 @@ import pytest
 
 import qorl
 from qorl.envs.cupfinder import potential_table
-from qorl.evaluation import TablePolicy, evaluate, exact_return, model_arrays
+from qorl.evaluation import (
+    GAMMA_GRID,
+    TablePolicy,
+    best_stationary_return,
+    discounted_optimal_policy,
+    evaluate,
+    exact_return,
+    finite_horizon_optimum,
+    model_arrays,
+)
 from qorl.exploration.boltzmann import BoltzmannExploration
 from qorl.exploration.directed import DirectedExploration
 from qorl.exploration.epsilon_greedy import EpsilonGreedy
@@ -97,7 +106,7 @@ def test_policy_snapshots_are_copies(method: str) -> None:
     np.testing.assert_allclose(probs.sum(axis=1), 1.0, atol=1e-12)
     q_before = agent.q.copy()
     greedy_before, probs_before = greedy.copy(), probs.copy()
-    train(agent, env, interactions=300, max_updates_per_step=200, seed=1)
+    train(agent, env, interactions=300, max_updates_per_step=200)  # continues the loop
     assert not np.array_equal(agent.q, q_before)  # it kept learning ...
     np.testing.assert_array_equal(greedy, greedy_before)  # ... the snapshots did not move
     np.testing.assert_array_equal(probs, probs_before)
@@ -290,3 +299,50 @@ def test_compiled_rollout_path_gives_the_python_loop_results(table: np.ndarray) 
     assert slow_env.unwrapped.calls == 0  # type: ignore[attr-defined]
     assert fast.episodes == slow.episodes
     assert 0 < fast.success_rate < 1  # type: ignore[operator]
+
+
+# -------------------------------------------------------------- optimal policies
+def test_discounted_optimal_policy_matches_value_iteration() -> None:
+    env = gym.make("FrozenLake-v1", is_slippery=True)
+    reward, cont, _, _ = model_arrays(env)
+    gamma = 0.9
+    v = np.zeros(16)
+    for _ in range(3000):  # naive value iteration, converged far below 1e-12
+        v = (reward + gamma * cont @ v).max(axis=1)
+    q = reward + gamma * cont @ v
+    policy = discounted_optimal_policy(env, gamma)
+    np.testing.assert_allclose(q[np.arange(16), policy], q.max(axis=1), rtol=0, atol=1e-10)
+    first_best = np.argmax(q >= q.max(axis=1, keepdims=True) - 1e-10, axis=1)
+    np.testing.assert_array_equal(policy, first_best)  # ties to the lowest index
+
+
+def test_optima_by_hand_on_deterministic_tasks() -> None:
+    lake = gym.make("FrozenLake-v1", is_slippery=False)
+    assert finite_horizon_optimum(lake, horizon=5) == 0.0  # the goal is 6 steps away
+    assert finite_horizon_optimum(lake, horizon=6) == 1.0
+    assert best_stationary_return(lake, horizon=6).value == 1.0
+    cliff = gym.make("CliffWalking-v1")
+    best = best_stationary_return(cliff, horizon=500, gammas=(0.9, 0.99))
+    assert best.value == -13.0 and best.gamma == 0.9  # 13 steps along the cliff
+    assert best.per_gamma == {0.9: -13.0, 0.99: -13.0}
+    assert finite_horizon_optimum(cliff, horizon=500) == -13.0
+
+
+def test_gamma_caps_the_attainable_return_on_frozen_lake_8x8() -> None:
+    env = gym.make("FrozenLake8x8-v1")
+    best = best_stationary_return(env, horizon=200)
+    assert best.value <= finite_horizon_optimum(env, horizon=200) + 1e-12
+    # the gamma = 0.95-optimal policy plays safe too little: it gives up > 0.1 of success
+    assert best.per_gamma[0.95] < best.value - 0.1
+    assert best.gamma > 0.95
+    assert GAMMA_GRID[0] == 0.9 and GAMMA_GRID[-1] == 0.99999 and 0.95 in GAMMA_GRID
+
+
+def test_agents_and_tables_need_matching_discrete_spaces() -> None:
+    agent = qorl.make_agent("q", n_states=16, n_actions=4, seed=0)
+    with pytest.raises(ValueError, match="observation_space must be gymnasium.spaces.Discrete"):
+        evaluate(agent, gym.make("CartPole-v1"))
+    with pytest.raises(ValueError, match="16 entries for observation_space but the env has"):
+        evaluate(agent, gym.make("FrozenLake8x8-v1"))
+    with pytest.raises(ValueError, match="gamma must be a number in"):
+        discounted_optimal_policy(gym.make("FrozenLake-v1"), 1.0)

@@ -314,6 +314,19 @@ def _time_limit(env: gym.Env[Any, Any]) -> int | None:
     return min(limits) if limits else None
 
 
+def _check_table_env(table: TablePolicy, env: gym.Env[Any, Any]) -> None:
+    """A table (or an agent) needs Discrete spaces of its sizes."""
+    for name, size in (("observation_space", table.n_states), ("action_space", table.n_actions)):
+        space = getattr(env, name, None)
+        if not isinstance(space, gym.spaces.Discrete) or int(space.start) != 0:
+            raise ValueError(
+                f"{name} must be gymnasium.spaces.Discrete starting at 0 for a table policy "
+                f"or an agent, got {space!r}"
+            )
+        if int(space.n) != size:
+            raise ValueError(f"the policy has {size} entries for {name} but the env has {space!r}")
+
+
 def _resolve_policy(
     target: Agent | TablePolicy | Policy, policy: str | None
 ) -> tuple[Callable[[Any, np.random.Generator], Any], TablePolicy | None, str]:
@@ -377,6 +390,8 @@ def evaluate(
         policy is a table.
     """
     step_policy, table, name = _resolve_policy(agent, policy)
+    if table is not None:
+        _check_table_env(table, env)
     seeds = _episode_seeds(episodes, seed)
     limit = _time_limit(env)
     if max_steps is None:
@@ -481,3 +496,94 @@ def exact_return(env: gym.Env[Any, Any], probabilities: FloatArray, *, horizon: 
     if not math.isfinite(value):
         raise ValueError("the exact return is not finite")
     return value
+
+
+# ------------------------------------------------------------- optimal policies
+def discounted_optimal_policy(env: gym.Env[Any, Any], gamma: float) -> IntArray:
+    """A gamma-optimal deterministic stationary policy of the env's true model.
+
+    Policy iteration with exact evaluation, V = (I - gamma P_pi)^-1 r_pi (a linear
+    solve, so gamma may be close to 1), switching an action only for a gain above
+    1e-12 relative; at the end each state takes the lowest-index action whose
+    Q(s, a) is within that tolerance of the best (as agents break ties).
+    """
+    if not isinstance(gamma, (int, float)) or not 0.0 <= float(gamma) < 1.0:
+        raise ValueError(f"gamma must be a number in [0, 1), got {gamma!r}")
+    reward, cont, _, _ = model_arrays(env)
+    n_s = reward.shape[0]
+    rows = np.arange(n_s)
+    policy = np.zeros(n_s, dtype=np.int64)
+    eye = np.eye(n_s)
+    q = reward
+    for _ in range(10 * n_s * reward.shape[1] + 10):
+        v = np.linalg.solve(eye - gamma * cont[rows, policy], reward[rows, policy])
+        q = reward + gamma * (cont @ v)
+        best = q.max(axis=1)
+        tol = 1e-12 * np.maximum(1.0, np.abs(best))
+        improve = q[rows, policy] < best - tol
+        if not improve.any():
+            break
+        policy[improve] = np.argmax(q[improve], axis=1)
+    best = q.max(axis=1)
+    tol = 1e-12 * np.maximum(1.0, np.abs(best))
+    return np.argmax(q >= (best - tol)[:, None], axis=1).astype(np.int64)
+
+
+def finite_horizon_optimum(env: gym.Env[Any, Any], *, horizon: int) -> float:
+    """The best expected undiscounted return over ``horizon`` steps of *any* policy
+    (non-stationary: the action may depend on the steps left), by backward induction
+    V_k = max_a (r + P^cont V_{k-1}); an upper bound for every stationary policy."""
+    h = _check_count("horizon", horizon)
+    reward, cont, _, mu = model_arrays(env)
+    v = np.zeros(mu.shape[0])
+    for _ in range(h):
+        v = (reward + cont @ v).max(axis=1)
+    return float(mu @ v)
+
+
+#: The discount factors :func:`best_stationary_return` tries: 1 - 10^-k for k from 1
+#: to 5 in steps of 1/4 (0.9 ... 0.99999), plus the paper's 0.95.
+GAMMA_GRID: tuple[float, ...] = tuple(
+    sorted({0.95, *(round(1.0 - 10.0 ** (-k / 4), 12) for k in range(4, 21))})
+)
+
+
+@dataclass(frozen=True)
+class StationaryOptimum:
+    """What :func:`best_stationary_return` found."""
+
+    value: float
+    """The best exact horizon-H return among the gamma-optimal policies tried."""
+    gamma: float
+    """The discount factor of the policy that attains it (the smallest, if several)."""
+    policy: IntArray
+    """That policy (an action per state)."""
+    per_gamma: dict[float, float]
+    """The exact horizon-H return of the gamma-optimal policy for each gamma tried."""
+
+
+def best_stationary_return(
+    env: gym.Env[Any, Any], *, horizon: int, gammas: Sequence[float] = GAMMA_GRID
+) -> StationaryOptimum:
+    """The best horizon-``horizon`` return among gamma-optimal deterministic policies.
+
+    For each gamma, :func:`discounted_optimal_policy`; its exact undiscounted return
+    over the horizon (:func:`exact_return`); the best of them. A practical definition
+    of "the optimal stationary policy's return" on a toy-text task: the best
+    stationary policy over a finite horizon is not a dynamic-programming problem, and
+    :func:`finite_horizon_optimum` bounds it from above.
+    """
+    h = _check_count("horizon", horizon)
+    reward, _, _, _ = model_arrays(env)
+    n_a = reward.shape[1]
+    per_gamma: dict[float, float] = {}
+    best: tuple[float, float, IntArray] | None = None
+    for gamma in gammas:
+        policy = discounted_optimal_policy(env, gamma)
+        value = exact_return(env, np.eye(n_a)[policy], horizon=h)
+        per_gamma[float(gamma)] = value
+        if best is None or value > best[0] + 1e-12 * max(1.0, abs(best[0])):
+            best = (value, float(gamma), policy)
+    if best is None:
+        raise ValueError("gammas must not be empty")
+    return StationaryOptimum(best[0], best[1], best[2], per_gamma)

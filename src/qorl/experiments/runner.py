@@ -17,9 +17,9 @@ from disk instead of being run again; any other run is redone from scratch (its
 partial files are overwritten), which gives the same result because runs are seeded
 deterministically (:func:`qorl.experiments.config.run_seed_sequence`).
 
-Wall time of the held-out evaluations is measured separately and subtracted from the
-episode wall times, so ``wall_seconds`` is the learner's own time (acting, model
-updates, planning, environment steps).
+The held-out evaluations run inside a training callback, whose time the training loop
+leaves out of the episode wall times, so ``wall_seconds`` is the learner's own time
+(acting, model updates, planning, environment steps).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import json
 import os
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import IO, Any
 
@@ -362,7 +362,7 @@ def run_one(
             evaluate(interactions)
 
     def on_episode(record: EpisodeRecord) -> None:
-        row = replace(record, wall_seconds=max(0.0, record.wall_seconds - eval_clock[0]))
+        row = record  # train's wall_seconds already excludes the evaluations (callbacks)
         episodes.append(row)
         if writers:
             writers["episodes"].write(row)
