@@ -106,6 +106,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         default="auto",
         help="live display: tqdm bar, a line every 100 steps, or none (default: bar on a tty)",
     )
+    p.add_argument(
+        "--tensorboard",
+        default=None,
+        metavar="DIR",
+        help="also write TensorBoard scalars into DIR (needs qorl[tensorboard])",
+    )
     p.set_defaults(func=run)
 
 
@@ -205,6 +211,11 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(f"{flag} must be > 0 seconds, got {value}")
     if args.retries < 0:
         raise CliError(f"--retries must be >= 0, got {args.retries}")
+    if args.tensorboard is not None:
+        from qorl.cli.reproduce import tensorboard_available
+        from qorl.tensorboard import RealTimeTensorBoard
+
+        tensorboard_available()
     config = RealTimeConfig(
         interactions=args.interactions,
         plan_slice=args.plan_slice,
@@ -221,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
 
     robot: RemoteRobot | None = None
     display: _Display | None = None
+    board: Any = None
     try:
         meta = log.meta()
         if "method" not in meta:
@@ -296,9 +308,13 @@ def run(args: argparse.Namespace) -> int:
             robot.n_actions,
         )
         display = _Display(args.progress, args.interactions, log.count())
+        on_step: Any = display
+        if args.tensorboard is not None:
+            board = RealTimeTensorBoard(args.tensorboard)
+            on_step = lambda m: (display(m), board(m))  # noqa: E731
         with open_metrics(args.log) as metrics:
             learner = RealTimeLearner(
-                robot, agent, log, config, on_step=display, metrics_file=metrics, say=say
+                robot, agent, log, config, on_step=on_step, metrics_file=metrics, say=say
             )
             try:
                 summary = learner.run()
@@ -320,6 +336,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if display is not None:
             display.close()
+        if board is not None:
+            board.close()
         if robot is not None:
             robot.close()
         log.close()

@@ -13,6 +13,7 @@ import argparse
 import os
 import sys
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 from qorl.cli import CliError
@@ -195,6 +196,16 @@ def run_with_progress(
     return results, resumed[0]
 
 
+def tensorboard_available() -> None:
+    """A :class:`~qorl.cli.CliError` (one line) if the TensorBoard extra is missing."""
+    from qorl.tensorboard import MissingExtraError, require_writer
+
+    try:
+        require_writer()
+    except MissingExtraError as exc:
+        raise CliError(str(exc)) from None
+
+
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add `qorl reproduce` to ``sub``."""
     parser = sub.add_parser(
@@ -208,6 +219,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         ),
     )
     add_common_options(parser, runs=10, out="results")
+    parser.add_argument(
+        "--tensorboard",
+        default=None,
+        metavar="DIR",
+        help="also write TensorBoard scalars, DIR/<method>/run_<i> (needs qorl[tensorboard])",
+    )
     parser.set_defaults(func=run)
 
 
@@ -217,7 +234,11 @@ def run(args: argparse.Namespace) -> int:
 
     config = base_config(args)
     options = backend_options(args, config.runs * len(config.methods))
+    if args.tensorboard is not None:
+        tensorboard_available()  # before anything is written
     out, jobs = prepare(config, args.out)
+    if args.tensorboard is not None:
+        jobs = [replace(job, tensorboard_dir=str(args.tensorboard)) for job in jobs]
     results, resumed = run_with_progress(
         jobs, options, not args.no_progress, lambda job: f"{job.method} run {job.run_index}"
     )

@@ -78,6 +78,8 @@ class RunJob:
     run_index: int
     out_dir: str | None
     """Folder to store the run in (None: keep it in memory only)."""
+    tensorboard_dir: str | None = None
+    """Folder for TensorBoard event files, one subfolder per method and run (None: none)."""
 
 
 ProgressCallback = Callable[[RunJob, RunResult, bool], None]
@@ -85,12 +87,12 @@ ProgressCallback = Callable[[RunJob, RunResult, bool], None]
 
 
 def _execute_job(job: RunJob) -> RunResult:
-    return run_one(job.config, job.method, job.run_index, job.out_dir)
+    return run_one(job.config, job.method, job.run_index, job.out_dir, job.tensorboard_dir)
 
 
 def _ray_execute_job(job: RunJob) -> RunResult:
     # On Ray the driver writes the files (cluster nodes may not share the folder).
-    return run_one(job.config, job.method, job.run_index, None)
+    return run_one(job.config, job.method, job.run_index, None, job.tensorboard_dir)
 
 
 def split_finished(jobs: Sequence[RunJob]) -> tuple[dict[int, RunResult], list[int]]:

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from qorl.experiments.config import ExperimentConfig, MethodSpec, run_seed_sequence
+from qorl.tensorboard import TensorBoardCallback
 from qorl.training import EpisodeRecord, train
 
 EPISODE_COLUMNS: tuple[str, ...] = (
@@ -315,13 +316,22 @@ def scripted_reference(config: ExperimentConfig) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------- a run
+def tensorboard_callback(root: str | Path, method: str, run_index: int) -> TensorBoardCallback:
+    """The TensorBoard callback of one run: event files in ``root/<method>/run_<i>``."""
+    return TensorBoardCallback(Path(root) / method.replace("+", "_") / f"run_{run_index}")
+
+
 def run_one(
     config: ExperimentConfig,
     method: str,
     run_index: int,
     out_dir: str | Path | None = None,
+    tensorboard_dir: str | Path | None = None,
 ) -> RunResult:
     """Train run ``run_index`` of ``method`` and return its records.
+
+    With ``tensorboard_dir``, TensorBoard scalars go to ``<dir>/<method>/run_<i>``
+    (:class:`qorl.tensorboard.TensorBoardCallback`, held-out results as ``heldout/*``).
 
     With ``out_dir`` the episode/evaluation rows are appended to the run's CSVs as they
     happen and the done marker is written at the end; without it nothing is written.
@@ -354,6 +364,11 @@ def run_one(
         eval_clock[0] += seconds
         row = EvaluationRow(interactions, int(agent.updates), mean_actions, success_rate, seconds)
         evaluations.append(row)
+        if board is not None:
+            board.log_scalars(
+                {"heldout/mean_actions": mean_actions, "heldout/success_rate": success_rate},
+                interactions,
+            )
         if writers:
             writers["evaluations"].write(row)
 
@@ -367,6 +382,11 @@ def run_one(
         if writers:
             writers["episodes"].write(row)
 
+    board = (
+        None
+        if tensorboard_dir is None
+        else tensorboard_callback(tensorboard_dir, method, run_index)
+    )
     start = time.perf_counter()
     try:
         train(
@@ -377,6 +397,7 @@ def run_one(
             seed=reset_seed,
             on_episode=on_episode,
             on_step=on_step,
+            callbacks=None if board is None else [board],
         )
         wall = time.perf_counter() - start - eval_clock[0]
         if not evaluations or evaluations[-1].interactions != config.interactions:
@@ -385,6 +406,8 @@ def run_one(
         env.close()
         for writer in writers.values():
             writer.close()
+        if board is not None:
+            board.close()
 
     result = RunResult(
         method=method,
