@@ -31,6 +31,7 @@ from qorl.envs.cupfinder.observation import (
     SONAR_NEAR,
     encode,
 )
+from qorl.envs.discretize import BoxEncoder
 from qorl.realtime.sim_server import SimServer, main_print
 from qorl.vision import NOT_SEEN, YELLOW, ColourRange, frame_to_cell
 
@@ -52,6 +53,23 @@ def quantize(distance_m: float) -> int:
     return SONAR_FAR
 
 
+# --- Another robot: continuous sensors -------------------------------------------------
+# CupFinder's 189 states come from the quantized sonar and the camera cell above. A robot
+# whose state is a few real-valued readings instead cuts each reading at chosen edges
+# (BOXES-style; a reading beyond the outer edges falls into the outer box) with qorl's
+# plain encoder, whose ``encode`` needs neither Gymnasium nor numpy, and serves
+# ``spaces.Discrete(READINGS.n_states)`` as its observation space. For example a
+# distance (m) and a turn rate (rad/s): 3 x 4 = 12 states.
+READINGS = BoxEncoder([[0.16, 0.30], [-0.2, 0.0, 0.2]])
+
+
+def encode_readings(distance_m: float, turn_rate: float) -> int:
+    """The state 0 .. READINGS.n_states - 1 of two continuous readings
+    (``READINGS.bounds(state)`` gives the readings it stands for)."""
+    return READINGS.encode((distance_m, turn_rate))
+
+
+# ----------------------------------------------------------------------------------------
 class Hardware:
     """The robot's sensors and motors. Replace the bodies marked HARDWARE."""
 
