@@ -52,6 +52,7 @@ evaluation, writing logs) is *not* counted in ``EpisodeRecord.wall_seconds``.
 
 from __future__ import annotations
 
+import contextlib
 import time
 import warnings
 import weakref
@@ -234,10 +235,17 @@ def _env_clock(env: gym.Env[Any, Any]) -> tuple[Any, ...]:
     return tuple(marks)
 
 
+def _loop_of(env: gym.Env[Any, Any]) -> _Loop | None:
+    try:
+        return _LOOPS.get(env)
+    except TypeError:  # an env that cannot be weakly referenced or hashed: never continued
+        return None
+
+
 def loop_state(agent: Agent, env: gym.Env[Any, Any]) -> LoopState | None:
     """Where ``agent``'s training loop on ``env`` stands, or None if the next
     :func:`train` call would start a new one."""
-    loop = _LOOPS.get(env)
+    loop = _loop_of(env)
     if loop is None or loop.agent() is not agent:
         return None
     return loop.state
@@ -245,13 +253,14 @@ def loop_state(agent: Agent, env: gym.Env[Any, Any]) -> LoopState | None:
 
 def forget_loop(env: gym.Env[Any, Any]) -> None:
     """Drop the loop kept for ``env``: the next :func:`train` call on it starts anew."""
-    _LOOPS.pop(env, None)
+    if _loop_of(env) is not None:
+        del _LOOPS[env]
 
 
 def _start_or_continue(
     agent: Agent, env: gym.Env[Any, Any], seed: int | None, reset: bool
 ) -> LoopState:
-    loop = _LOOPS.get(env)
+    loop = _loop_of(env)
     if not reset and loop is not None and loop.agent() is agent:
         if seed is not None and seed != loop.state.seed:
             raise ValueError(
@@ -264,7 +273,7 @@ def _start_or_continue(
                 "episode cannot continue; evaluate on a separate env, or pass reset=True"
             )
         return loop.state
-    _LOOPS.pop(env, None)
+    forget_loop(env)
     observation, _ = env.reset(seed=seed)
     return LoopState(seed, int(observation), 0, 0, 0, 0.0, 0.0)
 
@@ -320,7 +329,7 @@ def train(
     if not n:
         return records
     state = _start_or_continue(agent, env, None if seed is None else int(seed), reset)
-    _LOOPS.pop(env, None)  # re-stored below only if this call completes
+    forget_loop(env)  # stored again below only if this call completes
     observation = state.observation
     episode, actions, total_reward = state.episode, state.episode_actions, state.episode_reward
     t = state.interactions
@@ -394,7 +403,8 @@ def train(
     if hooks:
         for hook in hooks:
             hook.on_training_end(agent, state)
-    _LOOPS[env] = _Loop(weakref.ref(agent), state, _env_clock(env))
+    with contextlib.suppress(TypeError):
+        _LOOPS[env] = _Loop(weakref.ref(agent), state, _env_clock(env))
     return records
 
 
