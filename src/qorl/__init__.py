@@ -15,9 +15,8 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from qorl._version import __version__
 from qorl.envs import register_envs
-
-__version__ = "0.1.0"
 
 _LAZY: dict[str, str] = {
     "TabularModel": "qorl.model.tabular",
@@ -27,6 +26,7 @@ _LAZY: dict[str, str] = {
     "BoltzmannExploration": "qorl.exploration.boltzmann",
     "DirectedExploration": "qorl.exploration.directed",
     "EpsilonGreedy": "qorl.exploration.epsilon_greedy",
+    "Exploration": "qorl.exploration.base",
     "PotentialShaping": "qorl.shaping.potential",
     "shaping_term": "qorl.shaping.potential",
     "PotentialShapingWrapper": "qorl.shaping.wrapper",
@@ -47,6 +47,7 @@ __all__ = [
     "DirectedExploration",
     "EpsilonGreedy",
     "EvaluationSummary",
+    "Exploration",
     "METHODS",
     "ModelBasedAgent",
     "PotentialShaping",
@@ -86,6 +87,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only
     from qorl.agents.q_learning import QLearningAgent
     from qorl.agents.registry import METHODS, make_agent
     from qorl.evaluation import EvaluationSummary, TablePolicy, evaluate
+    from qorl.exploration.base import Exploration
     from qorl.exploration.boltzmann import BoltzmannExploration, boltzmann_probabilities
     from qorl.exploration.directed import DirectedExploration
     from qorl.exploration.epsilon_greedy import EpsilonGreedy

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TypeAlias
+from typing import Any, TypeAlias, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -32,8 +32,11 @@ def as_generator(
     return np.random.Generator(np.random.PCG64(seed))
 
 
-def read_only(array: FloatArray) -> FloatArray:
-    """A read-only view of ``array`` (how planners and agents expose their Q table)."""
+_Array = TypeVar("_Array", bound="np.ndarray[Any, Any]")
+
+
+def read_only(array: _Array) -> _Array:
+    """A read-only view of ``array`` (how the model, planners and agents expose arrays)."""
     view = array.view()
     view.flags.writeable = False
     return view

@@ -22,6 +22,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from qorl._validation import check_discrete_env
 from qorl.agents.base import Agent
 
 
@@ -45,22 +46,6 @@ class EpisodeRecord:
     """Cumulative value updates of the agent at the end of the episode."""
     wall_seconds: float
     """Cumulative wall-clock seconds since ``train`` started."""
-
-
-def check_discrete_env(env: gym.Env[Any, Any]) -> tuple[int, int]:
-    """Return ``(n_states, n_actions)`` if both spaces are ``Discrete`` starting at 0.
-
-    Raises ValueError naming the offending space otherwise.
-    """
-    sizes = []
-    for name in ("observation_space", "action_space"):
-        space = getattr(env, name, None)
-        if not isinstance(space, gym.spaces.Discrete):
-            raise ValueError(f"{name} must be gymnasium.spaces.Discrete, got {space!r}")
-        if int(space.start) != 0:
-            raise ValueError(f"{name} must be a Discrete space starting at 0, got {space!r}")
-        sizes.append(int(space.n))
-    return sizes[0], sizes[1]
 
 
 def _check_agent(agent: Agent, env: gym.Env[Any, Any]) -> None:

@@ -208,8 +208,8 @@ def test_save_load_continues_identically(method: str, tmp_path: Path) -> None:
 
 def _full_state(agent: Agent) -> dict[str, np.ndarray]:
     """Every array the agent saves, plus its RNG state, for exact comparisons."""
-    arrays = dict(agent._arrays())  # type: ignore[attr-defined]
-    arrays["rng"] = np.array(str(agent.rng.bit_generator.state))  # type: ignore[attr-defined]
+    arrays = agent.state_dict()
+    arrays["rng"] = np.array(str(agent.rng.bit_generator.state))
     return arrays
 
 

@@ -207,7 +207,7 @@ def test_memory_grows_with_distinct_transitions_only() -> None:
         m.update_batch(s, a, np.zeros(1000), s2, np.zeros(1000, dtype=bool))
         grown = m.nbytes
         n_records = m.n_transitions
-        capacity = m.edges.shape[0]
+        capacity = m.view().edges.shape[0]
         assert n_records >= 990 and capacity < 2 * n_records  # doubling: < 2x the records
         assert grown - base == (capacity - 64) * 48
         for _ in range(3):  # the same 1000 experiences again: new counts, no new records

@@ -1,55 +1,24 @@
-"""Shared pieces of the agents: input checks, exploration and shaping construction."""
+"""Shared pieces of the agents: building the explorer and the shaping, state-dict helpers."""
 
 from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 
 from qorl._types import FloatArray
+from qorl.exploration.base import Exploration
 from qorl.exploration.boltzmann import BoltzmannExploration
 from qorl.exploration.directed import DirectedExploration
-from qorl.model.tabular import check_index, check_reward
 from qorl.shaping.potential import Potential, PotentialShaping
 
 #: Exploration strategies the agents can be built with.
 EXPLORATIONS = ("boltzmann", "directed")
 
 
-def check_size(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
-def check_experience(
-    n_states: int,
-    n_actions: int,
-    state: object,
-    action: object,
-    reward: object,
-    next_state: object,
-    terminated: object,
-) -> tuple[int, int, float, int, bool]:
-    """Validate one experience; return it normalised."""
-    s = check_index("state", state, n_states)
-    a = check_index("action", action, n_actions)
-    r = check_reward(reward)
-    s2 = check_index("next_state", next_state, n_states)
-    if not isinstance(terminated, (bool, np.bool_)):
-        raise ValueError(f"terminated must be a bool, got {terminated!r}")
-    return s, a, r, s2, bool(terminated)
-
-
-def resolve_tau(tau: float | None) -> float:
-    if tau is None:
-        from qorl.agents.registry import DEFAULT_TAU
-
-        return DEFAULT_TAU
-    return tau
-
-
 def make_exploration(
     name: str, n_states: int, n_actions: int, *, tau: float, epsilon: float, nu: float
-) -> BoltzmannExploration | DirectedExploration:
+) -> Exploration:
     """Build the exploration strategy called ``name`` (one of :data:`EXPLORATIONS`)."""
     if name == "boltzmann":
         return BoltzmannExploration(tau)
@@ -71,3 +40,37 @@ def make_shaping(
 def greedy(q_row: FloatArray) -> int:
     """argmax with ties to the lowest index."""
     return int(np.argmax(q_row))
+
+
+def with_prefix(prefix: str, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``state``'s entries with ``prefix`` added to every key (one part of a state dict)."""
+    return {prefix + key: value for key, value in state.items()}
+
+
+def part(prefix: str, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The entries of ``state`` whose key starts with ``prefix``, the prefix removed."""
+    return {key[len(prefix) :]: value for key, value in state.items() if key.startswith(prefix)}
+
+
+def check_keys(state: Mapping[str, np.ndarray], expected: Iterable[str]) -> None:
+    """ValueError naming the arrays that are missing from ``state`` or not expected.
+
+    ``expected``: the keys of the agent's own ``state_dict()`` (a state dict's keys
+    depend only on the agent's kind, never on what it learned).
+    """
+    expected = set(expected)
+    missing = sorted(expected - set(state))
+    if missing:
+        raise ValueError(f"agent state lacks the array(s) {', '.join(map(repr, missing))}")
+    unexpected = sorted(set(state) - expected)
+    if unexpected:
+        raise ValueError(f"agent state has unexpected array(s) {', '.join(map(repr, unexpected))}")
+
+
+def check_potential(shaping: PotentialShaping | None, state: Mapping[str, np.ndarray]) -> None:
+    """ValueError unless ``state``'s potential is this agent's (or both have none)."""
+    if shaping is None:
+        return
+    assert shaping.table is not None  # tabulated at construction
+    if not np.array_equal(np.asarray(state["potential"]), shaping.table):
+        raise ValueError("the state's potential is not this agent's")

@@ -19,11 +19,14 @@ ordering: it makes the new experience the first thing the next ``plan`` backs up
 from __future__ import annotations
 
 import abc
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from qorl._types import FloatArray, IntArray
+from qorl.agents.agent_file import write_agent_file
 
 
 class Agent(abc.ABC):
@@ -53,12 +56,30 @@ class Agent(abc.ABC):
     * ``updates``: cumulative number of value updates (Q-learning: one per
       ``observe``; model-based: one per full expected backup).
     * ``steps``: number of ``act`` calls so far.
-    * ``save(path)`` stores everything needed to continue exactly as this agent
-      would have; :func:`qorl.load_agent` restores it.
+    * ``rng``: the :class:`numpy.random.Generator` that ``act`` draws from.
+
+    Persistence contract
+    --------------------
+    What an agent must provide to be saved is declared here (abstract), as torch's
+    ``state_dict`` / ``load_state_dict`` and Stable-Baselines3's
+    ``get_parameters`` / ``set_parameters``:
+
+    * ``get_config()``: the constructor's keyword arguments (JSON-serialisable) that
+      rebuild an agent of the same kind, e.g. ``{"gamma": 0.95, "tau": 0.02, ...}``;
+    * ``state_dict()``: every array needed to continue exactly (new arrays);
+    * ``load_state_dict(state)``: restore ``state_dict()`` output into an agent
+      built from the same config; ValueError (naming what is missing or
+      inconsistent) and no change if it does not fit.
+
+    ``save(path)`` uses only these three and ``rng`` (one ``.npz`` file, see
+    :mod:`qorl.agents.agent_file`); :func:`qorl.load_agent` rebuilds the agent as
+    ``cls(n_states, n_actions, **config)``, then ``load_state_dict`` and the rng, so
+    a loaded agent continues exactly as the saved one would have.
     """
 
     n_states: int
     n_actions: int
+    rng: np.random.Generator
 
     @abc.abstractmethod
     def act(self, state: int) -> int: ...
@@ -109,5 +130,30 @@ class Agent(abc.ABC):
     @abc.abstractmethod
     def steps(self) -> int: ...
 
+    # ---------------------------------------------------------------- persistence
     @abc.abstractmethod
-    def save(self, path: str | Path) -> None: ...
+    def get_config(self) -> dict[str, Any]:
+        """Constructor keyword arguments (JSON-serialisable) of an agent like this one."""
+
+    @abc.abstractmethod
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Every array needed to continue exactly as this agent would (new arrays)."""
+
+    @abc.abstractmethod
+    def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
+        """Restore :meth:`state_dict` output; ValueError and no change if it does not fit."""
+
+    def save(self, path: str | Path) -> None:
+        """Write this agent to ``path`` (exactly that name; replaced atomically).
+
+        :func:`qorl.load_agent` reads it back. The file records the qorl version.
+        """
+        write_agent_file(
+            path,
+            agent_class=type(self).__name__,
+            n_states=self.n_states,
+            n_actions=self.n_actions,
+            config=self.get_config(),
+            rng_state=self.rng.bit_generator.state,
+            arrays=self.state_dict(),
+        )

@@ -8,16 +8,19 @@ exploration, and optionally the transformed (potential-shaped) reward.
 
 from __future__ import annotations
 
-from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from qorl._types import FloatArray, SeedLike, as_generator
+from qorl._validation import DEFAULT_GAMMA, check_experience, check_index, check_positive_int
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
-from qorl.model.tabular import TabularModel, check_index
+from qorl.exploration import DEFAULT_EPSILON, DEFAULT_NU, DEFAULT_TAU
+from qorl.model.tabular import TabularModel
+from qorl.planning import DEFAULT_Q_INIT, DEFAULT_THETA
 from qorl.planning.prioritized_sweeping import PrioritizedSweeping
 from qorl.planning.value_iteration import ValueIteration
 from qorl.shaping.potential import Potential
@@ -53,17 +56,19 @@ class ModelBasedAgent(Agent):
     exploration:
         ``"boltzmann"`` or ``"directed"`` (Q + epsilon sqrt(m/n), SPEC 3.3).
     gamma:
-        Discount in [0, 1] (paper: 0.95).
+        Discount in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`, 0.95).
     theta:
-        Planner threshold >= 0 (paper: 1e-4).
+        Planner threshold >= 0 (default :data:`qorl.planning.DEFAULT_THETA`, 1e-4).
     tau:
-        Boltzmann temperature > 0; None: :data:`qorl.agents.registry.DEFAULT_TAU`.
+        Boltzmann temperature > 0 (default :data:`qorl.exploration.DEFAULT_TAU`).
     epsilon, nu:
-        Directed exploration (paper: 0.02, 0.1).
+        Directed exploration (defaults :data:`qorl.exploration.DEFAULT_EPSILON`,
+        :data:`~qorl.exploration.DEFAULT_NU`, the paper's 0.02, 0.1).
     potential:
         Optional Phi (array over states or callable), tabulated once at construction.
     q_init:
-        Initial Q (scalar, per-state array or full table; default 0). Never-tried
+        Initial Q (scalar, per-state array or full table; default
+        :data:`qorl.planning.DEFAULT_Q_INIT`, 0). Never-tried
         pairs keep it, so it sets the optimism about untried actions. With a
         potential, Q = 0 means the *untransformed* values start at Phi(s) (shaping is
         equivalent to initialising Q with Phi: Wiewiora 2003); ``q_init=-Phi`` undoes
@@ -79,43 +84,45 @@ class ModelBasedAgent(Agent):
         *,
         planner: str = "ps",
         exploration: str = "boltzmann",
-        gamma: float = 0.95,
-        theta: float = 1e-4,
-        tau: float | None = None,
-        epsilon: float = 0.02,
-        nu: float = 0.1,
+        gamma: float = DEFAULT_GAMMA,
+        theta: float = DEFAULT_THETA,
+        tau: float = DEFAULT_TAU,
+        epsilon: float = DEFAULT_EPSILON,
+        nu: float = DEFAULT_NU,
         potential: Potential | None = None,
-        q_init: float | npt.ArrayLike = 0.0,
+        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
         seed: SeedLike = None,
     ) -> None:
-        self.n_states = c.check_size("n_states", n_states)
-        self.n_actions = c.check_size("n_actions", n_actions)
+        self.n_states = check_positive_int("n_states", n_states)
+        self.n_actions = check_positive_int("n_actions", n_actions)
         if planner not in PLANNERS:
             raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
         self.planner_name = planner
         self.exploration_name = exploration
         self.model = TabularModel(self.n_states, self.n_actions)
-        self.planner: PrioritizedSweeping | ValueIteration
-        if planner == "ps":
-            self.planner = PrioritizedSweeping(self.model, gamma, theta, q_init)
-        else:
-            self.planner = ValueIteration(self.model, gamma, theta, q_init)
+        self.planner = self._make_planner(self.model, gamma, theta, q_init)
         self.gamma = self.planner.gamma
         self.explorer = c.make_exploration(
-            exploration,
-            self.n_states,
-            self.n_actions,
-            tau=c.resolve_tau(tau),
-            epsilon=epsilon,
-            nu=nu,
+            exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
         )
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
         self._steps = 0
 
+    def _make_planner(
+        self,
+        model: TabularModel,
+        gamma: float,
+        theta: float,
+        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
+    ) -> PrioritizedSweeping | ValueIteration:
+        if self.planner_name == "ps":
+            return PrioritizedSweeping(model, gamma, theta, q_init)
+        return ValueIteration(model, gamma, theta, q_init)
+
     def act(self, state: int) -> int:
         s = check_index("state", state, self.n_states)
-        a = self.explorer.select(self.planner._q[s], s, self.rng)
+        a = self.explorer.select(self.planner.q[s], s, self.rng)
         self._record(s, a)
         return a
 
@@ -135,18 +142,18 @@ class ModelBasedAgent(Agent):
         return self.explorer.probabilities(self.planner.q)
 
     def greedy_action(self, state: int) -> int:
-        return c.greedy(self.planner._q[check_index("state", state, self.n_states)])
+        return c.greedy(self.planner.q[check_index("state", state, self.n_states)])
 
     def observe(
         self, state: int, action: int, reward: float, next_state: int, terminated: bool
     ) -> None:
         """Add the (possibly transformed) experience to the model; PS promotes (s, a)."""
-        s, a, r, s2, term = c.check_experience(
+        s, a, r, s2, term = check_experience(
             self.n_states, self.n_actions, state, action, reward, next_state, terminated
         )
         if self.shaping is not None:
             r = self.shaping.transform(r, s, s2, term)
-        self.model.update(s, a, r, s2, term)
+        self.model.update_unchecked(s, a, r, s2, term)  # checked above, once
         if isinstance(self.planner, PrioritizedSweeping):
             self.planner.promote(s, a)
 
@@ -165,45 +172,41 @@ class ModelBasedAgent(Agent):
     def steps(self) -> int:
         return self._steps
 
-    def save(self, path: str | Path) -> None:
-        from qorl.agents.persistence import save_agent
-
-        save_agent(self, path)
-
-    # --------------------------------------------------------- persistence hooks
-    def _config(self) -> dict[str, Any]:
-        cfg: dict[str, Any] = {
+    # ---------------------------------------------------------------- persistence
+    def get_config(self) -> dict[str, Any]:
+        return {
             "planner": self.planner_name,
             "exploration": self.exploration_name,
             "gamma": self.gamma,
             "theta": self.planner.theta,
-            "tau": self.explorer.tau,
+            **self.explorer.get_config(),
         }
-        if self.exploration_name == "directed":
-            cfg.update(epsilon=self.explorer.epsilon, nu=self.explorer.nu)  # type: ignore[union-attr]
-        return cfg
 
-    def _arrays(self) -> dict[str, np.ndarray]:
-        arrays: dict[str, np.ndarray] = {"counters": np.array([self._steps], dtype=np.int64)}
-        arrays.update({f"model.{k}": v for k, v in self.model.state_dict().items()})
-        arrays.update({f"planner.{k}": v for k, v in self.planner.state_dict().items()})
-        arrays.update({f"explorer.{k}": v for k, v in self.explorer.state_dict().items()})
+    def state_dict(self) -> dict[str, np.ndarray]:
+        state: dict[str, np.ndarray] = {
+            "counters": np.array([self._steps], dtype=np.int64),
+            **c.with_prefix("model.", self.model.state_dict()),
+            **c.with_prefix("planner.", self.planner.state_dict()),
+            **c.with_prefix("explorer.", self.explorer.state_dict()),
+        }
         if self.shaping is not None:
             assert self.shaping.table is not None
-            arrays["potential"] = self.shaping.table.copy()
-        return arrays
+            state["potential"] = self.shaping.table.copy()
+        return state
 
-    def _restore(self, arrays: dict[str, np.ndarray]) -> None:
-        def part(prefix: str) -> dict[str, np.ndarray]:
-            return {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
-
-        self.model = TabularModel.from_state_dict(self.n_states, self.n_actions, part("model."))
-        self.planner.model = self.model
-        self.planner.load_state_dict(part("planner."))
-        self.explorer.load_state_dict(part("explorer."))
-        counters = arrays["counters"]
+    def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
+        """Restore :meth:`state_dict` output: a new model and planner are built and
+        checked first, so on a ValueError this agent is unchanged."""
+        c.check_keys(state, self.state_dict())
+        c.check_potential(self.shaping, state)
+        counters = np.asarray(state["counters"])
         if counters.shape != (1,) or counters[0] < 0:
             raise ValueError(f"agent counters must be one step count >= 0, got {counters!r}")
+        model = TabularModel.from_state_dict(self.n_states, self.n_actions, c.part("model.", state))
+        planner = self._make_planner(model, self.planner.gamma, self.planner.theta)
+        planner.load_state_dict(c.part("planner.", state))
+        self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
+        self.model, self.planner = model, planner
         self._steps = int(counters[0])
 
     def __repr__(self) -> str:

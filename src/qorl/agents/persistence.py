@@ -1,126 +1,96 @@
-"""Saving and loading agents: one ``.npz`` file with a JSON header.
+"""Loading agents: :func:`load_agent` rebuilds what :meth:`Agent.save` wrote.
 
-The file holds a header (format name ``qorl-agent``, format version, agent class,
-all hyperparameters, the Generator's bit-generator state) and every array needed to
-continue: model counts, Q, the PS queue, VI sweep position, exploration counters,
-step and update counters, the tabulated potential. A loaded agent continues
-bit-identically to the original.
+The file (:mod:`qorl.agents.agent_file`) holds the header (format, format version,
+the qorl version that wrote it, agent class, sizes, ``get_config()``, the
+Generator's bit-generator state) and ``state_dict()``: model counts, Q, the PS queue,
+VI's sweep position, exploration counters, step and update counters, the tabulated
+potential. Loading uses only the persistence contract declared on
+:class:`~qorl.agents.base.Agent`: ``cls(n_states, n_actions, **config)``, then
+``load_state_dict``, then the rng; a loaded agent continues bit-identically to the
+original.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+from qorl._validation import check_discrete_env
+from qorl.agents.agent_file import AgentFile, read_agent_file
 from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
 
-#: The ``format`` field of the header.
-FORMAT = "qorl-agent"
-#: The format version written by this code.
-FORMAT_VERSION = 1
-
 _BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
 
-_CLASSES: dict[str, type[QLearningAgent] | type[ModelBasedAgent]] = {
+#: The agent classes an agent file may name.
+AGENT_CLASSES: dict[str, type[QLearningAgent] | type[ModelBasedAgent]] = {
     "QLearningAgent": QLearningAgent,
     "ModelBasedAgent": ModelBasedAgent,
 }
 
 
-def save_agent(agent: Agent, path: str | Path) -> None:
-    """Write ``agent`` to ``path`` (exactly that name; replaced atomically)."""
-    if not isinstance(agent, (QLearningAgent, ModelBasedAgent)):
-        raise ValueError(
-            f"agent must be a QLearningAgent or ModelBasedAgent, got {type(agent).__name__}"
-        )
-    path = Path(path)
-    header: dict[str, Any] = {
-        "format": FORMAT,
-        "version": FORMAT_VERSION,
-        "class": type(agent).__name__,
-        "n_states": agent.n_states,
-        "n_actions": agent.n_actions,
-        "config": agent._config(),
-        "rng": agent.rng.bit_generator.state,
-        "potential": agent.shaping is not None,
-    }
-    arrays = agent._arrays()
-    arrays["header"] = np.array(json.dumps(header))
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent or ".")
+def agent_file_info(path: str | Path) -> AgentFile:
+    """What an agent file holds (header and arrays), checked as a container.
+
+    ``info.qorl_version`` is the qorl version that wrote it (``"unknown"`` for files
+    written before versions were recorded). ValueError naming the file if it is not a
+    readable qorl agent file.
+    """
+    return read_agent_file(path)
+
+
+def _check_env(file: AgentFile, env: gym.Env[Any, Any]) -> None:
+    """ValueError unless ``env``'s spaces are the saved agent's (SB3's check_for_correct_spaces)."""
+    name = f"agent file {str(file.path)!r}"
     try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)  # type: ignore[arg-type]
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        n_states, n_actions = check_discrete_env(env)
+    except ValueError as exc:
+        raise ValueError(f"{name} cannot be used with this env: {exc}") from None
+    if (n_states, n_actions) != (file.n_states, file.n_actions):
+        raise ValueError(
+            f"{name} holds an agent for Discrete({file.n_states}) observations and "
+            f"Discrete({file.n_actions}) actions, but the env has observation_space "
+            f"{env.observation_space} and action_space {env.action_space}"
+        )
 
 
-def load_agent(path: str | Path) -> Agent:
+def _generator(rng_state: dict[str, Any]) -> np.random.Generator:
+    name = str(rng_state["bit_generator"])
+    if name not in _BIT_GENERATORS:
+        raise ValueError(f"unknown bit generator {name!r}")
+    bit_gen = getattr(np.random, name)()
+    bit_gen.state = rng_state
+    return np.random.Generator(bit_gen)
+
+
+def load_agent(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Agent:
     """Load an agent saved by ``agent.save(path)``.
 
-    Raises ValueError naming the file if it is missing, corrupt, not a qorl agent
-    file, or of an unknown format version.
+    With ``env``, its spaces must be the saved agent's (``Discrete(n_states)``
+    observations and ``Discrete(n_actions)`` actions, starting at 0), as
+    Stable-Baselines3's ``check_for_correct_spaces`` checks.
+
+    Raises a one-line ValueError naming the file if it is missing, not an ``.npz``
+    archive, damaged, not a qorl agent file, of an unknown format version, incomplete
+    (the message names what is missing) or inconsistent, or does not fit ``env``.
     """
-    path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except FileNotFoundError as exc:
-        raise ValueError(f"agent file {str(path)!r} does not exist") from exc
-    except Exception as exc:  # zipfile / numpy raise many kinds for corrupt data
-        raise ValueError(
-            f"agent file {str(path)!r} is not a readable qorl agent file: {exc}"
-        ) from exc
-    if not isinstance(arrays, dict) or "header" not in arrays:
-        raise ValueError(f"agent file {str(path)!r} is not a qorl agent file (no header)")
-    try:
-        header = json.loads(str(arrays.pop("header")[()]))
-    except (ValueError, TypeError) as exc:
-        raise ValueError(f"agent file {str(path)!r} has a corrupt header: {exc}") from exc
-    if not isinstance(header, dict) or header.get("format") != FORMAT:
-        raise ValueError(
-            f"agent file {str(path)!r} is not a qorl agent file "
-            f"(format {header.get('format') if isinstance(header, dict) else None!r})"
-        )
-    if header.get("version") != FORMAT_VERSION:
-        raise ValueError(
-            f"agent file {str(path)!r} has format version {header.get('version')!r}, "
-            f"this qorl reads version {FORMAT_VERSION}"
-        )
-    cls = _CLASSES.get(str(header.get("class")))
+    file = read_agent_file(path)
+    name = f"agent file {str(file.path)!r}"
+    cls = AGENT_CLASSES.get(file.agent_class)
     if cls is None:
-        raise ValueError(
-            f"agent file {str(path)!r} holds an unknown agent class {header.get('class')!r}"
-        )
+        raise ValueError(f"{name} holds an unknown agent class {file.agent_class!r}")
+    if env is not None:
+        _check_env(file, env)
     try:
-        config = dict(header["config"])
-        potential = arrays.get("potential")
-        shaped = header.get("potential", potential is not None)  # absent from early files
-        if shaped != (potential is not None):
-            raise ValueError(
-                f"the header says potential={shaped!r} but the file "
-                f"{'lacks' if shaped else 'holds'} the potential array"
-            )
-        agent = cls(
-            int(header["n_states"]), int(header["n_actions"]), potential=potential, seed=0, **config
-        )
-        agent._restore(arrays)
-        rng_state = header["rng"]
-        name = str(rng_state["bit_generator"])
-        if name not in _BIT_GENERATORS:
-            raise ValueError(f"unknown bit generator {name!r}")
-        bit_gen = getattr(np.random, name)()
-        bit_gen.state = rng_state
-        agent.rng = np.random.Generator(bit_gen)
+        potential = file.arrays.get("potential")
+        agent = cls(file.n_states, file.n_actions, potential=potential, seed=0, **file.config)
+        agent.load_state_dict(file.arrays)
+        agent.rng = _generator(file.rng_state)
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
-        raise ValueError(f"agent file {str(path)!r} is corrupt: {exc}") from exc
+        detail = " ".join(str(exc).split())
+        raise ValueError(f"{name} is corrupt: {detail}") from exc
     return agent

@@ -10,17 +10,28 @@ with no future value after a terminal s'.
 
 from __future__ import annotations
 
-from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from qorl._types import FloatArray, SeedLike, as_generator, read_only
+from qorl._validation import (
+    DEFAULT_GAMMA,
+    check_budget,
+    check_experience,
+    check_gamma,
+    check_index,
+    check_positive_int,
+    check_q_init,
+    check_real,
+)
+from qorl.agents import DEFAULT_ALPHA
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
-from qorl.model.tabular import check_index
-from qorl.planning._common import check_budget, check_gamma, initial_q
+from qorl.exploration import DEFAULT_EPSILON, DEFAULT_NU, DEFAULT_TAU
+from qorl.planning import DEFAULT_Q_INIT
 from qorl.shaping.potential import Potential
 
 
@@ -32,19 +43,23 @@ class QLearningAgent(Agent):
     n_states, n_actions:
         Sizes of the discrete spaces.
     alpha:
-        Learning rate in (0, 1] (paper: 0.3, the best in [0.1, 0.8]).
+        Learning rate in (0, 1] (default :data:`qorl.agents.DEFAULT_ALPHA`, the
+        paper's 0.3, the best in [0.1, 0.8]).
     gamma:
-        Discount in [0, 1] (paper: 0.95).
+        Discount in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`, 0.95).
     tau:
-        Boltzmann temperature > 0; None: :data:`qorl.agents.registry.DEFAULT_TAU`.
+        Boltzmann temperature > 0 (default :data:`qorl.exploration.DEFAULT_TAU`).
     exploration:
         ``"boltzmann"`` (the paper's Q-learning) or ``"directed"``.
     epsilon, nu:
-        Directed-exploration parameters (paper: 0.02, 0.1); unused by Boltzmann.
+        Directed-exploration parameters (defaults
+        :data:`qorl.exploration.DEFAULT_EPSILON`, :data:`~qorl.exploration.DEFAULT_NU`,
+        the paper's 0.02, 0.1); unused by Boltzmann.
     potential:
         Optional shaping potential Phi (array or callable over states).
     q_init:
-        Initial Q (scalar, per-state array or full table; default 0).
+        Initial Q (scalar, per-state array or full table; default
+        :data:`qorl.planning.DEFAULT_Q_INIT`, 0).
     seed:
         Seed or Generator for the exploration's randomness.
 
@@ -57,38 +72,28 @@ class QLearningAgent(Agent):
         n_states: int,
         n_actions: int,
         *,
-        alpha: float = 0.3,
-        gamma: float = 0.95,
-        tau: float | None = None,
+        alpha: float = DEFAULT_ALPHA,
+        gamma: float = DEFAULT_GAMMA,
+        tau: float = DEFAULT_TAU,
         exploration: str = "boltzmann",
-        epsilon: float = 0.02,
-        nu: float = 0.1,
+        epsilon: float = DEFAULT_EPSILON,
+        nu: float = DEFAULT_NU,
         potential: Potential | None = None,
-        q_init: float | npt.ArrayLike = 0.0,
+        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
         seed: SeedLike = None,
     ) -> None:
-        self.n_states = c.check_size("n_states", n_states)
-        self.n_actions = c.check_size("n_actions", n_actions)
-        if (
-            isinstance(alpha, bool)
-            or not isinstance(alpha, (int, float, np.integer, np.floating))
-            or not 0.0 < float(alpha) <= 1.0
-        ):
-            raise ValueError(f"alpha must be a number in (0, 1], got {alpha!r}")
-        self.alpha = float(alpha)
+        self.n_states = check_positive_int("n_states", n_states)
+        self.n_actions = check_positive_int("n_actions", n_actions)
+        self.alpha = check_real("alpha", alpha, low=0.0, high=1.0, low_open=True)
         self.gamma = check_gamma(gamma)
         self.exploration_name = exploration
         self.explorer = c.make_exploration(
-            exploration,
-            self.n_states,
-            self.n_actions,
-            tau=c.resolve_tau(tau),
-            epsilon=epsilon,
-            nu=nu,
+            exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
         )
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
-        self._q: FloatArray = initial_q(q_init, self.n_states, self.n_actions)
+        self._q: FloatArray = check_q_init(q_init, self.n_states, self.n_actions)
+        self._q_view = read_only(self._q)
         self._updates = 0
         self._steps = 0
 
@@ -118,7 +123,7 @@ class QLearningAgent(Agent):
         self, state: int, action: int, reward: float, next_state: int, terminated: bool
     ) -> None:
         """One Q-learning update (on the transformed reward if a potential is set)."""
-        s, a, r, s2, term = c.check_experience(
+        s, a, r, s2, term = check_experience(
             self.n_states, self.n_actions, state, action, reward, next_state, terminated
         )
         if self.shaping is not None:
@@ -133,7 +138,7 @@ class QLearningAgent(Agent):
 
     @property
     def q(self) -> FloatArray:
-        return read_only(self._q)
+        return self._q_view
 
     @property
     def updates(self) -> int:
@@ -143,38 +148,31 @@ class QLearningAgent(Agent):
     def steps(self) -> int:
         return self._steps
 
-    def save(self, path: str | Path) -> None:
-        from qorl.agents.persistence import save_agent
-
-        save_agent(self, path)
-
-    # --------------------------------------------------------- persistence hooks
-    def _config(self) -> dict[str, Any]:
-        tau = self.explorer.tau
-        cfg: dict[str, Any] = {
+    # ---------------------------------------------------------------- persistence
+    def get_config(self) -> dict[str, Any]:
+        return {
             "alpha": self.alpha,
             "gamma": self.gamma,
-            "tau": tau,
             "exploration": self.exploration_name,
+            **self.explorer.get_config(),
         }
-        if self.exploration_name == "directed":
-            cfg.update(epsilon=self.explorer.epsilon, nu=self.explorer.nu)  # type: ignore[union-attr]
-        return cfg
 
-    def _arrays(self) -> dict[str, np.ndarray]:
-        arrays = {
+    def state_dict(self) -> dict[str, np.ndarray]:
+        state = {
             "q": self._q.copy(),
             "counters": np.array([self._updates, self._steps], dtype=np.int64),
+            **c.with_prefix("explorer.", self.explorer.state_dict()),
         }
-        arrays.update({f"explorer.{k}": v for k, v in self.explorer.state_dict().items()})
         if self.shaping is not None:
             assert self.shaping.table is not None
-            arrays["potential"] = self.shaping.table.copy()
-        return arrays
+            state["potential"] = self.shaping.table.copy()
+        return state
 
-    def _restore(self, arrays: dict[str, np.ndarray]) -> None:
-        q = arrays["q"]
-        counters = arrays["counters"]
+    def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
+        c.check_keys(state, self.state_dict())
+        c.check_potential(self.shaping, state)
+        q = np.asarray(state["q"])
+        counters = np.asarray(state["counters"])
         if (
             q.shape != self._q.shape
             or not np.isfinite(q).all()
@@ -182,11 +180,9 @@ class QLearningAgent(Agent):
             or (counters < 0).any()
         ):
             raise ValueError("Q-learning state has the wrong shapes or non-finite values")
+        self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
         self._q[:] = q
         self._updates, self._steps = int(counters[0]), int(counters[1])
-        self.explorer.load_state_dict(
-            {k[9:]: v for k, v in arrays.items() if k.startswith("explorer.")}
-        )
 
     def __repr__(self) -> str:
         return (

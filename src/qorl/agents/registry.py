@@ -1,38 +1,38 @@
-"""Create the paper's five learners by name, with the paper's parameters as defaults.
+"""Create the paper's five learners by name.
 
 | method       | agent                                                    |
 |--------------|----------------------------------------------------------|
-| ``q``        | Q-learning, alpha = 0.3, Boltzmann                       |
+| ``q``        | Q-learning (learning rate alpha), Boltzmann              |
 | ``dyna``     | model + value iteration, Boltzmann                       |
-| ``ps``       | model + Prioritized Sweeping (theta = 1e-4), Boltzmann   |
-| ``ps+de``    | PS + directed exploration (epsilon = 0.02, nu = 0.1)     |
+| ``ps``       | model + Prioritized Sweeping (threshold theta), Boltzmann|
+| ``ps+de``    | PS + directed exploration (epsilon, nu)                  |
 | ``ps+de+tr`` | PS+DE + transformed reward (needs ``potential``)         |
 
-All use gamma = 0.95 and the same Boltzmann temperature ``tau``.
+All share gamma and one Boltzmann temperature ``tau``. The defaults are the library's
+(today the paper's values, and 0.02 for tau), each defined once in its layer:
+``qorl._validation.DEFAULT_GAMMA``, ``qorl.exploration.DEFAULT_TAU`` (also importable
+from here as ``DEFAULT_TAU``), ``DEFAULT_EPSILON``, ``DEFAULT_NU``,
+``qorl.planning.DEFAULT_THETA``, ``DEFAULT_Q_INIT`` and ``qorl.agents.DEFAULT_ALPHA``.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
+
 from qorl._types import SeedLike
+from qorl._validation import DEFAULT_GAMMA, check_discrete_env
 from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
+from qorl.exploration import DEFAULT_TAU
 from qorl.shaping.potential import Potential
+
+__all__ = ["DEFAULT_TAU", "METHODS", "canonical_method", "make_agent"]
 
 #: The methods of the paper, in the order of its Fig. 2 (each adds to the previous).
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
-
-#: Boltzmann temperature shared by all methods (the paper gives none). 0.02 comes
-#: from a sweep on CupFinder, ``qorl sweep --grid tau=0.01,0.02,0.03,0.05,0.1
-#: --runs 5 --interactions 20000``, with the rule fixed beforehand: the most
-#: training episodes completed, averaged over the five methods. 0.01 (151.2) and
-#: 0.02 (148.3) tied within noise, and larger values were clearly worse (0.05: 126.9,
-#: 0.1: 118.7). The tie-break, chosen after seeing the numbers, was the
-#: training-curve criterion, met in 23 of 25 runs at 0.02 against 16 at 0.01. The
-#: sweep is in docs/experiments.md, "Choosing tau".
-DEFAULT_TAU: float = 0.02
 
 _ALIASES: dict[str, str] = {
     "q": "q",
@@ -51,8 +51,11 @@ _ALIASES: dict[str, str] = {
     "ps-de-tr": "ps+de+tr",
 }
 
-_Q_OVERRIDES = {"alpha", "exploration", "epsilon", "nu", "q_init"}
-_MB_OVERRIDES = {"theta", "epsilon", "nu", "planner", "exploration", "q_init"}
+#: The keyword arguments of :func:`make_agent` itself (every method).
+_KEYWORDS = ("n_states", "n_actions", "env", "seed", "gamma", "tau", "potential")
+#: Overrides passed on to the agent, per kind of method.
+_Q_OVERRIDES = ("alpha", "exploration", "epsilon", "nu", "q_init")
+_MB_OVERRIDES = ("theta", "planner", "exploration", "epsilon", "nu", "q_init")
 
 
 def canonical_method(method: str) -> str:
@@ -65,32 +68,88 @@ def canonical_method(method: str) -> str:
     return _ALIASES[method.strip().lower()]
 
 
+def _sizes(
+    n_states: int | None, n_actions: int | None, env: gym.Env[Any, Any] | None
+) -> tuple[int, int]:
+    """The agent's sizes: as given, or from ``env``'s Discrete spaces (then they must agree)."""
+    if env is None:
+        if n_states is None or n_actions is None:
+            raise ValueError(
+                "make_agent needs n_states and n_actions, or env= (an env with Discrete "
+                f"spaces), got n_states={n_states!r}, n_actions={n_actions!r}"
+            )
+        return n_states, n_actions
+    env_states, env_actions = check_discrete_env(env)
+    for name, given, found, space in (
+        ("n_states", n_states, env_states, "observation_space"),
+        ("n_actions", n_actions, env_actions, "action_space"),
+    ):
+        if given is not None and given != found:
+            raise ValueError(
+                f"{name}={given!r} does not match the env's {space} "
+                f"{getattr(env, space)!r} ({found})"
+            )
+    return env_states, env_actions
+
+
 def make_agent(
     method: str,
-    n_states: int,
-    n_actions: int,
+    n_states: int | None = None,
+    n_actions: int | None = None,
     *,
+    env: gym.Env[Any, Any] | None = None,
     seed: SeedLike = None,
-    gamma: float = 0.95,
+    gamma: float = DEFAULT_GAMMA,
     tau: float = DEFAULT_TAU,
     potential: Potential | None = None,
     **overrides: Any,
 ) -> Agent:
     """Create the learner ``method`` (see :data:`METHODS`) with the paper's defaults.
 
-    ``overrides`` may set ``alpha`` (q), ``theta`` (dyna, ps*), ``epsilon`` and ``nu``
-    (directed exploration), ``q_init`` (initial Q, default 0), or ``planner`` /
-    ``exploration`` to build a variant.
-    ``potential`` (Phi over states) is required by ``ps+de+tr`` and refused by the
-    other methods. Unknown names or overrides raise ValueError.
+    Keyword arguments
+    -----------------
+    n_states, n_actions:
+        Sizes of the discrete spaces. May be left out when ``env`` is given; if both
+        are given they must agree.
+    env:
+        A Gymnasium env whose observation and action spaces are ``Discrete`` (starting
+        at 0); the sizes are read from it. Anything else is a ValueError naming the
+        space.
+    seed:
+        Seed or Generator of the agent's exploration.
+    gamma:
+        Discount in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`, 0.95).
+    tau:
+        Boltzmann temperature > 0 (default :data:`qorl.exploration.DEFAULT_TAU`).
+    potential:
+        Phi over states: required by ``ps+de+tr``, refused by the other methods.
+    alpha:
+        Q-learning's learning rate (``q`` only; default
+        :data:`qorl.agents.DEFAULT_ALPHA`).
+    theta:
+        Planner threshold (``dyna``, ``ps*``; default :data:`qorl.planning.DEFAULT_THETA`).
+    epsilon, nu:
+        Directed exploration's parameters (defaults
+        :data:`qorl.exploration.DEFAULT_EPSILON`, :data:`~qorl.exploration.DEFAULT_NU`).
+    q_init:
+        Initial Q (default :data:`qorl.planning.DEFAULT_Q_INIT`, 0).
+    planner, exploration:
+        Build a variant: ``planner`` ``"ps"`` or ``"vi"`` (``dyna``, ``ps*``),
+        ``exploration`` ``"boltzmann"`` or ``"directed"``.
+
+    Every default lives once, in its layer; this function passes on only what is
+    given. Unknown names or keywords raise ValueError (listing the accepted ones).
     """
     name = canonical_method(method)
     allowed = _Q_OVERRIDES if name == "q" else _MB_OVERRIDES
-    unknown = sorted(set(overrides) - allowed)
+    unknown = sorted(set(overrides) - set(allowed))
     if unknown:
+        accepted = ", ".join(("method", *_KEYWORDS, *allowed))
         raise ValueError(
-            f"unknown override(s) {unknown} for method {name!r}; allowed: {sorted(allowed)}"
+            f"unknown keyword(s) {', '.join(map(repr, unknown))} for method {name!r}; "
+            f"make_agent accepts: {accepted}"
         )
+    n_states, n_actions = _sizes(n_states, n_actions, env)
     if name == "ps+de+tr" and potential is None:
         raise ValueError(
             "method 'ps+de+tr' needs a potential (the transformed reward's Phi), got None"

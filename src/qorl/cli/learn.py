@@ -110,7 +110,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def _make_agent(method: str, n_states: int, n_actions: int, seed: int) -> Any:
-    import qorl
+    from qorl.agents.registry import make_agent
 
     kwargs: dict[str, Any] = {"seed": seed}
     if method.endswith("+tr"):
@@ -121,7 +121,7 @@ def _make_agent(method: str, n_states: int, n_actions: int, seed: int) -> Any:
         from qorl.envs.cupfinder import potential_table
 
         kwargs["potential"] = potential_table()
-    return qorl.make_agent(method, n_states, n_actions, **kwargs)
+    return make_agent(method, n_states, n_actions, **kwargs)
 
 
 class _Display:
@@ -267,12 +267,12 @@ def run(args: argparse.Namespace) -> int:
                 }
             )
 
-        import qorl
+        from qorl.agents.persistence import load_agent
 
         agent, replayed, ckpt = resume_agent(
             log,
             lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
-            qorl.load_agent,
+            load_agent,
         )
         if args.resume:
             if replayed:

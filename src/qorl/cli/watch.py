@@ -53,7 +53,7 @@ def _pygame_window_available() -> bool:
 def run(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
-    import qorl  # noqa: F401  (registers the env)
+    import qorl.envs  # noqa: F401  (registers the env)
     from qorl.agents.registry import canonical_method, make_agent
     from qorl.envs.cupfinder import N_ACTIONS, N_STATES, potential_table
     from qorl.training import EpisodeRecord, train

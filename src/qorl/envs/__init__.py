@@ -1,4 +1,5 @@
-"""Environments shipped with qorl, registered with Gymnasium on ``import qorl``."""
+"""Environments shipped with qorl, registered with Gymnasium when this package is
+imported (``import qorl`` does so), as Gymnasium registers its own envs."""
 
 from __future__ import annotations
 
@@ -14,3 +15,6 @@ def register_envs() -> None:
         entry_point="qorl.envs.cupfinder.env:CupFinderEnv",
         max_episode_steps=500,
     )
+
+
+register_envs()

@@ -239,7 +239,7 @@ def make_env(config: ExperimentConfig) -> Any:
     """The training environment ``gymnasium.make("qorl/CupFinder-v0", **env_kwargs)``."""
     import gymnasium
 
-    import qorl  # noqa: F401  (registers the environment)
+    import qorl.envs  # noqa: F401  (registers the environment)
 
     return gymnasium.make("qorl/CupFinder-v0", **config.env_options)
 

@@ -1,1 +1,22 @@
-"""qorl.exploration: action selection (Boltzmann, directed exploration, epsilon-greedy)."""
+"""qorl.exploration: action selection (Boltzmann, directed exploration, epsilon-greedy).
+
+Every strategy implements :class:`qorl.exploration.base.Exploration`, the type agents
+hold. The exploration layer's defaults live here, once; the strategies, the agents
+and :func:`qorl.make_agent` take them from this module.
+"""
+
+#: Boltzmann temperature shared by all methods (the paper gives none). 0.02 comes
+#: from a sweep on CupFinder, ``qorl sweep --grid tau=0.01,0.02,0.03,0.05,0.1
+#: --runs 5 --interactions 20000``, with the rule fixed beforehand: the most
+#: training episodes completed, averaged over the five methods. 0.01 (151.2) and
+#: 0.02 (148.3) tied within noise, and larger values were clearly worse (0.05: 126.9,
+#: 0.1: 118.7). The tie-break, chosen after seeing the numbers, was the
+#: training-curve criterion, met in 23 of 25 runs at 0.02 against 16 at 0.01. The
+#: sweep is in docs/experiments.md, "Choosing tau".
+DEFAULT_TAU: float = 0.02
+
+#: Directed exploration's bonus scale epsilon (paper: 0.02).
+DEFAULT_EPSILON: float = 0.02
+
+#: Directed exploration's stand-in nu for n(s, a) = 0 (paper: 0.1).
+DEFAULT_NU: float = 0.1

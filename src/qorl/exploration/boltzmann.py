@@ -6,11 +6,14 @@ p(a | s) = exp(Q(s, a) / tau) / sum_b exp(Q(s, b) / tau).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from qorl._types import FloatArray
+from qorl._validation import check_q_row, check_q_table, check_tau
+from qorl.exploration import DEFAULT_TAU
 from qorl.exploration import _kernels as k
-from qorl.exploration.base import check_q_row, check_q_table, check_tau
 
 
 def boltzmann_probabilities(q_row: FloatArray, tau: float) -> FloatArray:
@@ -33,13 +36,13 @@ class BoltzmannExploration:
     Parameters
     ----------
     tau:
-        Temperature > 0. The paper does not give it; see
-        :data:`qorl.agents.registry.DEFAULT_TAU`.
+        Temperature > 0 (default :data:`qorl.exploration.DEFAULT_TAU`, 0.02; the
+        paper gives none).
 
     Each :meth:`select` draws exactly one ``rng.random()``.
     """
 
-    def __init__(self, tau: float) -> None:
+    def __init__(self, tau: float = DEFAULT_TAU) -> None:
         self.tau = check_tau(tau)
 
     def select(self, q_row: FloatArray, state: int, rng: np.random.Generator) -> int:
@@ -58,6 +61,9 @@ class BoltzmannExploration:
         out = np.empty_like(values)
         k.boltzmann_table(values, self.tau, out)
         return out
+
+    def get_config(self) -> dict[str, Any]:
+        return {"tau": self.tau}
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {}

@@ -11,12 +11,20 @@ n(s, a) = 0 is replaced by the constant nu. Paper: epsilon = 0.02, nu = 0.1.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from qorl._types import FloatArray, IntArray
+from qorl._validation import (
+    check_index,
+    check_positive_int,
+    check_q_table,
+    check_real,
+    check_tau,
+)
+from qorl.exploration import DEFAULT_EPSILON, DEFAULT_NU, DEFAULT_TAU
 from qorl.exploration import _kernels as k
-from qorl.exploration.base import check_q_table, check_tau
-from qorl.model.tabular import check_index
 
 
 class DirectedExploration:
@@ -38,12 +46,14 @@ class DirectedExploration:
     n_states, n_actions:
         Sizes of the discrete spaces.
     epsilon:
-        Bonus scale >= 0 (paper: 0.02).
+        Bonus scale >= 0 (default :data:`qorl.exploration.DEFAULT_EPSILON`, the
+        paper's 0.02).
     nu:
-        Stand-in for n = 0, in (0, 1) (paper: 0.1; 0 would make the bonus infinite).
+        Stand-in for n = 0, in (0, 1) (default :data:`qorl.exploration.DEFAULT_NU`,
+        the paper's 0.1; 0 would make the bonus infinite).
     tau:
-        Boltzmann temperature > 0; None means :data:`qorl.agents.registry.DEFAULT_TAU`
-        (0.02, from a sweep; the paper gives no value).
+        Boltzmann temperature > 0 (default :data:`qorl.exploration.DEFAULT_TAU`, 0.02,
+        from a sweep; the paper gives no value).
 
     Each :meth:`select` draws exactly one ``rng.random()``.
     """
@@ -52,33 +62,14 @@ class DirectedExploration:
         self,
         n_states: int,
         n_actions: int,
-        epsilon: float = 0.02,
-        nu: float = 0.1,
-        tau: float | None = None,
+        epsilon: float = DEFAULT_EPSILON,
+        nu: float = DEFAULT_NU,
+        tau: float = DEFAULT_TAU,
     ) -> None:
-        for name, size in (("n_states", n_states), ("n_actions", n_actions)):
-            if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
-                raise ValueError(f"{name} must be a positive integer, got {size!r}")
-        if (
-            isinstance(epsilon, bool)
-            or not isinstance(epsilon, (int, float, np.integer, np.floating))
-            or not (0.0 <= float(epsilon) < np.inf)
-        ):
-            raise ValueError(f"epsilon must be a finite number >= 0, got {epsilon!r}")
-        if (
-            isinstance(nu, bool)
-            or not isinstance(nu, (int, float, np.integer, np.floating))
-            or not (0.0 < float(nu) < 1.0)
-        ):
-            raise ValueError(f"nu must be a number in (0, 1), got {nu!r}")
-        self.n_states = int(n_states)
-        self.n_actions = int(n_actions)
-        self.epsilon = float(epsilon)
-        self.nu = float(nu)
-        if tau is None:
-            from qorl.agents.registry import DEFAULT_TAU
-
-            tau = DEFAULT_TAU
+        self.n_states = check_positive_int("n_states", n_states)
+        self.n_actions = check_positive_int("n_actions", n_actions)
+        self.epsilon = check_real("epsilon", epsilon, low=0.0, finite=True)
+        self.nu = check_real("nu", nu, low=0.0, high=1.0, low_open=True, high_open=True)
         self.tau = check_tau(tau)
         self.counts: IntArray = np.zeros((self.n_states, self.n_actions), dtype=np.int64)
         self.last_tried: IntArray = np.full((self.n_states, self.n_actions), -1, dtype=np.int64)
@@ -120,11 +111,7 @@ class DirectedExploration:
         Boltzmann over Q_E(s, .) with the current counters: a frozen snapshot (the
         recency m(s, a) stays at its value at this step).
         """
-        values = check_q_table(q)
-        if values.shape != (self.n_states, self.n_actions):
-            raise ValueError(
-                f"q must have shape ({self.n_states}, {self.n_actions}), got {values.shape}"
-            )
+        values = check_q_table(q, (self.n_states, self.n_actions))
         out = np.empty_like(values)
         k.directed_table(
             values, self.counts, self.last_tried, self.step, self.epsilon, self.nu, self.tau, out
@@ -138,6 +125,9 @@ class DirectedExploration:
         self.counts[state, action] += 1
         self.last_tried[state, action] = self.step
         self.step += 1
+
+    def get_config(self) -> dict[str, Any]:
+        return {"tau": self.tau, "epsilon": self.epsilon, "nu": self.nu}
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {

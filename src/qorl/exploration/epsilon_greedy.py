@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from qorl._types import FloatArray
-from qorl.exploration.base import check_q_table
+from qorl._validation import check_q_table, check_real
 
 
 class EpsilonGreedy:
@@ -21,13 +23,7 @@ class EpsilonGreedy:
     """
 
     def __init__(self, epsilon: float) -> None:
-        if isinstance(epsilon, bool) or not isinstance(
-            epsilon, (int, float, np.integer, np.floating)
-        ):
-            raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
-        if not 0.0 <= float(epsilon) <= 1.0:
-            raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
-        self.epsilon = float(epsilon)
+        self.epsilon = check_real("epsilon", epsilon, low=0.0, high=1.0)
 
     def select(self, q_row: FloatArray, state: int, rng: np.random.Generator) -> int:
         """Random action with probability epsilon, else the greedy one."""
@@ -44,6 +40,9 @@ class EpsilonGreedy:
         out = np.full(values.shape, self.epsilon / values.shape[1])
         out[np.arange(values.shape[0]), np.argmax(values, axis=1)] += 1.0 - self.epsilon
         return out
+
+    def get_config(self) -> dict[str, Any]:
+        return {"epsilon": self.epsilon}
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {}

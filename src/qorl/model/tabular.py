@@ -15,48 +15,75 @@ value after it).
 
 from __future__ import annotations
 
-import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from qorl._types import BoolArray, FloatArray, Int32Array, IntArray
+from qorl._types import BoolArray, FloatArray, Int32Array, IntArray, read_only
+from qorl._validation import (
+    check_bool_array,
+    check_bounded_array,
+    check_experience,
+    check_index,
+    check_index_array,
+    check_nonnegative_int,
+    check_positive_int,
+)
 from qorl.model import _kernels as k
 
 #: Initial number of edge rows (grown by doubling).
 _INITIAL_CAPACITY = 64
 
-
-def _check_size(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
-def _show(value: object) -> str:
-    """repr of a value, with numpy scalars shown as plain Python numbers."""
-    return repr(value.item()) if isinstance(value, np.generic) else repr(value)
-
-
-def check_index(name: str, value: object, size: int) -> int:
-    """Return ``value`` as an int if it is an integer in ``[0, size)``, else raise ValueError."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer in [0, {size}), got {_show(value)}")
-    if not 0 <= value < size:
-        raise ValueError(f"{name} must be an integer in [0, {size}), got {_show(value)}")
-    return int(value)
+#: The arrays of :meth:`TabularModel.state_dict`.
+_STATE_KEYS = (
+    "edges",
+    "edge_reward_sum",
+    "succ_head",
+    "pred_head",
+    "sa_count",
+    "sa_reward_sum",
+    "observed",
+    "pred_ptr",
+    "pred_sa",
+    "pred_prob",
+    "edge_slot",
+    "sizes",
+    "version",
+)
 
 
-def check_reward(value: object) -> float:
-    """Return ``value`` as a float if it is a finite real number, else raise ValueError."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-        value, (int, float, np.integer, np.floating)
-    ):
-        raise ValueError(f"reward must be a finite real number, got {_show(value)}")
-    r = float(value)
-    if not math.isfinite(r):
-        raise ValueError(f"reward must be a finite real number, got {_show(value)}")
-    return r
+class ModelView(NamedTuple):
+    """What a planner may read of a :class:`TabularModel`: read-only arrays and sizes.
+
+    :meth:`TabularModel.view` hands one out. The arrays are read-only views of the
+    model's own storage, so they show its current counts, but the model reallocates
+    them when it grows: a view is valid until the next update. Planners take a fresh
+    one at every ``plan`` call and never touch the model's attributes. Layout of the
+    arrays: :mod:`qorl.model._kernels`.
+    """
+
+    version: int
+    """The model's :attr:`~TabularModel.version` when the view was taken."""
+    n_observed: int
+    """Number of observed state-action pairs: ``observed[:n_observed]`` is valid."""
+    observed: Int32Array
+    """Pair indices ``s * n_actions + a`` in the order they were first observed."""
+    edges: Int32Array
+    """One row per record (s, a, s', terminal); columns ``NEXT, SA, COUNT, TERM, SUCC, PRED``."""
+    sa_count: IntArray
+    """n(s, a) per pair."""
+    sa_reward_sum: FloatArray
+    """The sum of all rewards seen after (s, a)."""
+    succ_head: Int32Array
+    """First record of each pair's successor list, or -1."""
+    pred_head: Int32Array
+    """First record of each state's list of recent predecessor records, or -1."""
+    pred_ptr: IntArray
+    """CSR offsets of the predecessor snapshot, one per state plus one."""
+    pred_sa: Int32Array
+    """The pair of each snapshot slot."""
+    pred_prob: FloatArray
+    """p(s' | s, a) of each snapshot slot (kept current)."""
 
 
 class TabularModel:
@@ -78,32 +105,62 @@ class TabularModel:
     Notes
     -----
     ``version`` increases by one with every experience; planners use it to notice
-    that the model changed. The arrays named ``edges`` etc. are exposed for the
-    planners' kernels; they are reallocated when the model grows, so never keep a
-    reference across updates.
+    that the model changed. Planners read the model only through :meth:`view`; its
+    arrays are private and reallocated when the model grows.
     """
 
     def __init__(self, n_states: int, n_actions: int) -> None:
-        self.n_states = _check_size("n_states", n_states)
-        self.n_actions = _check_size("n_actions", n_actions)
+        self.n_states = check_positive_int("n_states", n_states)
+        self.n_actions = check_positive_int("n_actions", n_actions)
         n_sa = self.n_states * self.n_actions
         if n_sa >= 2**31 or self.n_states >= 2**31:
             raise ValueError(f"n_states * n_actions must be < 2**31, got {n_sa}")
-        self.edges: Int32Array = np.zeros((_INITIAL_CAPACITY, k.N_COLUMNS), dtype=np.int32)
-        self.edge_reward_sum: FloatArray = np.zeros(_INITIAL_CAPACITY, dtype=np.float64)
-        self.succ_head: Int32Array = np.full(n_sa, -1, dtype=np.int32)
-        self.pred_head: Int32Array = np.full(self.n_states, -1, dtype=np.int32)
-        self.sa_count: IntArray = np.zeros(n_sa, dtype=np.int64)
-        self.sa_reward_sum: FloatArray = np.zeros(n_sa, dtype=np.float64)
-        #: State-action indices in the order they were first observed.
-        self.observed: Int32Array = np.zeros(n_sa, dtype=np.int32)
-        self.pred_ptr: IntArray = np.zeros(self.n_states + 1, dtype=np.int64)
-        self.pred_sa: Int32Array = np.zeros(_INITIAL_CAPACITY, dtype=np.int32)
-        self.pred_prob: FloatArray = np.zeros(_INITIAL_CAPACITY, dtype=np.float64)
-        self.edge_slot: Int32Array = np.full(_INITIAL_CAPACITY, -1, dtype=np.int32)
+        self._edges: Int32Array = np.zeros((_INITIAL_CAPACITY, k.N_COLUMNS), dtype=np.int32)
+        self._edge_reward_sum: FloatArray = np.zeros(_INITIAL_CAPACITY, dtype=np.float64)
+        self._succ_head: Int32Array = np.full(n_sa, -1, dtype=np.int32)
+        self._pred_head: Int32Array = np.full(self.n_states, -1, dtype=np.int32)
+        self._sa_count: IntArray = np.zeros(n_sa, dtype=np.int64)
+        self._sa_reward_sum: FloatArray = np.zeros(n_sa, dtype=np.float64)
+        # state-action indices in the order they were first observed
+        self._observed: Int32Array = np.zeros(n_sa, dtype=np.int32)
+        self._pred_ptr: IntArray = np.zeros(self.n_states + 1, dtype=np.int64)
+        self._pred_sa: Int32Array = np.zeros(_INITIAL_CAPACITY, dtype=np.int32)
+        self._pred_prob: FloatArray = np.zeros(_INITIAL_CAPACITY, dtype=np.float64)
+        self._edge_slot: Int32Array = np.full(_INITIAL_CAPACITY, -1, dtype=np.int32)
         #: [n_edges, n_observed, n_snapshot, n_recent] (see qorl.model._kernels)
         self._sizes: IntArray = np.zeros(4, dtype=np.int64)
-        self.version = 0
+        self._version = 0
+        self._views = self._read_only_views()
+
+    @property
+    def version(self) -> int:
+        """Number of experiences added so far (changes whenever the model does)."""
+        return self._version
+
+    def _read_only_views(self) -> tuple[np.ndarray, ...]:
+        """Read-only views of the arrays of :class:`ModelView`, in its field order.
+
+        Rebuilt whenever an array is reallocated (:meth:`_reserve`), so that
+        :meth:`view` costs one tuple and no array views.
+        """
+        return tuple(
+            read_only(a)
+            for a in (
+                self._observed,
+                self._edges,
+                self._sa_count,
+                self._sa_reward_sum,
+                self._succ_head,
+                self._pred_head,
+                self._pred_ptr,
+                self._pred_sa,
+                self._pred_prob,
+            )
+        )
+
+    def view(self) -> ModelView:
+        """The model as planners read it: read-only arrays, valid until the next update."""
+        return ModelView(self._version, int(self._sizes[1]), *self._views)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -119,7 +176,7 @@ class TabularModel:
     @property
     def n_experiences(self) -> int:
         """Total number of experiences added (the sum of all n(s, a))."""
-        return int(self.sa_count.sum())
+        return int(self._sa_count.sum())
 
     @property
     def nbytes(self) -> int:
@@ -128,70 +185,73 @@ class TabularModel:
 
     def _arrays(self) -> tuple[np.ndarray, ...]:
         return (
-            self.edges,
-            self.edge_reward_sum,
-            self.succ_head,
-            self.pred_head,
-            self.sa_count,
-            self.sa_reward_sum,
-            self.observed,
-            self.pred_ptr,
-            self.pred_sa,
-            self.pred_prob,
-            self.edge_slot,
+            self._edges,
+            self._edge_reward_sum,
+            self._succ_head,
+            self._pred_head,
+            self._sa_count,
+            self._sa_reward_sum,
+            self._observed,
+            self._pred_ptr,
+            self._pred_sa,
+            self._pred_prob,
+            self._edge_slot,
             self._sizes,
         )
 
     # ---------------------------------------------------------------- updates
     def _reserve(self, extra: int) -> None:
         need = int(self._sizes[0]) + extra
-        cap = self.edges.shape[0]
+        cap = self._edges.shape[0]
         if need <= cap:
             return
         new_cap = max(need, 2 * cap)
         edges = np.zeros((new_cap, k.N_COLUMNS), dtype=np.int32)
-        edges[:cap] = self.edges
+        edges[:cap] = self._edges
         rsum = np.zeros(new_cap, dtype=np.float64)
-        rsum[:cap] = self.edge_reward_sum
+        rsum[:cap] = self._edge_reward_sum
         pred_sa = np.zeros(new_cap, dtype=np.int32)
-        pred_sa[:cap] = self.pred_sa
+        pred_sa[:cap] = self._pred_sa
         pred_prob = np.zeros(new_cap, dtype=np.float64)
-        pred_prob[:cap] = self.pred_prob
+        pred_prob[:cap] = self._pred_prob
         slot = np.full(new_cap, -1, dtype=np.int32)
-        slot[:cap] = self.edge_slot
-        self.edges, self.edge_reward_sum = edges, rsum
-        self.pred_sa, self.pred_prob, self.edge_slot = pred_sa, pred_prob, slot
+        slot[:cap] = self._edge_slot
+        self._edges, self._edge_reward_sum = edges, rsum
+        self._pred_sa, self._pred_prob, self._edge_slot = pred_sa, pred_prob, slot
+        self._views = self._read_only_views()
 
     def reserve(self, n_transitions: int) -> None:
         """Make room for ``n_transitions`` records in total (optional; avoids regrowth)."""
-        if (
-            isinstance(n_transitions, bool)
-            or not isinstance(n_transitions, (int, np.integer))
-            or n_transitions < 0
-        ):
-            raise ValueError(f"n_transitions must be a non-negative integer, got {n_transitions!r}")
-        self._reserve(max(0, int(n_transitions) - self.n_transitions))
+        n = check_nonnegative_int("n_transitions", n_transitions)
+        self._reserve(max(0, n - self.n_transitions))
 
     def update(self, s: int, a: int, r: float, s_next: int, terminal: bool) -> None:
         """Add one experience ``(s, a, r, s', terminal)``.
 
-        Raises ValueError (and changes nothing) for a state or action out of range or
-        a NaN / infinite reward.
+        Raises ValueError (and changes nothing) for a state or action out of range, a
+        reward that is NaN, infinite or beyond
+        :data:`~qorl._validation.MAX_ABS_REWARD`, or a ``terminal`` that is not a bool.
         """
-        s = check_index("state", s, self.n_states)
-        a = check_index("action", a, self.n_actions)
-        s_next = check_index("next_state", s_next, self.n_states)
-        r = check_reward(r)
-        if not isinstance(terminal, (bool, np.bool_)):
-            raise ValueError(f"terminal must be a bool, got {terminal!r}")
+        s, a, r, s_next, terminal = check_experience(
+            self.n_states, self.n_actions, s, a, r, s_next, terminal, "terminal"
+        )
+        self.update_unchecked(s, a, r, s_next, terminal)
+
+    def update_unchecked(self, s: int, a: int, r: float, s_next: int, terminal: bool) -> None:
+        """:meth:`update` without the checks, for callers that validated the experience.
+
+        The agents validate each experience once, where it enters (their ``observe``),
+        and then add the (possibly transformed) one here. Out-of-range values corrupt
+        the model: use :meth:`update` for anything not validated.
+        """
         self._add(
             np.array([s], dtype=np.int64),
             np.array([a], dtype=np.int64),
             np.array([r], dtype=np.float64),
             np.array([s_next], dtype=np.int64),
-            np.array([bool(terminal)]),
+            np.array([terminal]),
         )
-        self.version += 1
+        self._version += 1
 
     def _add(
         self,
@@ -205,17 +265,17 @@ class TabularModel:
         i = 0
         while True:
             i = k.add_experiences(
-                self.edges,
-                self.edge_reward_sum,
-                self.succ_head,
-                self.pred_head,
-                self.sa_count,
-                self.sa_reward_sum,
-                self.observed,
-                self.pred_ptr,
-                self.pred_sa,
-                self.pred_prob,
-                self.edge_slot,
+                self._edges,
+                self._edge_reward_sum,
+                self._succ_head,
+                self._pred_head,
+                self._sa_count,
+                self._sa_reward_sum,
+                self._observed,
+                self._pred_ptr,
+                self._pred_sa,
+                self._pred_prob,
+                self._edge_slot,
                 self._sizes,
                 states,
                 actions,
@@ -246,43 +306,22 @@ class TabularModel:
                 raise ValueError(
                     f"{name} has length {arr.shape[0]}, expected {n} (length of state)"
                 )
-        states = self._check_int_array("state", arrays[0], self.n_states)
-        actions = self._check_int_array("action", arrays[1], self.n_actions)
-        nexts = self._check_int_array("next_state", arrays[3], self.n_states)
-        if n and arrays[2].dtype.kind not in "iuf":
-            raise ValueError(
-                f"reward must be an array of real numbers, got dtype {arrays[2].dtype}"
-            )
-        rewards = arrays[2].astype(np.float64)
-        bad = ~np.isfinite(rewards)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"reward must be finite, got reward[{i}] = {rewards[i].item()!r}")
-        if n and arrays[4].dtype != np.bool_:
-            raise ValueError(f"terminal must be a bool array, got dtype {arrays[4].dtype}")
+        states = check_index_array("state", arrays[0], self.n_states)
+        actions = check_index_array("action", arrays[1], self.n_actions)
+        nexts = check_index_array("next_state", arrays[3], self.n_states)
+        rewards = check_bounded_array("reward", arrays[2])
+        terminals = check_bool_array("terminal", arrays[4])
         if n == 0:
             return
-        self._add(states, actions, rewards, nexts, arrays[4].astype(np.bool_))
-        self.version += n
-
-    @staticmethod
-    def _check_int_array(name: str, arr: np.ndarray, size: int) -> IntArray:
-        if arr.shape[0] == 0:
-            return np.zeros(0, dtype=np.int64)
-        if arr.dtype.kind not in "iu":
-            raise ValueError(f"{name} must be an integer array, got dtype {arr.dtype}")
-        bad = (arr < 0) | (arr >= size)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"{name} must be in [0, {size}), got {name}[{i}] = {arr[i].item()!r}")
-        return arr.astype(np.int64)
+        self._add(states, actions, rewards, nexts, terminals)
+        self._version += n
 
     # ------------------------------------------------------------- inspection
     def visits(self, s: int, a: int) -> int:
         """n(s, a): how often action ``a`` was observed in state ``s``."""
         s = check_index("state", s, self.n_states)
         a = check_index("action", a, self.n_actions)
-        return int(self.sa_count[s * self.n_actions + a])
+        return int(self._sa_count[s * self.n_actions + a])
 
     def transitions(self, s: int, a: int) -> tuple[IntArray, FloatArray, FloatArray, BoolArray]:
         """The learned model of (s, a): ``(next_states, probabilities, mean_rewards, terminal)``.
@@ -294,20 +333,20 @@ class TabularModel:
         a = check_index("action", a, self.n_actions)
         sa = s * self.n_actions + a
         rows: list[tuple[int, int, int, float]] = []
-        e = int(self.succ_head[sa])
+        e = int(self._succ_head[sa])
         while e >= 0:
-            row = self.edges[e]
+            row = self._edges[e]
             rows.append(
                 (
                     int(row[k.NEXT]),
                     int(row[k.TERM]),
                     int(row[k.COUNT]),
-                    float(self.edge_reward_sum[e]),
+                    float(self._edge_reward_sum[e]),
                 )
             )
             e = int(row[k.SUCC])
         rows.sort()
-        n = int(self.sa_count[sa])
+        n = int(self._sa_count[sa])
         nexts = np.array([r[0] for r in rows], dtype=np.int64)
         terms = np.array([bool(r[1]) for r in rows], dtype=np.bool_)
         counts = np.array([r[2] for r in rows], dtype=np.float64)
@@ -324,16 +363,16 @@ class TabularModel:
         """
         s_next = check_index("next_state", s_next, self.n_states)
         rows: list[tuple[int, float]] = []
-        lo, hi = int(self.pred_ptr[s_next]), int(self.pred_ptr[s_next + 1])
+        lo, hi = int(self._pred_ptr[s_next]), int(self._pred_ptr[s_next + 1])
         rows.extend(
             (int(sa), float(p))
-            for sa, p in zip(self.pred_sa[lo:hi], self.pred_prob[lo:hi], strict=True)
+            for sa, p in zip(self._pred_sa[lo:hi], self._pred_prob[lo:hi], strict=True)
         )
-        e = int(self.pred_head[s_next])
+        e = int(self._pred_head[s_next])
         while e >= 0:
-            row = self.edges[e]
+            row = self._edges[e]
             sa = int(row[k.SA])
-            rows.append((sa, float(row[k.COUNT]) / float(self.sa_count[sa])))
+            rows.append((sa, float(row[k.COUNT]) / float(self._sa_count[sa])))
             e = int(row[k.PRED])
         rows.sort()
         sas = np.array([r[0] for r in rows], dtype=np.int64)
@@ -348,19 +387,19 @@ class TabularModel:
         """All arrays needed to rebuild this model exactly (edge arrays trimmed)."""
         n_e = self.n_transitions
         return {
-            "edges": self.edges[:n_e].copy(),
-            "edge_reward_sum": self.edge_reward_sum[:n_e].copy(),
-            "succ_head": self.succ_head.copy(),
-            "pred_head": self.pred_head.copy(),
-            "sa_count": self.sa_count.copy(),
-            "sa_reward_sum": self.sa_reward_sum.copy(),
-            "observed": self.observed[: self.n_observed].copy(),
-            "pred_ptr": self.pred_ptr.copy(),
-            "pred_sa": self.pred_sa[: int(self._sizes[2])].copy(),
-            "pred_prob": self.pred_prob[: int(self._sizes[2])].copy(),
-            "edge_slot": self.edge_slot[:n_e].copy(),
+            "edges": self._edges[:n_e].copy(),
+            "edge_reward_sum": self._edge_reward_sum[:n_e].copy(),
+            "succ_head": self._succ_head.copy(),
+            "pred_head": self._pred_head.copy(),
+            "sa_count": self._sa_count.copy(),
+            "sa_reward_sum": self._sa_reward_sum.copy(),
+            "observed": self._observed[: self.n_observed].copy(),
+            "pred_ptr": self._pred_ptr.copy(),
+            "pred_sa": self._pred_sa[: int(self._sizes[2])].copy(),
+            "pred_prob": self._pred_prob[: int(self._sizes[2])].copy(),
+            "edge_slot": self._edge_slot[:n_e].copy(),
             "sizes": self._sizes.copy(),
-            "version": np.array([self.version], dtype=np.int64),
+            "version": np.array([self._version], dtype=np.int64),
         }
 
     @classmethod
@@ -370,6 +409,9 @@ class TabularModel:
         """Rebuild a model saved by :meth:`state_dict`; ValueError if inconsistent."""
         model = cls(n_states, n_actions)
         n_sa = model.n_states * model.n_actions
+        missing = sorted(set(_STATE_KEYS) - set(state))
+        if missing:
+            raise ValueError(f"model state is missing {', '.join(map(repr, missing))}")
         try:
             edges = np.asarray(state["edges"])
             rsum = np.asarray(state["edge_reward_sum"])
@@ -456,20 +498,20 @@ class TabularModel:
                 "model state is inconsistent (shapes, dtypes, counts or indices out of range)"
             )
         model._reserve(n_e)
-        model.edges[:n_e] = edges
-        model.edge_reward_sum[:n_e] = rsum
-        model.succ_head[:] = state["succ_head"]
-        model.pred_head[:] = state["pred_head"]
-        model.sa_count[:] = state["sa_count"]
-        model.sa_reward_sum[:] = state["sa_reward_sum"]
+        model._edges[:n_e] = edges
+        model._edge_reward_sum[:n_e] = rsum
+        model._succ_head[:] = state["succ_head"]
+        model._pred_head[:] = state["pred_head"]
+        model._sa_count[:] = state["sa_count"]
+        model._sa_reward_sum[:] = state["sa_reward_sum"]
         n_obs = int(state["observed"].shape[0])
-        model.observed[:n_obs] = state["observed"]
-        model.pred_ptr[:] = state["pred_ptr"]
-        model.pred_sa[:n_snap] = state["pred_sa"]
-        model.pred_prob[:n_snap] = state["pred_prob"]
-        model.edge_slot[:n_e] = state["edge_slot"]
+        model._observed[:n_obs] = state["observed"]
+        model._pred_ptr[:] = state["pred_ptr"]
+        model._pred_sa[:n_snap] = state["pred_sa"]
+        model._pred_prob[:n_snap] = state["pred_prob"]
+        model._edge_slot[:n_e] = state["edge_slot"]
         model._sizes[:] = state["sizes"]
-        model.version = int(state["version"][0])
+        model._version = int(state["version"][0])
         return model
 
     def __repr__(self) -> str:

@@ -50,6 +50,20 @@ def row_max(q: np.ndarray, s: int) -> float:
     return m
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def value_after_write(q: np.ndarray, s: int, q_new: float, q_old: float, v_old: float) -> float:
+    """V(s) = max_a Q(s, a) after one entry of row s changed from ``q_old`` to ``q_new``.
+
+    ``v_old`` is the cached V(s) before the write. The row is rescanned only when the
+    entry that held the max went down.
+    """
+    if q_new >= v_old:
+        return q_new
+    if q_old < v_old:
+        return v_old  # another action holds the max, unchanged
+    return row_max(q, s)
+
+
 # ---------------------------------------------------------------- priority queue
 # An indexed 4-ary max-heap: heap_sa[i] is the pair at position i, heap_key[i] its
 # priority, pos[sa] its position or -1, sa_key[sa] its priority or 0 if not queued.
@@ -115,6 +129,33 @@ def sift_down(
     heap_sa[i] = sa
     heap_key[i] = key
     pos[sa] = i
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def raise_priority(
+    heap_sa: np.ndarray,
+    heap_key: np.ndarray,
+    pos: np.ndarray,
+    sa_key: np.ndarray,
+    size: int,
+    sa: int,
+    key: float,
+) -> int:
+    """Queue ``sa`` with priority ``key``, or increase its priority to ``key``, if ``key``
+    exceeds its current priority (0 when not queued, so ``key`` <= 0 queues nothing).
+
+    Equal keys stay below the ones already queued. Returns the new heap size.
+    """
+    cur = sa_key[sa]
+    if key > cur:
+        sa_key[sa] = key
+        if cur == 0.0:
+            i = size
+            size += 1
+        else:
+            i = pos[sa]
+        sift_up(heap_sa, heap_key, pos, i, sa, key, False)
+    return size
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -195,13 +236,7 @@ def prioritized_sweeping(
         q_old = q[sp, ap]
         q[sp, ap] = qp
         delta = abs(qp - q_old)
-        v_old = v[sp]
-        if qp >= v_old:
-            v_new = qp
-        elif q_old < v_old:
-            v_new = v_old  # another action holds the max, unchanged
-        else:
-            v_new = row_max(q, sp)
+        v_new = value_after_write(q, sp, qp, q_old, v[sp])
         v[sp] = v_new
         if qp == v_new and delta > theta:
             change = delta  # the paper's max-condition
@@ -211,30 +246,15 @@ def prioritized_sweeping(
                 continue
         v_ref[sp] = v_new
         for j in range(pred_ptr[sp], pred_ptr[sp + 1]):  # the predecessor snapshot
-            psa = pred_sa[j]
-            prio = pred_prob[j] * change
-            cur = sa_key[psa]
-            if prio > cur:  # also means prio > 0: queue it, or increase its key
-                sa_key[psa] = prio
-                if cur == 0.0:
-                    i = size
-                    size += 1
-                else:
-                    i = pos[psa]
-                sift_up(heap_sa, heap_key, pos, i, psa, prio, False)
+            size = raise_priority(
+                heap_sa, heap_key, pos, sa_key, size, pred_sa[j], pred_prob[j] * change
+            )
         e = pred_head[sp]  # records added since the snapshot
         while e >= 0:
             psa = edges[e, SA]
-            prio = edges[e, COUNT] / sa_count[psa] * change
-            cur = sa_key[psa]
-            if prio > cur:
-                sa_key[psa] = prio
-                if cur == 0.0:
-                    i = size
-                    size += 1
-                else:
-                    i = pos[psa]
-                sift_up(heap_sa, heap_key, pos, i, psa, prio, False)
+            size = raise_priority(
+                heap_sa, heap_key, pos, sa_key, size, psa, edges[e, COUNT] / sa_count[psa] * change
+            )
             e = edges[e, PRED]
     size_arr[0] = size
     return done
@@ -267,9 +287,5 @@ def value_iteration_chunk(
         d = abs(qp - q_old)
         if d > max_change:
             max_change = d
-        v_old = v[sp]
-        if qp >= v_old:
-            v[sp] = qp
-        elif q_old >= v_old:
-            v[sp] = row_max(q, sp)
+        v[sp] = value_after_write(q, sp, qp, q_old, v[sp])
     return max_change

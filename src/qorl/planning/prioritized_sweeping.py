@@ -12,9 +12,17 @@ import numpy as np
 import numpy.typing as npt
 
 from qorl._types import FloatArray, Int32Array, read_only
-from qorl.model.tabular import TabularModel, check_index
+from qorl._validation import (
+    DEFAULT_GAMMA,
+    check_budget,
+    check_gamma,
+    check_index,
+    check_q_init,
+    check_theta,
+)
+from qorl.model.tabular import TabularModel
+from qorl.planning import DEADLINE_CHUNK, DEFAULT_Q_INIT, DEFAULT_THETA
 from qorl.planning import _kernels as k
-from qorl.planning._common import DEADLINE_CHUNK, check_budget, check_gamma, check_theta, initial_q
 
 
 class PrioritizedSweeping:
@@ -65,16 +73,20 @@ class PrioritizedSweeping:
     Parameters
     ----------
     model:
-        The learned model; the planner reads it at every :meth:`plan` call.
+        The learned model; the planner reads it (through
+        :meth:`~qorl.model.tabular.TabularModel.view`) at every :meth:`plan` call.
     gamma:
-        Discount factor in [0, 1] (paper: 0.95).
+        Discount factor in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`,
+        the paper's 0.95).
     theta:
-        Priority threshold >= 0 (paper: 1e-4). With theta = 0 or gamma = 1 an
-        unbudgeted ``plan()`` need not terminate; pass a budget or a deadline.
+        Priority threshold >= 0 (default :data:`qorl.planning.DEFAULT_THETA`, the
+        paper's 1e-4). With theta = 0 or gamma = 1 an unbudgeted ``plan()`` need not
+        terminate; pass a budget or a deadline.
     q_init:
-        Initial Q: a scalar (default 0, as the paper implies), a per-state array or a
-        full table (see :func:`qorl.planning._common.initial_q`). Never-tried pairs
-        keep it; the bound below then holds with Q* computed from the same values.
+        Initial Q: a scalar (default :data:`qorl.planning.DEFAULT_Q_INIT`, 0, as the
+        paper implies), a per-state array or a full table (see
+        :func:`qorl._validation.check_q_init`). Never-tried pairs keep it; the bound
+        below then holds with Q* computed from the same values.
 
     Attributes
     ----------
@@ -87,9 +99,9 @@ class PrioritizedSweeping:
     def __init__(
         self,
         model: TabularModel,
-        gamma: float = 0.95,
-        theta: float = 1e-4,
-        q_init: float | npt.ArrayLike = 0.0,
+        gamma: float = DEFAULT_GAMMA,
+        theta: float = DEFAULT_THETA,
+        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
     ) -> None:
         if not isinstance(model, TabularModel):
             raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
@@ -97,7 +109,8 @@ class PrioritizedSweeping:
         self.gamma = check_gamma(gamma)
         self.theta = check_theta(theta)
         n_s, n_a = model.n_states, model.n_actions
-        self._q: FloatArray = initial_q(q_init, n_s, n_a)
+        self._q: FloatArray = check_q_init(q_init, n_s, n_a)
+        self._q_view = read_only(self._q)
         self._v: FloatArray = self._q.max(axis=1)
         self._v_ref: FloatArray = self._v.copy()
         self._heap_sa: Int32Array = np.zeros(n_s * n_a, dtype=np.int32)
@@ -107,7 +120,8 @@ class PrioritizedSweeping:
         self._size = np.zeros(1, dtype=np.int64)
         self._updates = 0
         # queue every pair already observed, in first-seen order (equal keys form a heap)
-        observed = model.observed[: model.n_observed]
+        view = model.view()
+        observed = view.observed[: view.n_observed]
         n_obs = observed.shape[0]
         self._heap_sa[:n_obs] = observed
         self._heap_key[:n_obs] = np.inf
@@ -118,8 +132,8 @@ class PrioritizedSweeping:
     # ------------------------------------------------------------------ state
     @property
     def q(self) -> FloatArray:
-        """The current Q table (read-only view)."""
-        return read_only(self._q)
+        """The current Q table: a read-only live view (it changes as the planner works)."""
+        return self._q_view
 
     @property
     def updates(self) -> int:
@@ -159,12 +173,12 @@ class PrioritizedSweeping:
 
         ``max_updates``: at most this many backups (None: no limit). ``deadline``: a
         ``time.perf_counter()`` value; the clock is checked before every chunk of
-        :data:`~qorl.planning._common.DEADLINE_CHUNK` backups, so a deadline already
+        :data:`~qorl.planning.DEADLINE_CHUNK` backups, so a deadline already
         past gives 0 backups. Returns the number of backups done; the next call
         continues with the remaining queue.
         """
         budget, stop_at = check_budget(max_updates, deadline)
-        m = self.model
+        m = self.model.view()
         args = (
             self._q,
             self._v,

@@ -12,9 +12,10 @@ import numpy as np
 import numpy.typing as npt
 
 from qorl._types import FloatArray, read_only
+from qorl._validation import DEFAULT_GAMMA, check_budget, check_gamma, check_q_init, check_theta
 from qorl.model.tabular import TabularModel
+from qorl.planning import DEADLINE_CHUNK, DEFAULT_Q_INIT, DEFAULT_THETA
 from qorl.planning import _kernels as k
-from qorl.planning._common import DEADLINE_CHUNK, check_budget, check_gamma, check_theta, initial_q
 
 
 class ValueIteration:
@@ -44,34 +45,36 @@ class ValueIteration:
     Parameters
     ----------
     model:
-        The learned model; read at every :meth:`plan` call.
+        The learned model; read (through
+        :meth:`~qorl.model.tabular.TabularModel.view`) at every :meth:`plan` call.
     gamma:
-        Discount factor in [0, 1] (paper: 0.95).
+        Discount factor in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`,
+        the paper's 0.95).
     theta:
-        Convergence threshold >= 0 on the largest change of a sweep (default 1e-4,
-        the paper's PS threshold). theta = 0 means "until a sweep changes nothing";
-        with gamma = 1 an unbudgeted ``plan()`` need not terminate.
+        Convergence threshold >= 0 on the largest change of a sweep (default
+        :data:`qorl.planning.DEFAULT_THETA`, the paper's PS threshold 1e-4). theta = 0
+        means "until a sweep changes nothing"; with gamma = 1 an unbudgeted ``plan()``
+        need not terminate.
     q_init:
-        Initial Q: a scalar (default 0), a per-state array or a full table (see
-        :func:`qorl.planning._common.initial_q`); never-tried pairs keep it.
-    q_init:
-        Initial Q: a scalar (default 0), a per-state array or a full table (see
-        :func:`qorl.planning._common.initial_q`); never-tried pairs keep it.
+        Initial Q: a scalar (default :data:`qorl.planning.DEFAULT_Q_INIT`, 0), a
+        per-state array or a full table (see :func:`qorl._validation.check_q_init`);
+        never-tried pairs keep it.
     """
 
     def __init__(
         self,
         model: TabularModel,
-        gamma: float = 0.95,
-        theta: float = 1e-4,
-        q_init: float | npt.ArrayLike = 0.0,
+        gamma: float = DEFAULT_GAMMA,
+        theta: float = DEFAULT_THETA,
+        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
     ) -> None:
         if not isinstance(model, TabularModel):
             raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
         self.model = model
         self.gamma = check_gamma(gamma)
         self.theta = check_theta(theta)
-        self._q: FloatArray = initial_q(q_init, model.n_states, model.n_actions)
+        self._q: FloatArray = check_q_init(q_init, model.n_states, model.n_actions)
+        self._q_view = read_only(self._q)
         self._v: FloatArray = self._q.max(axis=1)
         self._pos = 0  # next index into model.observed
         self._sweep_max = 0.0  # largest change in the current sweep so far
@@ -81,8 +84,8 @@ class ValueIteration:
 
     @property
     def q(self) -> FloatArray:
-        """The current Q table (read-only view)."""
-        return read_only(self._q)
+        """The current Q table: a read-only live view (it changes as the planner works)."""
+        return self._q_view
 
     @property
     def updates(self) -> int:
@@ -98,12 +101,12 @@ class ValueIteration:
         """Continue sweeping until the budget, the deadline or convergence; return backups done.
 
         ``deadline`` is a ``time.perf_counter()`` value, checked before every chunk of
-        :data:`~qorl.planning._common.DEADLINE_CHUNK` backups.
+        :data:`~qorl.planning.DEADLINE_CHUNK` backups.
         """
         budget, stop_at = check_budget(max_updates, deadline)
-        m = self.model
+        m = self.model.view()  # the model does not change during plan
         done = 0
-        while done < budget and not self.converged:
+        while done < budget and self._converged_version != m.version:
             if stop_at is not None and time.perf_counter() >= stop_at:
                 break
             n_obs = m.n_observed

@@ -37,6 +37,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from qorl.agents.base import Agent
 from qorl.realtime.experience_log import Checkpoint, ExperienceLog, Intent
 from qorl.realtime.robot import Robot, RobotNeedsReset, StepResult
 
@@ -187,7 +188,7 @@ class RealTimeLearner:
     def __init__(
         self,
         robot: Robot,
-        agent: Any,
+        agent: Agent,
         log: ExperienceLog,
         config: RealTimeConfig,
         *,
@@ -459,7 +460,7 @@ class RealTimeLearner:
         return None, None, episode
 
 
-def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -> int:
+def replay_into(agent: Agent, log: ExperienceLog, checkpoint: Checkpoint | None) -> int:
     """Feed the log's interactions after ``checkpoint`` into ``agent``; return how many.
 
     The checkpointed agent has observed every interaction before ``checkpoint.step``
@@ -484,8 +485,8 @@ def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -
 
 
 def resume_agent(
-    log: ExperienceLog, make: Callable[[], Any], load: Callable[[Path], Any]
-) -> tuple[Any, int, Checkpoint | None]:
+    log: ExperienceLog, make: Callable[[], Agent], load: Callable[[Path], Agent]
+) -> tuple[Agent, int, Checkpoint | None]:
     """Rebuild the agent of a run from its log: ``(agent, replayed, checkpoint)``.
 
     Loads the newest complete checkpoint with ``load`` (or builds a fresh agent with
@@ -503,7 +504,7 @@ def resume_agent(
     return agent, replayed, ckpt
 
 
-def warm_up(make: Callable[[], Any], n_states: int, n_actions: int) -> None:
+def warm_up(make: Callable[[], Agent], n_states: int, n_actions: int) -> None:
     """Exercise a throw-away agent from ``make`` so every numba kernel is compiled or
     loaded from its cache before the first real decision (the first call of a kernel
     can take milliseconds)."""

@@ -282,7 +282,7 @@ def make_cupfinder(env_id: str = "qorl/CupFinder-v0") -> Any:
     """Create the CupFinder environment (or another registered discrete env)."""
     import gymnasium
 
-    import qorl  # noqa: F401 - registers qorl/CupFinder-v0
+    import qorl.envs  # noqa: F401 - registers qorl/CupFinder-v0
 
     return gymnasium.make(env_id)
 

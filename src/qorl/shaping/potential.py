@@ -10,26 +10,32 @@ with Phi(terminal) = 0, which leaves the optimal policy unchanged.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 
 from qorl._types import FloatArray
-from qorl.model.tabular import check_index
-from qorl.planning._common import check_gamma
+from qorl._validation import (
+    DEFAULT_GAMMA,
+    MAX_ABS_REWARD,
+    check_bounded_array,
+    check_gamma,
+    check_index,
+    check_real,
+)
 
 #: A potential: one value per state, or a function of the state.
 Potential = FloatArray | Callable[[int], float]
 
 
-def _finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}")
-    return x
+def _check_phi(name: str, value: object) -> float:
+    """A potential value: finite, within MAX_ABS_REWARD (so F stays finite)."""
+    return check_real(name, value, low=-MAX_ABS_REWARD, high=MAX_ABS_REWARD, finite=True)
+
+
+def _term(phi_s: float, phi_s_next: float, gamma: float) -> float:
+    """F = gamma * Phi(s') - Phi(s) (phi_s_next already 0 for a terminal s')."""
+    return gamma * phi_s_next - phi_s
 
 
 def shaping_term(phi_s: float, phi_s_next: float, gamma: float, terminated: bool) -> float:
@@ -38,10 +44,10 @@ def shaping_term(phi_s: float, phi_s_next: float, gamma: float, terminated: bool
     ``terminated`` means s' is terminal; a time-limit truncation is not (there the
     episode is cut, s' keeps its potential).
     """
-    phi_s = _finite("phi_s", phi_s)
-    phi_s_next = _finite("phi_s_next", phi_s_next)
+    phi_s = _check_phi("phi_s", phi_s)
+    phi_s_next = _check_phi("phi_s_next", phi_s_next)
     gamma = check_gamma(gamma)
-    return gamma * (0.0 if terminated else phi_s_next) - phi_s
+    return _term(phi_s, 0.0 if terminated else phi_s_next, gamma)
 
 
 class PotentialShaping:
@@ -51,14 +57,16 @@ class PotentialShaping:
     ----------
     potential:
         Phi as an array with one finite value per state, or a callable
-        ``state -> float``. For CupFinder, SPEC 4: Phi(s) = 6 - |x| - y if the target
-        is seen in cell (x, y), else 0.
+        ``state -> float``; every value within
+        :data:`~qorl._validation.MAX_ABS_REWARD`. For CupFinder, SPEC 4:
+        Phi(s) = 6 - |x| - y if the target is seen in cell (x, y), else 0.
     gamma:
-        The discount of the task (paper: 0.95); shaping preserves optimal policies
-        only with the same gamma as the learner.
+        The discount of the task (default :data:`qorl._validation.DEFAULT_GAMMA`, the
+        paper's 0.95); shaping preserves optimal policies only with the same gamma as
+        the learner.
     """
 
-    def __init__(self, potential: Potential, gamma: float = 0.95) -> None:
+    def __init__(self, potential: Potential, gamma: float = DEFAULT_GAMMA) -> None:
         self.gamma = check_gamma(gamma)
         if callable(potential):
             self._fn: Callable[[int], float] | None = potential
@@ -70,14 +78,8 @@ class PotentialShaping:
                     f"potential must be a 1-D array (one value per state) or a callable, "
                     f"got shape {table.shape}"
                 )
-            bad = np.flatnonzero(~np.isfinite(table))
-            if bad.size:
-                i = int(bad[0])
-                raise ValueError(
-                    f"potential must be finite everywhere, got potential[{i}] = {table[i].item()!r}"
-                )
             self._fn = None
-            self._table = table.copy()
+            self._table = check_bounded_array("potential", table).copy()
 
     @property
     def table(self) -> FloatArray | None:
@@ -100,17 +102,17 @@ class PotentialShaping:
             state = check_index("state", state, self._table.shape[0])
             return float(self._table[state])
         assert self._fn is not None
-        return _finite(f"potential({state!r})", self._fn(state))
+        return _check_phi(f"potential({state!r})", self._fn(state))
 
     def term(self, state: int, next_state: int, terminated: bool) -> float:
         """F(s, s') = gamma * Phi(s') - Phi(s), with Phi(terminal) = 0."""
         phi_next = 0.0 if terminated else self.phi(next_state)
-        return self.gamma * phi_next - self.phi(state)
+        return _term(self.phi(state), phi_next, self.gamma)
 
     def transform(self, reward: float, state: int, next_state: int, terminated: bool) -> float:
         """The transformed reward r + F(s, s')."""
         return float(reward) + self.term(state, next_state, terminated)
 
     def __repr__(self) -> str:
-        kind = "callable" if self._fn is not None else f"array[{self._table.shape[0]}]"  # type: ignore[union-attr]
+        kind = "callable" if self._table is None else f"array[{self._table.shape[0]}]"
         return f"PotentialShaping({kind}, gamma={self.gamma})"

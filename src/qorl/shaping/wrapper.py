@@ -9,6 +9,7 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 
+from qorl._validation import DEFAULT_GAMMA
 from qorl.shaping.potential import Potential, PotentialShaping
 
 
@@ -28,10 +29,13 @@ class PotentialShapingWrapper(gym.Wrapper[Any, Any, Any, Any]):
     potential:
         Phi: one value per state, or a callable ``observation -> float``.
     gamma:
-        Discount in [0, 1], the learner's (paper: 0.95).
+        Discount in [0, 1], the learner's (default
+        :data:`qorl._validation.DEFAULT_GAMMA`, the paper's 0.95).
     """
 
-    def __init__(self, env: gym.Env[Any, Any], potential: Potential, gamma: float = 0.95) -> None:
+    def __init__(
+        self, env: gym.Env[Any, Any], potential: Potential, gamma: float = DEFAULT_GAMMA
+    ) -> None:
         super().__init__(env)
         self.shaping = PotentialShaping(potential, gamma)
         if self.shaping.table is not None:
