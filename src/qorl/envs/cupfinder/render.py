@@ -12,22 +12,49 @@ from __future__ import annotations
 
 import math
 import os
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from qorl._types import UInt8Array
+from qorl._types import FloatArray, UInt8Array
+from qorl.envs.cupfinder.layout import Layout
 from qorl.envs.cupfinder.observation import NOT_SEEN, SONAR_NAMES
+from qorl.envs.cupfinder.params import CupFinderParams
 
-if TYPE_CHECKING:
-    from qorl.envs.cupfinder.env import CupFinderEnv
+
+class RenderedScene(Protocol):
+    """What :func:`render_top_down` reads of a :class:`~qorl.envs.cupfinder.env.CupFinderEnv`
+    (a protocol, so that drawing does not import the env that calls it)."""
+
+    @property
+    def params(self) -> CupFinderParams: ...
+
+    @property
+    def perception(self) -> str: ...
+
+    @property
+    def _out(self) -> np.ndarray: ...
+
+    @property
+    def _steps(self) -> int: ...
+
+    @property
+    def _last_reward(self) -> float: ...
+
+    @property
+    def pose(self) -> FloatArray: ...
+
+    @property
+    def layout(self) -> Layout | None: ...
+
+    def camera_frame(self) -> UInt8Array: ...
 
 ARENA_PX = 480
 PANEL_PX = 320
 SONAR_COLOURS = ((60, 170, 60), (235, 150, 30), (220, 40, 40))  # far, near, bump (RGB)
 
 
-def render_top_down(env: CupFinderEnv, frame: UInt8Array | None = None) -> UInt8Array:
+def render_top_down(env: RenderedScene, frame: UInt8Array | None = None) -> UInt8Array:
     """The current state of ``env`` as an RGB image of shape (480, 800, 3)."""
     import cv2
 

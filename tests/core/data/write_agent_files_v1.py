@@ -1,0 +1,69 @@
+"""Write the format-version-1 agent files in this folder and what they must do next.
+
+Run with the code of qorl 0.1.0 before the qorl version was recorded in agent files
+(commit 8c3c8fe), e.g. from a checkout of it:
+
+    PYTHONPATH=<checkout>/src python tests/core/data/write_agent_files_v1.py
+
+For each method it trains a small agent on a fixed random stream of experiences,
+saves it as ``agent_v1_<method>.qorl``, then runs 40 more steps and writes the
+actions it chose, its Q table and its counters to ``agent_v1_<method>.json``.
+``tests/core/test_persistence.py`` loads the files with today's code and checks that
+the agents continue exactly so.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+import qorl
+
+HERE = Path(__file__).resolve().parent
+N_STATES, N_ACTIONS = 12, 3
+PHI = [float(s % 4) for s in range(N_STATES)]
+
+
+def stream(seed: int, n: int) -> list[tuple[float, int, bool]]:
+    """(reward, next state, terminated) of n steps, independent of the agent."""
+    rng = np.random.default_rng(seed)
+    return [
+        (float(rng.normal()), int(rng.integers(N_STATES)), bool(rng.random() < 0.1))
+        for _ in range(n)
+    ]
+
+
+def run(agent: qorl.Agent, steps: list[tuple[float, int, bool]], state: int) -> tuple[list, int]:
+    actions = []
+    for reward, nxt, terminated in steps:
+        action = agent.act(state)
+        actions.append(action)
+        agent.observe(state, action, reward, nxt, terminated)
+        agent.plan(max_updates=3)
+        state = 0 if terminated else nxt
+    return actions, state
+
+
+def main() -> None:
+    for method in ("q", "dyna", "ps+de+tr"):
+        potential = np.array(PHI) if method == "ps+de+tr" else None
+        agent = qorl.make_agent(method, N_STATES, N_ACTIONS, seed=5, potential=potential)
+        _, state = run(agent, stream(1, 60), 0)
+        name = method.replace("+", "_")
+        agent.save(HERE / f"agent_v1_{name}.qorl")
+        actions, _ = run(agent, stream(2, 40), state)
+        expected = {
+            "method": method,
+            "start_state": state,
+            "actions": actions,
+            "q": agent.q.tolist(),
+            "steps": agent.steps,
+            "updates": agent.updates,
+        }
+        (HERE / f"agent_v1_{name}.json").write_text(json.dumps(expected, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
