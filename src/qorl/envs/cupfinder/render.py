@@ -49,6 +49,7 @@ class RenderedScene(Protocol):
 
     def camera_frame(self) -> UInt8Array: ...
 
+
 ARENA_PX = 480
 PANEL_PX = 320
 SONAR_COLOURS = ((60, 170, 60), (235, 150, 30), (220, 40, 40))  # far, near, bump (RGB)
