@@ -15,19 +15,31 @@ task), 10^4 and 10^6 pairs, then in the same run measures
   planner's per-pair arrays separately.
 
 Run: ``.venv/bin/python bench/planning.py`` (``--quick`` skips 10^6 pairs).
-Targets (issue 2): 189 x 6 >= 4e6 backups/s and >= 20x Python; 10^6 pairs >= 1e6
-backups/s and <= 150 bytes per observed transition.
+Targets: 189 x 6 >= 4e6 backups/s and >= 20x Python; 10^6 pairs >= 1e6 backups/s and
+<= 150 bytes per observed transition.
+
+Against other code in the same run: ``--baseline DIR`` (a checkout of another commit,
+e.g. a ``git worktree``) runs the qorl measurements (no Python baseline) of this
+checkout and of DIR alternately, each in a fresh subprocess with its own ``src`` on
+``PYTHONPATH`` and its own numba cache, ``--rounds`` times, and prints both medians
+and the ratio this/baseline per measure (> 1: this code is faster; for the deadline
+overshoot, lower is better). Nothing is written into DIR.
 """
 
 from __future__ import annotations
 
 import argparse
 import heapq
+import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -220,11 +232,89 @@ def deadline_overshoot(samples: int) -> tuple[float, float, float]:
     )
 
 
+def qorl_rates(repeats: int, quick: bool) -> dict[str, float]:
+    """The qorl-only measures of one run (what --baseline compares), by name."""
+    cases = [(189, 6, 2_000_000, "189x6 backups/s"), (2_000, 5, 2_000_000, "10^4 backups/s")]
+    if not quick:
+        cases.append((166_667, 6, 3_000_000, "10^6 backups/s"))
+    out: dict[str, float] = {}
+    for n_s, n_a, budget, name in cases:
+        model, _ = build_model(n_s, n_a, seed=1)
+        PrioritizedSweeping(model, GAMMA, THETA).plan(max_updates=1000)  # compile
+        best = 0.0
+        for _ in range(repeats):
+            ps = PrioritizedSweeping(model, GAMMA, THETA)
+            t0 = time.perf_counter()
+            done = ps.plan(max_updates=budget)
+            best = max(best, done / (time.perf_counter() - t0))
+        out[name] = best
+    out["agent pattern backups/s"] = agent_pattern(3)
+    out["deadline overshoot median us"] = deadline_overshoot(2000)[0]
+    return out
+
+
+def compare(baseline: Path, rounds: int, repeats: int, quick: bool) -> None:
+    """Run qorl_rates for this checkout and ``baseline`` alternately; print the ratios."""
+    here = Path(__file__).resolve().parents[1]
+    sources = {"this": here / "src", "baseline": baseline.resolve() / "src"}
+    for name, src in sources.items():
+        if not (src / "qorl" / "__init__.py").exists():
+            raise SystemExit(f"bench/planning.py: no qorl package in {src} ({name})")
+    results: dict[str, list[dict[str, float]]] = {name: [] for name in sources}
+    with tempfile.TemporaryDirectory(prefix="qorl-bench-") as tmp:
+        for r in range(rounds):
+            order = list(sources) if r % 2 == 0 else list(reversed(sources))
+            for name in order:
+                env = dict(
+                    os.environ,
+                    PYTHONPATH=str(sources[name]),
+                    PYTHONDONTWRITEBYTECODE="1",
+                    NUMBA_CACHE_DIR=str(Path(tmp) / name),
+                )
+                cmd = [sys.executable, __file__, "--json", "--repeats", str(repeats)]
+                if quick:
+                    cmd.append("--quick")
+                out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+                row = json.loads(out.stdout.strip().splitlines()[-1])
+                results[name].append(row)
+                print(
+                    f"# round {r + 1} {name:<8} "
+                    + "  ".join(f"{k}={v:.4g}" for k, v in row.items())
+                )
+    print(f"{'measure':<30} {'this (median)':>14} {'baseline':>14} {'ratio':>7}  per-round ratios")
+    for key in results["this"][0]:
+        mine = [row[key] for row in results["this"]]
+        theirs = [row[key] for row in results["baseline"]]
+        per_round = [a / b for a, b in zip(mine, theirs, strict=True)]
+        ratio = statistics.median(mine) / statistics.median(theirs)
+        print(
+            f"{key:<30} {statistics.median(mine):>14.4g} {statistics.median(theirs):>14.4g} "
+            f"{ratio:>6.3f}x  {' '.join(f'{x:.3f}' for x in per_round)}"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="skip the 10^6-pair model")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--baseline", type=Path, help="compare with the qorl checkout in this folder"
+    )
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of --baseline runs")
+    parser.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.json:
+        print(json.dumps(qorl_rates(args.repeats, args.quick)))
+        return
+    if args.baseline is not None:
+        print(
+            f"# bench/planning.py --baseline {args.baseline}  "
+            f"{time.strftime('%Y-%m-%d %H:%M:%S %Z')}  load average "
+            f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs"
+        )
+        compare(args.baseline, args.rounds, args.repeats, args.quick)
+        print(f"# load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        return
     print(
         f"# bench/planning.py  {time.strftime('%Y-%m-%d %H:%M:%S %Z')}  python "
         f"{platform.python_version()}"

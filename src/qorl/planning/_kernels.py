@@ -131,33 +131,6 @@ def sift_down(
     pos[sa] = i
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def raise_priority(
-    heap_sa: np.ndarray,
-    heap_key: np.ndarray,
-    pos: np.ndarray,
-    sa_key: np.ndarray,
-    size: int,
-    sa: int,
-    key: float,
-) -> int:
-    """Queue ``sa`` with priority ``key``, or increase its priority to ``key``, if ``key``
-    exceeds its current priority (0 when not queued, so ``key`` <= 0 queues nothing).
-
-    Equal keys stay below the ones already queued. Returns the new heap size.
-    """
-    cur = sa_key[sa]
-    if key > cur:
-        sa_key[sa] = key
-        if cur == 0.0:
-            i = size
-            size += 1
-        else:
-            i = pos[sa]
-        sift_up(heap_sa, heap_key, pos, i, sa, key, False)
-    return size
-
-
 @numba.njit(cache=True, error_model="numpy")
 def promote(
     heap_sa: np.ndarray,
@@ -245,17 +218,30 @@ def prioritized_sweeping(
             if not change > theta:
                 continue
         v_ref[sp] = v_new
-        for j in range(pred_ptr[sp], pred_ptr[sp + 1]):  # the predecessor snapshot
-            size = raise_priority(
-                heap_sa, heap_key, pos, sa_key, size, pred_sa[j], pred_prob[j] * change
-            )
-        e = pred_head[sp]  # records added since the snapshot
-        while e >= 0:
-            psa = edges[e, SA]
-            size = raise_priority(
-                heap_sa, heap_key, pos, sa_key, size, psa, edges[e, COUNT] / sa_count[psa] * change
-            )
-            e = edges[e, PRED]
+        # every predecessor: the snapshot's slots, then the records added since. One
+        # loop with one promotion step (an inlined helper called from two loops ran at
+        # half the speed in bench/planning.py)
+        j, j_end, e = pred_ptr[sp], pred_ptr[sp + 1], pred_head[sp]
+        while True:
+            if j < j_end:
+                psa = pred_sa[j]
+                prio = pred_prob[j] * change
+                j += 1
+            elif e >= 0:
+                psa = edges[e, SA]
+                prio = edges[e, COUNT] / sa_count[psa] * change
+                e = edges[e, PRED]
+            else:
+                break
+            cur = sa_key[psa]
+            if prio > cur:  # also means prio > 0: queue it, or increase its key
+                sa_key[psa] = prio
+                if cur == 0.0:
+                    i = size
+                    size += 1
+                else:
+                    i = pos[psa]
+                sift_up(heap_sa, heap_key, pos, i, psa, prio, False)
     size_arr[0] = size
     return done
 
