@@ -131,6 +131,7 @@ class TabularModel:
         self._sizes: IntArray = np.zeros(4, dtype=np.int64)
         self._version = 0
         self._views = self._read_only_views()
+        self._view: ModelView | None = None  # the last view handed out
 
     @property
     def version(self) -> int:
@@ -141,7 +142,7 @@ class TabularModel:
         """Read-only views of the arrays of :class:`ModelView`, in its field order.
 
         Rebuilt whenever an array is reallocated (:meth:`_reserve`), so that
-        :meth:`view` costs one tuple and no array views.
+        :meth:`view` costs at most one tuple and no array views.
         """
         return tuple(
             read_only(a)
@@ -159,8 +160,16 @@ class TabularModel:
         )
 
     def view(self) -> ModelView:
-        """The model as planners read it: read-only arrays, valid until the next update."""
-        return ModelView(self._version, int(self._sizes[1]), *self._views)
+        """The model as planners read it: read-only arrays, valid until the next update.
+
+        The same object is handed out until the model changes (a real-time planner
+        calls ``plan`` many times between two experiences).
+        """
+        view = self._view
+        if view is None or view.version != self._version:
+            view = ModelView(self._version, int(self._sizes[1]), *self._views)
+            self._view = view
+        return view
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -219,6 +228,7 @@ class TabularModel:
         self._edges, self._edge_reward_sum = edges, rsum
         self._pred_sa, self._pred_prob, self._edge_slot = pred_sa, pred_prob, slot
         self._views = self._read_only_views()
+        self._view = None
 
     def reserve(self, n_transitions: int) -> None:
         """Make room for ``n_transitions`` records in total (optional; avoids regrowth)."""
@@ -512,6 +522,7 @@ class TabularModel:
         model._edge_slot[:n_e] = state["edge_slot"]
         model._sizes[:] = state["sizes"]
         model._version = int(state["version"][0])
+        model._view = None
         return model
 
     def __repr__(self) -> str:

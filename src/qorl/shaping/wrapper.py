@@ -9,7 +9,7 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 
-from qorl._validation import DEFAULT_GAMMA
+from qorl._validation import DEFAULT_GAMMA, check_discrete_space
 from qorl.shaping.potential import Potential, PotentialShaping
 
 
@@ -39,13 +39,10 @@ class PotentialShapingWrapper(gym.Wrapper[Any, Any, Any, Any]):
         super().__init__(env)
         self.shaping = PotentialShaping(potential, gamma)
         if self.shaping.table is not None:
-            space = env.observation_space
-            n = getattr(space, "n", None)
-            if not isinstance(space, gym.spaces.Discrete) or int(space.start) != 0:
-                raise ValueError(
-                    f"an array potential needs observation_space Discrete(n) starting at 0, "
-                    f"got {space!r}"
-                )
+            try:
+                n = check_discrete_space("observation_space", env.observation_space)
+            except ValueError as exc:
+                raise ValueError(f"an array potential needs state indices: {exc}") from None
             if n != self.shaping.table.shape[0]:
                 raise ValueError(
                     f"potential has {self.shaping.table.shape[0]} values, "
