@@ -307,10 +307,11 @@ def check_experience(
 # ------------------------------------------------------------- spaces and envs
 def check_discrete_space(name: str, space: object) -> int:
     """The size n of ``space`` if it is ``gymnasium.spaces.Discrete(n)`` starting at 0."""
+    shown = " ".join(repr(space).split())  # one line, whatever the space's repr
     if not isinstance(space, gym.spaces.Discrete):
-        raise ValueError(f"{name} must be gymnasium.spaces.Discrete, got {space!r}")
+        raise ValueError(f"{name} must be gymnasium.spaces.Discrete, got {shown}")
     if int(space.start) != 0:
-        raise ValueError(f"{name} must be a Discrete space starting at 0, got {space!r}")
+        raise ValueError(f"{name} must be a Discrete space starting at 0, got {shown}")
     return int(space.n)
 
 
