@@ -15,7 +15,7 @@ for seed in seeds:
     ag = qorl.make_agent(method, n_states=189, n_actions=6, seed=seed, potential=PHI if method == 'ps+de+tr' else None)
     env = gym.make("qorl/CupFinder-v0")
     qorl.training.train(ag, env, interactions=N, max_updates_per_step=2000, seed=seed)
-    q = np.asarray(ag.q); n = ag.model.sa_count.reshape(189, 6); v = q.max(1)
+    q = np.asarray(ag.q); n = ag.model.view().sa_count.reshape(189, 6); v = q.max(1)
     g = np.argmax(q, 1)
     untried = n == 0
     # V(s) "supported by an untried action": the max of the row is attained by an untried action

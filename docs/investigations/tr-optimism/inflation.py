@@ -14,7 +14,7 @@ for method in ('ps+de+tr', 'ps+de'):
         env = gym.make("qorl/CupFinder-v0")
         def on_step(t):
             if t % 2000: return
-            q = np.asarray(ag.q); n = ag.model.sa_count.reshape(189, 6); vis = n.sum(1) > 0
+            q = np.asarray(ag.q); n = ag.model.view().sa_count.reshape(189, 6); vis = n.sum(1) > 0
             phi = PHI if method == 'ps+de+tr' else 0 * PHI
             vo = q.max(1) + phi
             row = [float((vo[vis] > 1.0).mean()), float(np.median(vo[vis]))]
