@@ -63,6 +63,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from qorl._validation import check_discrete_env
 from qorl.agents.base import Agent
 from qorl.evaluation import evaluate
 
@@ -158,22 +159,6 @@ class Callback:
 
     def on_training_end(self, agent: Agent, state: LoopState) -> None:
         """After the last interaction of a ``train`` call (``state``: where it stopped)."""
-
-
-def check_discrete_env(env: gym.Env[Any, Any]) -> tuple[int, int]:
-    """Return ``(n_states, n_actions)`` if both spaces are ``Discrete`` starting at 0.
-
-    Raises ValueError naming the offending space otherwise.
-    """
-    sizes = []
-    for name in ("observation_space", "action_space"):
-        space = getattr(env, name, None)
-        if not isinstance(space, gym.spaces.Discrete):
-            raise ValueError(f"{name} must be gymnasium.spaces.Discrete, got {space!r}")
-        if int(space.start) != 0:
-            raise ValueError(f"{name} must be a Discrete space starting at 0, got {space!r}")
-        sizes.append(int(space.n))
-    return sizes[0], sizes[1]
 
 
 def _check_agent(agent: Agent, env: gym.Env[Any, Any]) -> None:
