@@ -54,6 +54,7 @@ import gymnasium as gym
 import numpy as np
 
 from qorl._types import FloatArray, IntArray
+from qorl._validation import check_discrete_space, check_positive_int
 from qorl.agents.base import Agent
 
 #: Names of the two policies of an agent that :func:`evaluate` can run.
@@ -278,24 +279,18 @@ class EvaluationSummary:
         )
 
 
-def _check_count(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 def _episode_seeds(episodes: int | None, seed: int | Sequence[int] | None) -> list[int | None]:
     if seed is None or isinstance(seed, (int, np.integer)):
         if isinstance(seed, bool) or (seed is not None and seed < 0):
             raise ValueError(f"seed must be None, an int >= 0 or a sequence of them, got {seed!r}")
-        n = _check_count("episodes", 10 if episodes is None else episodes)
+        n = check_positive_int("episodes", 10 if episodes is None else episodes)
         return [None if seed is None else int(seed) + k for k in range(n)]
     seeds = list(seed)
     if not seeds or any(
         isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0 for s in seeds
     ):
         raise ValueError(f"seed must be None, an int >= 0 or a sequence of them, got {seed!r}")
-    if episodes is not None and _check_count("episodes", episodes) != len(seeds):
+    if episodes is not None and check_positive_int("episodes", episodes) != len(seeds):
         raise ValueError(f"episodes={episodes!r} but {len(seeds)} seeds were given")
     return [int(s) for s in seeds]
 
@@ -318,12 +313,7 @@ def _check_table_env(table: TablePolicy, env: gym.Env[Any, Any]) -> None:
     """A table (or an agent) needs Discrete spaces of its sizes."""
     for name, size in (("observation_space", table.n_states), ("action_space", table.n_actions)):
         space = getattr(env, name, None)
-        if not isinstance(space, gym.spaces.Discrete) or int(space.start) != 0:
-            raise ValueError(
-                f"{name} must be gymnasium.spaces.Discrete starting at 0 for a table policy "
-                f"or an agent, got {space!r}"
-            )
-        if int(space.n) != size:
+        if check_discrete_space(name, space) != size:
             raise ValueError(f"the policy has {size} entries for {name} but the env has {space!r}")
 
 
@@ -397,7 +387,7 @@ def evaluate(
     if max_steps is None:
         cap = limit if limit is not None else DEFAULT_MAX_STEPS
     else:
-        cap = _check_count("max_steps", max_steps)
+        cap = check_positive_int("max_steps", max_steps)
     entropy = None if seed is None else [int(s) for s in seeds if s is not None]
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy, spawn_key=(1,))))
     results: list[EvaluationEpisode] = []
@@ -482,7 +472,7 @@ def exact_return(env: gym.Env[Any, Any], probabilities: FloatArray, *, horizon: 
     ``probabilities[s, a]`` = pi(a | s). Finite-horizon policy evaluation on the env's
     true model (see the module docstring); raises ValueError if the env exposes none.
     """
-    h = _check_count("horizon", horizon)
+    h = check_positive_int("horizon", horizon)
     reward, cont, _, mu = model_arrays(env)
     pi = np.asarray(probabilities, dtype=np.float64)
     if pi.shape != reward.shape:
@@ -533,7 +523,7 @@ def finite_horizon_optimum(env: gym.Env[Any, Any], *, horizon: int) -> float:
     """The best expected undiscounted return over ``horizon`` steps of *any* policy
     (non-stationary: the action may depend on the steps left), by backward induction
     V_k = max_a (r + P^cont V_{k-1}); an upper bound for every stationary policy."""
-    h = _check_count("horizon", horizon)
+    h = check_positive_int("horizon", horizon)
     reward, cont, _, mu = model_arrays(env)
     v = np.zeros(mu.shape[0])
     for _ in range(h):
@@ -573,7 +563,7 @@ def best_stationary_return(
     stationary policy over a finite horizon is not a dynamic-programming problem, and
     :func:`finite_horizon_optimum` bounds it from above.
     """
-    h = _check_count("horizon", horizon)
+    h = check_positive_int("horizon", horizon)
     reward, _, _, _ = model_arrays(env)
     n_a = reward.shape[1]
     per_gamma: dict[float, float] = {}

@@ -63,7 +63,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from qorl._validation import check_discrete_env
+from qorl._validation import check_bool, check_discrete_env, check_nonnegative_int
 from qorl.agents.base import Agent
 from qorl.evaluation import evaluate
 
@@ -170,15 +170,6 @@ def _check_agent(agent: Agent, env: gym.Env[Any, Any]) -> None:
             f"agent has n_states={agent.n_states}, n_actions={agent.n_actions} but the env "
             f"has {n_s} observations and {n_a} actions"
         )
-
-
-def _check_count(name: str, value: object, *, allow_none: bool = False) -> int | None:
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        prefix = "None or " if allow_none else ""
-        raise ValueError(f"{name} must be {prefix}an integer >= 0, got {value!r}")
-    return int(value)
 
 
 def _callback_list(callbacks: Callback | Sequence[Callback] | None) -> list[Callback]:
@@ -301,14 +292,15 @@ def train(
     An episode still running when the call ends is recorded by the call that ends it.
     """
     _check_agent(agent, env)
-    n = _check_count("interactions", interactions)
-    budget = _check_count("max_updates_per_step", max_updates_per_step, allow_none=True)
-    if seed is not None and (
-        isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
-    ):
-        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
-    if not isinstance(reset, bool):
-        raise ValueError(f"reset must be True or False, got {reset!r}")
+    n = check_nonnegative_int("interactions", interactions)
+    budget = (
+        None
+        if max_updates_per_step is None
+        else check_nonnegative_int("max_updates_per_step", max_updates_per_step)
+    )
+    if seed is not None:
+        check_nonnegative_int("seed", seed)
+    check_bool("reset", reset)
     hooks = _callback_list(callbacks)
     records: list[EpisodeRecord] = []
     if not n:

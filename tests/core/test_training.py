@@ -320,9 +320,9 @@ def test_bad_callbacks_and_flags() -> None:
     agent = make_agent("q", 16, 4, seed=1)
     with pytest.raises(ValueError, match="Callback instances, got builtin_function"):
         train(agent, env, interactions=1, callbacks=[print])  # type: ignore[list-item]
-    with pytest.raises(ValueError, match="reset must be True or False"):
+    with pytest.raises(ValueError, match="reset must be a bool"):
         train(agent, env, interactions=1, reset=1)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="seed must be None or an integer"):
+    with pytest.raises(ValueError, match="seed must be a non-negative integer"):
         train(agent, env, interactions=1, seed=-2)
     assert train(agent, env, interactions=0) == [] and env.resets == 0
 
