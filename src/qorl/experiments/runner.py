@@ -420,7 +420,12 @@ def run_one(
         evaluations.append(row)
         if board is not None:
             board.log_scalars(
-                {"heldout/mean_actions": mean_actions, "heldout/success_rate": success_rate},
+                {
+                    "heldout/mean_actions": row.mean_actions,
+                    "heldout/success_rate": row.success_rate,
+                    "heldout/behaviour_mean_actions": row.behaviour_mean_actions,
+                    "heldout/behaviour_success_rate": row.behaviour_success_rate,
+                },
                 interactions,
             )
         if writers:
