@@ -246,7 +246,10 @@ def test_sweep_grid_seeds_resume_and_bad_grid(tmp_path: Path) -> None:
     for point in ("tau=0.05_alpha=0.3", "tau=0.05_alpha=0.5", "tau=0.2_alpha=0.3"):
         config = json.loads((out / point / "config.json").read_text())
         assert config["tau"] == float(point.split("_")[0].split("=")[1])
-        assert config["methods"][0]["agent_kwargs"] == {"alpha": float(point.split("=")[-1])}
+        assert config["methods"][0]["agent_kwargs"] == {
+            "alpha": float(point.split("=")[-1]),
+            "q_init": 0.0,
+        }
         summary = json.loads((out / point / "summary.json").read_text())
         assert len(summary["methods"]["q"]["interactions_to_criterion"]["per_run"]) == 2
         episodes[point] = _rows(out / point / "episodes.csv", "wall_seconds")
@@ -282,7 +285,12 @@ def test_sweep_point_config_applies_each_key_to_the_right_methods() -> None:
     assert {m.name: m.planning_budget for m in config.methods} == {
         "q": 0, "dyna": 500, "ps": 500, "ps+de": 500, "ps+de+tr": 500
     }  # fmt: skip
-    assert config.method("ps+de").kwargs == {"epsilon": 0.05, "nu": 0.1, "theta": 1e-4}
+    assert config.method("ps+de").kwargs == {
+        "epsilon": 0.05,
+        "nu": 0.1,
+        "q_init": 0.0,
+        "theta": 1e-4,
+    }
     assert config.method("ps+de+tr").kwargs["epsilon"] == 0.05
     assert "epsilon" not in config.method("ps").kwargs
     assert config.gamma == 0.9 and config.tau == 0.1
