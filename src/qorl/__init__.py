@@ -39,11 +39,18 @@ _LAZY: dict[str, str] = {
     "evaluate": "qorl.evaluation",
     "EvaluationSummary": "qorl.evaluation",
     "TablePolicy": "qorl.evaluation",
+    "train": "qorl.training",
+    "Callback": "qorl.training",
+    "Transition": "qorl.training",
+    "discretize": "qorl.envs.discretize",
+    "BoxEncoder": "qorl.envs.discretize",
 }
 
 __all__ = [
     "Agent",
     "BoltzmannExploration",
+    "BoxEncoder",
+    "Callback",
     "DirectedExploration",
     "EpsilonGreedy",
     "EvaluationSummary",
@@ -54,16 +61,19 @@ __all__ = [
     "PotentialShapingWrapper",
     "PrioritizedSweeping",
     "QLearningAgent",
-    "TabularModel",
     "TablePolicy",
+    "TabularModel",
+    "Transition",
     "ValueIteration",
     "__version__",
     "boltzmann_probabilities",
+    "discretize",
     "evaluate",
     "load_agent",
     "make_agent",
     "register_envs",
     "shaping_term",
+    "train",
 ]
 
 
@@ -86,6 +96,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only
     from qorl.agents.persistence import load_agent
     from qorl.agents.q_learning import QLearningAgent
     from qorl.agents.registry import METHODS, make_agent
+    from qorl.envs.discretize import BoxEncoder, discretize
     from qorl.evaluation import EvaluationSummary, TablePolicy, evaluate
     from qorl.exploration.base import Exploration
     from qorl.exploration.boltzmann import BoltzmannExploration, boltzmann_probabilities
@@ -96,5 +107,6 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only
     from qorl.planning.value_iteration import ValueIteration
     from qorl.shaping.potential import PotentialShaping, shaping_term
     from qorl.shaping.wrapper import PotentialShapingWrapper
+    from qorl.training import Callback, Transition, train
 
 register_envs()

@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import contextlib
 import time
-import warnings
 import weakref
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -65,7 +64,6 @@ import numpy as np
 
 from qorl._validation import check_bool, check_discrete_env, check_nonnegative_int
 from qorl.agents.base import Agent
-from qorl.evaluation import evaluate
 
 
 @dataclass(frozen=True)
@@ -385,53 +383,12 @@ def train(
     return records
 
 
-# ------------------------------------------------------------------ deprecated
-@dataclass(frozen=True)
-class GreedyEpisode:
-    """One evaluation episode of the greedy policy (deprecated with :func:`evaluate_greedy`)."""
-
-    seed: int | None
-    actions: int
-    total_reward: float
-    terminated: bool
-    truncated: bool
-
-
-def evaluate_greedy(
-    agent: Agent, env: gym.Env[Any, Any], seeds: Sequence[int | None], *, max_actions: int = 1000
-) -> list[GreedyEpisode]:
-    """Deprecated: use :func:`qorl.evaluate` (``qorl.evaluation.evaluate``).
-
-    Runs the greedy policy once per seed through ``qorl.evaluate`` (episode capped at
-    ``max_actions``) and returns the episodes in the old record type.
-    """
-    warnings.warn(
-        "qorl.training.evaluate_greedy is deprecated; use qorl.evaluate(agent, env, "
-        "seed=[...], max_steps=...)",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    _check_agent(agent, env)
-    results = []
-    for seed in seeds:
-        summary = evaluate(
-            agent, env, episodes=1, seed=seed, max_steps=max_actions, exact=False
-        ).episodes[0]
-        results.append(
-            GreedyEpisode(
-                seed, summary.length, summary.total_reward, summary.terminated, summary.truncated
-            )
-        )
-    return results
-
-
 __all__ = [
     "Callback",
     "EpisodeRecord",
     "LoopState",
     "Transition",
     "check_discrete_env",
-    "evaluate_greedy",
     "forget_loop",
     "loop_state",
     "train",

@@ -15,8 +15,9 @@ from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
 from qorl.agents.registry import DEFAULT_TAU, METHODS, make_agent
+from qorl.evaluation import evaluate
 from qorl.planning.prioritized_sweeping import PrioritizedSweeping
-from qorl.training import evaluate_greedy, train
+from qorl.training import train
 
 #: FrozenLake 4x4: Phi = 6 - Manhattan distance to the goal (15).
 FROZEN_PHI = np.array([6.0 - (abs(3 - s // 4) + abs(3 - s % 4)) for s in range(16)])
@@ -129,8 +130,8 @@ def test_learns_frozen_lake(method: str, seed: int) -> None:
     agent = agent_for(method, 16, 4, seed)
     records = train(agent, env, interactions=2000, seed=seed)
     assert records and records[-1].interactions <= 2000
-    result = evaluate_greedy(agent, env, [0], max_actions=100)[0]
-    assert result.terminated and result.total_reward == 1.0 and result.actions == 6
+    result = evaluate(agent, env, seed=[0], max_steps=100).episodes[0]
+    assert result.terminated and result.total_reward == 1.0 and result.length == 6
 
 
 @pytest.mark.parametrize("method", METHODS[1:])
@@ -141,8 +142,8 @@ def test_model_based_learn_cliff_walking(method: str) -> None:
     phi = np.array([-(abs(11 - s % 12) + abs(3 - s // 12)) / 4.0 for s in range(48)])
     agent = agent_for(method, 48, 4, seed=0, phi=phi)
     train(agent, env, interactions=2000, seed=0)
-    result = evaluate_greedy(agent, env, [0], max_actions=100)[0]
-    assert result.terminated and result.actions == 13 and result.total_reward == -13.0
+    result = evaluate(agent, env, seed=[0], max_steps=100).episodes[0]
+    assert result.terminated and result.length == 13 and result.total_reward == -13.0
 
 
 def run_steps(

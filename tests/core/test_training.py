@@ -18,7 +18,6 @@ from qorl.training import (
     LoopState,
     Transition,
     check_discrete_env,
-    evaluate_greedy,
     forget_loop,
     loop_state,
     train,
@@ -325,17 +324,3 @@ def test_bad_callbacks_and_flags() -> None:
     with pytest.raises(ValueError, match="seed must be a non-negative integer"):
         train(agent, env, interactions=1, seed=-2)
     assert train(agent, env, interactions=0) == [] and env.resets == 0
-
-
-def test_deprecated_evaluate_greedy_agrees_with_evaluate() -> None:
-    agent = make_agent("dyna", 4, 2, seed=0)
-    train(agent, Corridor(), interactions=200, seed=0)
-    with pytest.warns(DeprecationWarning, match="use qorl.evaluate"):
-        old = evaluate_greedy(agent, Corridor(), [None, 3], max_actions=7)
-    new = qorl.evaluate(agent, Corridor(), seed=[3], max_steps=7).episodes[0]
-    assert [(r.actions, r.total_reward, r.terminated) for r in old] == [(3, 1.0, True)] * 2
-    assert (new.length, new.total_reward) == (3, 1.0)
-    stay = make_agent("q", 4, 2, seed=0)  # all-zero Q: greedy picks 0 = stay forever
-    with pytest.warns(DeprecationWarning):
-        capped = evaluate_greedy(stay, Corridor(), [0], max_actions=7)
-    assert [(r.actions, r.terminated, r.truncated) for r in capped] == [(7, False, True)]
