@@ -15,12 +15,10 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from qorl._version import __version__
 from qorl.envs import register_envs
 
-__version__ = "0.1.0"
-
 _LAZY: dict[str, str] = {
-    # core (issue: core library)
     "TabularModel": "qorl.model.tabular",
     "ValueIteration": "qorl.planning.value_iteration",
     "PrioritizedSweeping": "qorl.planning.prioritized_sweeping",
@@ -28,6 +26,7 @@ _LAZY: dict[str, str] = {
     "BoltzmannExploration": "qorl.exploration.boltzmann",
     "DirectedExploration": "qorl.exploration.directed",
     "EpsilonGreedy": "qorl.exploration.epsilon_greedy",
+    "Exploration": "qorl.exploration.base",
     "PotentialShaping": "qorl.shaping.potential",
     "shaping_term": "qorl.shaping.potential",
     "PotentialShapingWrapper": "qorl.shaping.wrapper",
@@ -37,27 +36,44 @@ _LAZY: dict[str, str] = {
     "make_agent": "qorl.agents.registry",
     "METHODS": "qorl.agents.registry",
     "load_agent": "qorl.agents.persistence",
+    "evaluate": "qorl.evaluation",
+    "EvaluationSummary": "qorl.evaluation",
+    "TablePolicy": "qorl.evaluation",
+    "train": "qorl.training",
+    "Callback": "qorl.training",
+    "Transition": "qorl.training",
+    "discretize": "qorl.envs.discretize",
+    "BoxEncoder": "qorl.envs.discretize",
 }
 
 __all__ = [
     "Agent",
     "BoltzmannExploration",
+    "BoxEncoder",
+    "Callback",
     "DirectedExploration",
     "EpsilonGreedy",
+    "EvaluationSummary",
+    "Exploration",
     "METHODS",
     "ModelBasedAgent",
     "PotentialShaping",
     "PotentialShapingWrapper",
     "PrioritizedSweeping",
     "QLearningAgent",
+    "TablePolicy",
     "TabularModel",
+    "Transition",
     "ValueIteration",
     "__version__",
     "boltzmann_probabilities",
+    "discretize",
+    "evaluate",
     "load_agent",
     "make_agent",
     "register_envs",
     "shaping_term",
+    "train",
 ]
 
 
@@ -80,6 +96,9 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only
     from qorl.agents.persistence import load_agent
     from qorl.agents.q_learning import QLearningAgent
     from qorl.agents.registry import METHODS, make_agent
+    from qorl.envs.discretize import BoxEncoder, discretize
+    from qorl.evaluation import EvaluationSummary, TablePolicy, evaluate
+    from qorl.exploration.base import Exploration
     from qorl.exploration.boltzmann import BoltzmannExploration, boltzmann_probabilities
     from qorl.exploration.directed import DirectedExploration
     from qorl.exploration.epsilon_greedy import EpsilonGreedy
@@ -88,5 +107,6 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only
     from qorl.planning.value_iteration import ValueIteration
     from qorl.shaping.potential import PotentialShaping, shaping_term
     from qorl.shaping.wrapper import PotentialShapingWrapper
+    from qorl.training import Callback, Transition, train
 
 register_envs()
