@@ -1,10 +1,9 @@
 """Training runs of the paper's five methods on CupFinder, for the claims tests.
 
-The agents are built from :data:`qorl.experiments.config.PAPER_METHODS` with every
-parameter of the paper's experiment passed explicitly (gamma 0.95, tau 0.02, Q
-initialised at 0, theta 1e-4 for the model-based methods, the spec's own keywords), so
-that later changes of the library defaults of :func:`qorl.make_agent` do not change
-what these runs measure. Run ``i`` of method ``m`` under master seed ``k`` is seeded
+The agents are built from :data:`qorl.experiments.config.PAPER_METHODS` (which spells
+out alpha, theta, epsilon, nu and q_init) with gamma 0.95 and tau 0.02 passed
+explicitly, so that later changes of the library defaults of :func:`qorl.make_agent` do
+not change what these runs measure. Run ``i`` of method ``m`` under master seed ``k`` is seeded
 like ``qorl reproduce`` (:func:`qorl.experiments.config.run_seed_sequence`): the agent
 from the first child, the training environment from the second.
 """
@@ -27,22 +26,16 @@ from qorl.training import train
 #: The paper's five methods (Fig. 2), in its order.
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
 
-#: The paper's experiment: gamma = 0.95 (SPEC 4), one Boltzmann tau for all methods
-#: (0.02, chosen for CupFinder by the sweep in docs/experiments.md), Q starts at 0.
+#: The paper's experiment: gamma = 0.95 (SPEC 4) and one Boltzmann tau for all methods
+#: (0.02, chosen for CupFinder by the sweep in docs/experiments.md, "Choosing tau").
+#: Everything else (alpha, theta, epsilon, nu, q_init, the planning budgets) is spelled
+#: out in PAPER_METHODS; test_cupfinder_claims.py checks that those are the paper's.
 PAPER_GAMMA = 0.95
 PAPER_TAU = 0.02
-PAPER_Q_INIT = 0.0
-#: theta of the model-based methods (paper: 1e-4 for PS; Dyna's value iteration uses
-#: the same threshold for its convergence test).
-PAPER_THETA = 1e-4
 
 
 def paper_agent(spec: MethodSpec, seed: Any) -> qorl.Agent:
-    """The agent of ``spec`` on CupFinder (189 states, 6 actions), all values explicit."""
-    kwargs: dict[str, Any] = {"q_init": PAPER_Q_INIT}
-    if spec.planning_budget > 0:
-        kwargs["theta"] = PAPER_THETA
-    kwargs.update(spec.kwargs)
+    """The agent of ``spec`` on CupFinder (189 states, 6 actions), every value explicit."""
     return qorl.make_agent(
         spec.name,
         189,
@@ -51,7 +44,7 @@ def paper_agent(spec: MethodSpec, seed: Any) -> qorl.Agent:
         gamma=PAPER_GAMMA,
         tau=PAPER_TAU,
         potential=potential_table() if spec.transformed_reward else None,
-        **kwargs,
+        **spec.kwargs,
     )
 
 

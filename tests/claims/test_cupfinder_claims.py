@@ -25,27 +25,66 @@ below). A comparison holds when the better method's mean exceeds the other's by 
 ``MIN_STANDARD_ERRORS`` = 2 standard errors of the difference (Welch), computed from the
 test's own runs.
 
-Each comparison is made at the smallest budget at which it was robust: PS+DE+TR's lead
-is there from the first episodes (5,000 interactions), but over PS+DE it is the smallest
-difference of all (with 40 runs each, t = 4.4-5.3 in three groups; with 80, 3.3-7.3 in
-four), hence 160 runs each; PS+DE separates from PS by 15,000. Q-learning, Dyna and PS are within noise of each other up to 20,000
-interactions (t of PS over Q: 1.4 with 40 runs, 0.8-2.3 in groups of 20); Q falls behind
-only afterwards, when its one-bump lock-in sets in
-(docs/investigations/q-learning-lock-in.md), so those two comparisons use 40,000.
+Each comparison is made at the smallest budget at which it was robust. PS+DE+TR's lead
+is there from the first episodes (5,000 interactions), but over PS+DE it is the
+smallest difference of all, hence 160 runs of each at 5,000 (with 80 runs each, t was
+7.3, 5.1, 4.9 and 3.3 in four disjoint groups: too close to 2). PS+DE separates from PS
+by 15,000. Q-learning, Dyna and PS are within noise of each other up to 20,000
+interactions (exploratory runs of ``train_run``: t of PS over Q 0.8-2.3 in four groups
+of 20 runs); Q falls behind only afterwards, when its one-bump lock-in sets in
+(docs/investigations/q-learning-lock-in.md), so those comparisons use 40,000.
 
 The measurement behind the thresholds
 -------------------------------------
-``tests/claims/measure_spread.py --groups 4 --workers 2`` (2026-12-15, commit fc4e984 plus
-these uncommitted test files, simulation code of main 8c3c8fe) trained four disjoint
-groups of 40 runs per method (group 0 = this test's runs) and printed, per comparison,
-the advantage in standard errors (t) in each group:
+``nice -n 10 .venv/bin/python tests/claims/measure_spread.py --groups 4 --workers 2``
+(2026-12-15, commit 1d79209, 826 s wall on the shared 2-core machine) trained four
+disjoint groups of runs, each as this test trains them (group 0 = this test's runs), and
+printed the advantage of the better method in standard errors (t; the test needs > 2):
 
-MEASUREMENT_TABLE
+====================================  ==========  ========================  =====
+comparison                            runs        t in groups 0; 1; 2; 3    min
+====================================  ==========  ========================  =====
+dyna > q (episodes at 40,000)         40 vs 40    9.2; 8.4; 7.8; 7.7        7.7
+ps > q (episodes at 40,000)           40 vs 40    6.0; 6.1; 8.1; 9.4        6.0
+ps+de > q (episodes at 15,000)        80 vs 40    7.5; 7.8; 8.0; 11.2       7.5
+ps+de+tr > q (episodes at 5,000)      160 vs 40   13.0; 13.1; 14.8; 17.1    13.0
+ps+de > ps (episodes at 15,000)       80 vs 40    5.7; 5.7; 5.0; 8.3        5.0
+ps+de+tr > dyna (episodes at 5,000)   160 vs 40   7.0; 8.1; 9.9; 10.5       7.0
+ps+de+tr > ps (episodes at 5,000)     160 vs 40   8.0; 8.6; 7.2; 14.1       7.2
+ps+de+tr > ps+de (episodes at 5,000)  160 vs 160  8.8; 5.8; 9.3; 12.1       5.8
+dyna > ps (value updates at 40,000)   40 vs 40    38.0; 46.0; 31.2; 36.1    31.2
+====================================  ==========  ========================  =====
 
-Breaking each claim on purpose (scratch copies of the source; "Claims guarded by tests"
-in docs/experiments.md) made its test fail:
+Group 0 means: episodes Q 210.8, Dyna 290.8, PS 263.4 (40,000 interactions); PS+DE
+119.0 (15,000) and 36.7 (5,000); PS+DE+TR 43.9 (5,000); value updates Dyna 12.7 M,
+PS 2.8 M (40,000). Made with the training criterion instead (the script's last
+column), the same comparisons gave t down to 0.4 (PS+DE+TR over PS+DE) and 1.1
+(PS+DE+TR over PS): too weak for a test at these budgets.
 
-BROKEN_TABLE
+Duration: the fixture trains 440 runs in 220 CPU-seconds (user time of ``CI=true pytest
+tests/claims -m slow``, warm numba cache; 300 s wall on the shared machine), so about
+2 minutes on 2 idle cores (an estimate from the CPU time, not measured on an idle
+machine); the other claims tests take well under a second each.
+
+Broken on purpose
+-----------------
+2026-12-15, each on a copy of ``src/`` and ``tests/`` with one change (run with
+``PYTHONPATH=<copy>/src``, numba caches removed); in each copy every other test of
+this module passed:
+
+* Q-learning given a model (``make_agent("q")`` built a PS agent, its spec 2000
+  backups per step): ``test_q_learning_needs_the_most_interactions`` failed (PS over
+  "Q" 263.4 vs 261.1 episodes, 0.3 standard errors), as did
+  ``test_q_learning_makes_one_value_update_per_interaction`` and
+  ``test_the_runs_use_the_paper_parameters``;
+* PS+DE+TR's potential zero (``potential_table()`` all zeros):
+  ``test_ps_de_tr_needs_the_fewest_interactions`` failed (over PS+DE 35.7 vs 35.9
+  episodes, -0.2);
+* directed exploration's bonus dropped (epsilon forced to 0):
+  ``test_ps_de_needs_fewer_interactions_than_ps`` failed (94.4 vs 96.5 episodes, -0.5),
+  and so did ``test_q_learning_needs_the_most_interactions`` (PS+DE over Q: 0.6);
+* Dyna built with the PS planner: ``test_dyna_makes_more_value_updates_than_ps`` failed
+  (2.84 M vs 2.85 M value updates, -0.1).
 """
 
 from __future__ import annotations
@@ -53,6 +92,8 @@ from __future__ import annotations
 import os
 
 import pytest
+
+from qorl.experiments.config import PAPER_METHODS
 
 from ._cupfinder_runs import COMPARISONS, Run, compare, group_jobs, train_all
 
@@ -97,3 +138,23 @@ def test_q_learning_makes_one_value_update_per_interaction(runs: dict[str, list[
     assert made == sorted(group_jobs(0))
     assert all(r.episodes_total > 0 for rs in runs.values() for r in rs)
     assert all(r.value_updates == r.interactions for r in runs["q"])
+
+
+@pytest.mark.slow
+def test_the_runs_use_the_paper_parameters() -> None:
+    """The specs the runs are built from hold the paper's values (SPEC section 5)."""
+    model_based = {"q_init": 0.0, "theta": 1e-4}
+    directed = {**model_based, "epsilon": 0.02, "nu": 0.1}
+    expected = {
+        "q": (0, {"alpha": 0.3, "q_init": 0.0}, False),
+        "dyna": (2000, model_based, False),
+        "ps": (2000, model_based, False),
+        "ps+de": (2000, directed, False),
+        "ps+de+tr": (2000, directed, True),
+    }
+    found = {
+        s.name: (s.planning_budget, s.kwargs, s.transformed_reward)
+        for s in PAPER_METHODS
+        if s.agent_name == s.name and s.tau is None
+    }
+    assert found == expected
