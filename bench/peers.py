@@ -39,6 +39,7 @@ import os
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -125,6 +126,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=_positive, help="seeds of every method (overrides both)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results folder")
     p.add_argument("--force", action="store_true", help="rerun selected runs even if stored")
+    p.add_argument(
+        "--max-interactions",
+        type=_positive,
+        help="cap every selected run's budget (recorded; runs of other caps are rerun)",
+    )
+    p.add_argument(
+        "--jobs", type=_positive, default=1, help="runs at a time (default 1: one core each)"
+    )
     p.add_argument("--report", action="store_true", help="only write table, CSV and figure")
     p.add_argument("--list", action="store_true", help="list the runs and their state, no work")
     p.add_argument("--timing", action="store_true", help="timing-only pass (see below)")
@@ -157,7 +166,7 @@ def worker(args: argparse.Namespace) -> int:
         )
         path = args.out / "timing" / task.name / f"{method.name.replace(':', '-')}.json"
     else:
-        record = run(task, method, seed, progress=not args.no_progress)
+        record = run(task, method, seed, cap=args.max_interactions, progress=not args.no_progress)
         path = run_path(args.out, task.name, method.name, seed)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".json.tmp")
@@ -180,6 +189,8 @@ def _spawn(args: argparse.Namespace, task: Task, method: Method, seed: int) -> i
         cmd += ["--timing", "--timing-interactions", str(args.timing_interactions)]
     if args.cpu is not None:
         cmd += ["--cpu", str(args.cpu)]
+    if args.max_interactions is not None:
+        cmd += ["--max-interactions", str(args.max_interactions)]
     if args.no_progress:
         cmd.append("--no-progress")
     env = dict(os.environ)
@@ -219,7 +230,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.timing
             else run_path(args.out, task.name, method.name, seed)
         )
-        fresh = not args.force and _stored(path, fingerprint(task, method))
+        cap = None if args.timing else args.max_interactions
+        fresh = not args.force and _stored(path, fingerprint(task, method, cap))
         if args.list:
             print(f"{'stored ' if fresh else 'to run '} {task.name:14s} {method.name:14s} {seed}")
         if not fresh:
@@ -235,7 +247,9 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     failed = []
     print(f"{len(jobs) - len(todo)} runs stored, {len(todo)} to run", flush=True)
-    for i, (task, method, seed) in enumerate(todo, 1):
+
+    def one(job: tuple[int, tuple[Task, Method, int]]) -> None:
+        i, (task, method, seed) = job
         t0 = time.perf_counter()
         rc = _spawn(args, task, method, seed)
         status = "ok" if rc == 0 else f"FAILED (exit {rc})"
@@ -246,6 +260,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         if rc != 0:
             failed.append((task.name, method.name, seed))
+
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        list(pool.map(one, enumerate(todo, 1)))
     _report(args)
     if failed:
         print(f"bench/peers.py: {len(failed)} run(s) failed: {failed}", file=sys.stderr)

@@ -1,64 +1,81 @@
-"""The bench's stand-in discretizer: a Box observation -> one Discrete state.
+"""Box observations -> one Discrete state for the tabular methods (MountainCar, CartPole).
 
-Used for the qorl methods and the textbook Q-learning on MountainCar and CartPole
-until qorl ships its own wrapper (:func:`discretized` is the one place to switch, and
-its second result, recorded in every run, names the discretizer). It is a uniform grid:
-per dimension ``bins[i]`` equal cells between ``low[i]`` and ``high[i]``, values
-outside clipped into the first or last cell, and the cell indices combined in C
-order (last dimension fastest), as :class:`gymnasium.wrappers.DiscretizeObservation`
-does (which cannot take CartPole's infinite bounds, hence explicit ones here).
+:func:`discretized` uses qorl's own wrapper, ``qorl.envs.discretize.discretize``, when
+the installed qorl has it, and otherwise the stand-in :class:`EdgesDiscretizer`
+below; its second result, recorded in every run, names the one used. Both cut
+dimension ``i`` at increasing edges ``e_1 < ... < e_k`` into ``k + 1`` intervals
+(a value ``x`` is in interval ``j`` = the number of edges ``<= x``; values beyond the
+outer edges fall into the outer intervals) and number the boxes row-major (last
+dimension fastest), so for the same edges they give the same states:
+
+* MountainCar: 20 equal bins per dimension between the observation space's bounds
+  (the edges of ``gymnasium.wrappers.DiscretizeObservation(env, bins=20)``);
+* CartPole: the 162 boxes of Michie & Chambers (1968), *BOXES: an experiment in
+  adaptive control*: cart position cut at +-0.8 m, cart velocity at +-0.5 m/s, pole
+  angle at 0, +-1 and +-6 degrees, pole angular velocity at +-50 degrees/s.
 """
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_right
 from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+Edges = tuple[tuple[float, ...], ...]
 
-class GridDiscretizer(gym.ObservationWrapper[int, Any, np.ndarray]):
-    """Uniform grid over ``[low, high]`` with ``bins`` cells per dimension."""
+CARTPOLE_BOXES: Edges = (
+    (-0.8, 0.8),
+    (-0.5, 0.5),
+    tuple(math.radians(d) for d in (-6.0, -1.0, 0.0, 1.0, 6.0)),
+    (math.radians(-50.0), math.radians(50.0)),
+)
 
-    def __init__(
-        self,
-        env: gym.Env[np.ndarray, Any],
-        low: Sequence[float],
-        high: Sequence[float],
-        bins: Sequence[int],
-    ) -> None:
+
+def uniform_edges(low: Sequence[float], high: Sequence[float], bins: Sequence[int]) -> Edges:
+    """The inner edges of equal bins (``numpy.linspace``, as Gymnasium's wrapper)."""
+    return tuple(
+        tuple(float(e) for e in np.linspace(lo, hi, int(n) + 1)[1:-1])
+        for lo, hi, n in zip(low, high, bins, strict=True)
+    )
+
+
+class EdgesDiscretizer(gym.ObservationWrapper[int, Any, np.ndarray]):
+    """Boxes given by per-dimension edges (see the module docstring)."""
+
+    def __init__(self, env: gym.Env[np.ndarray, Any], edges: Edges) -> None:
         super().__init__(env)
         space = env.observation_space
         if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
-            raise ValueError(f"GridDiscretizer needs a 1-D Box observation space, got {space!r}")
-        self.low = np.asarray(low, dtype=np.float64)
-        self.high = np.asarray(high, dtype=np.float64)
-        self.bins = np.asarray(bins, dtype=np.int64)
-        dims = space.shape[0]
-        if not (self.low.shape == self.high.shape == self.bins.shape == (dims,)):
-            raise ValueError(f"low, high and bins must each have {dims} entries")
-        if not (np.isfinite(self.low).all() and np.isfinite(self.high).all()):
-            raise ValueError("low and high must be finite")
-        if (self.high <= self.low).any() or (self.bins < 1).any():
-            raise ValueError("need high > low and bins >= 1 in every dimension")
-        self._width = (self.high - self.low) / self.bins
-        self._strides = np.ones(dims, dtype=np.int64)
-        for i in range(dims - 2, -1, -1):
-            self._strides[i] = self._strides[i + 1] * self.bins[i + 1]
-        self.observation_space = gym.spaces.Discrete(int(np.prod(self.bins)))  # type: ignore[assignment]
-
-    def cell(self, observation: np.ndarray) -> np.ndarray:
-        """Cell index per dimension."""
-        raw = np.floor((np.asarray(observation, dtype=np.float64) - self.low) / self._width)
-        return np.clip(raw, 0, self.bins - 1).astype(np.int64)
+            raise ValueError(f"EdgesDiscretizer needs a 1-D Box observation space, got {space!r}")
+        if len(edges) != space.shape[0]:
+            raise ValueError(f"edges must have {space.shape[0]} entries, got {len(edges)}")
+        for i, cuts in enumerate(edges):
+            if any(b <= a for a, b in zip(cuts, cuts[1:], strict=False)):
+                raise ValueError(f"edges[{i}] must be strictly increasing, got {cuts!r}")
+        self.edges = tuple(tuple(float(e) for e in cuts) for cuts in edges)
+        self.bins = tuple(len(cuts) + 1 for cuts in self.edges)
+        strides = [1] * len(self.bins)
+        for i in range(len(self.bins) - 2, -1, -1):
+            strides[i] = strides[i + 1] * self.bins[i + 1]
+        self._strides = tuple(strides)
+        self.observation_space = gym.spaces.Discrete(math.prod(self.bins))
 
     def observation(self, observation: np.ndarray) -> int:
-        return int(self.cell(observation) @ self._strides)
+        values = np.ravel(observation)
+        return sum(
+            bisect_right(cuts, float(x)) * stride
+            for cuts, stride, x in zip(self.edges, self._strides, values, strict=True)
+        )
 
 
-def discretized(
-    env: gym.Env[Any, Any], low: Sequence[float], high: Sequence[float], bins: Sequence[int]
-) -> tuple[gym.Env[Any, Any], str]:
-    """``env`` with Discrete observations, and the name of the discretizer used."""
-    return GridDiscretizer(env, low, high, bins), "bench stand-in (_peers.discretize)"
+def discretized(env: gym.Env[Any, Any], edges: Edges) -> tuple[gym.Env[Any, Any], str]:
+    """``env`` with Discrete observations cut at ``edges``, and the discretizer's name."""
+    try:
+        from qorl.envs.discretize import discretize
+    except ImportError:
+        return EdgesDiscretizer(env, edges), "bench stand-in (_peers.discretize)"
+    return discretize(env, [list(cuts) for cuts in edges]), "qorl.envs.discretize"

@@ -63,21 +63,23 @@ def find_method(task: Task, name: str) -> Method:
     raise ValueError(f"method {name!r} does not run on task {task.name!r}")
 
 
-def budget(task: Task, method: Method) -> int:
+def budget(task: Task, method: Method, cap: int | None = None) -> int:
     """Interactions of ``method`` on ``task``: qorl's budget for qorl methods, the zoo's
-    ``n_timesteps`` for SB3 where the zoo has an entry, the task's peer budget otherwise."""
+    ``n_timesteps`` for SB3 where the zoo has an entry, the task's peer budget otherwise;
+    at most ``cap`` (``bench/peers.py --max-interactions``)."""
+    n = task.peer_budget
     if method.family == "qorl":
-        return task.qorl_budget
-    if method.family == "sb3":
+        n = task.qorl_budget
+    elif method.family == "sb3":
         entry = zoo_entry(method.name, task.env_id)
         if entry is not None:
-            return int(entry["n_timesteps"])
-    return task.peer_budget
+            n = int(entry["n_timesteps"])
+    return n if cap is None else min(n, int(cap))
 
 
-def settings(task: Task, method: Method) -> dict[str, Any]:
+def settings(task: Task, method: Method, cap: int | None = None) -> dict[str, Any]:
     """Everything that determines the method's numbers on ``task`` (recorded per run)."""
-    out: dict[str, Any] = {"budget": budget(task, method)}
+    out: dict[str, Any] = {"budget": budget(task, method, cap), "cap": cap}
     if method.family == "qorl":
         if method.name.startswith("paper:"):
             from qorl.experiments.config import ExperimentConfig, paper_method

@@ -56,7 +56,7 @@ def thresholds(out: Path, names: Sequence[str]) -> dict[str, dict[str, Any]]:
         changed = True
         if task.kind == "toy":
             env = task.make(tabular=True)
-            horizon = int(env.spec.max_episode_steps)  # type: ignore[union-attr]
+            horizon = int(env.spec.max_episode_steps)
             opt = optimal_return(env, horizon)
             cached[task.name] = {
                 "score": "exact return of the greedy policy",
@@ -190,7 +190,7 @@ def summarize(out: Path) -> dict[str, Any]:
         if task is None:
             continue
         method = next((m for m in methods_for(task) if m.name == record["method"]), None)
-        if method is None or record["fingerprint"] != fingerprint(task, method):
+        if method is None or record["fingerprint"] != fingerprint(task, method, record.get("cap")):
             continue  # a run of other settings or code: not reported
         per_run.append(measures(task, record, limits[task.name]))
     tasks: dict[str, Any] = {}

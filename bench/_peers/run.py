@@ -62,7 +62,7 @@ def versions() -> dict[str, str | None]:
     return out
 
 
-def fingerprint(task: Task, method: Method) -> str:
+def fingerprint(task: Task, method: Method, cap: int | None = None) -> str:
     """Hash of everything a run's numbers depend on, but the seed.
 
     Task and method settings, the run procedure's version, gymnasium's version; for
@@ -74,9 +74,13 @@ def fingerprint(task: Task, method: Method) -> str:
 
     v = versions()
     data: dict[str, Any] = {
-        "task": {k: repr(x) for k, x in vars(task).items()},
+        "task": {
+            k: repr(x)
+            for k, x in vars(task).items()
+            if not (k == "discretization" and method.family == "sb3")  # raw Box for SB3
+        },
         "method": method.name,
-        "settings": settings(task, method),
+        "settings": settings(task, method, cap),
         "run_version": RUN_VERSION,
         "gymnasium": v["gymnasium"],
     }
@@ -146,18 +150,19 @@ def run(
     method: Method,
     seed: int,
     *,
+    cap: int | None = None,
     interactions: int | None = None,
     evaluate_grid: bool = True,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Train and evaluate one run; return its record (JSON-ready).
 
-    ``interactions`` overrides the budget and ``evaluate_grid=False`` skips every
-    evaluation (the timing-only run).
+    ``cap`` limits the budget (part of the run's settings); ``interactions`` replaces
+    it and ``evaluate_grid=False`` skips every evaluation (the timing-only run).
     """
     from qorl.evaluation import TablePolicy, evaluate
 
-    n = budget(task, method) if interactions is None else int(interactions)
+    n = budget(task, method, cap) if interactions is None else int(interactions)
     points = task.grid(n) if evaluate_grid else []
     learner_seed, reset_seed = seeds(task, seed)
     modes = ("behaviour",) if task.kind == "cupfinder" else ("greedy",)
@@ -218,7 +223,7 @@ def run(
         made, updates = int(model.num_timesteps), sb3.gradient_updates(model)
     else:
         env = task.make(tabular=True)
-        n_s, n_a = int(env.observation_space.n), int(env.action_space.n)  # type: ignore[attr-defined]
+        n_s, n_a = int(env.observation_space.n), int(env.action_space.n)
         pending = list(points)
         learner: Any
         if method.family == "qorl":
@@ -276,10 +281,11 @@ def run(
         "seed": int(seed),
         "learner_seed": learner_seed,
         "reset_seed": reset_seed,
-        "settings": settings(task, method),
+        "settings": settings(task, method, cap),
+        "cap": cap,
         "built_with": extra,
         "discretizer": task.discretizer_name(),
-        "fingerprint": fingerprint(task, method),
+        "fingerprint": fingerprint(task, method, cap),
         "versions": versions(),
         "budget": n,
         "interactions": made,
@@ -305,7 +311,7 @@ def _qorl_agent(
         from qorl.envs.cupfinder import potential_table
 
         potential = potential_table()
-    n_s, n_a = int(env.observation_space.n), int(env.action_space.n)  # type: ignore[attr-defined]
+    n_s, n_a = int(env.observation_space.n), int(env.action_space.n)
     if method.name.startswith("paper:"):
         from qorl.experiments.config import ExperimentConfig, paper_method
 

@@ -51,7 +51,7 @@ def build(task: Task, algo: str, seed: int) -> tuple[Any, dict[str, Any]]:
 def _transform(task: Task, model: Any) -> ObsTransform:
     """Raw observation -> model input, with VecNormalize's statistics frozen now."""
     if task.kind != "box":
-        return one_hot(task.make(tabular=True).observation_space)  # type: ignore[arg-type]
+        return one_hot(task.make(tabular=True).observation_space)
     norm = model.get_vec_normalize_env()
     if norm is None:
         return identity
@@ -91,7 +91,7 @@ def policy(task: Task, model: Any, mode: str) -> PeerPolicy:
     return PeerPolicy(
         model,
         int(model.action_space.n),
-        mode=mode,  # type: ignore[arg-type]
+        mode=mode,
         transform=_transform(task, model),
         probabilities=_probabilities(model) if mode == "behaviour" else None,
     )

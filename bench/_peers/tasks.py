@@ -28,7 +28,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from _peers.discretize import discretized
+from _peers.discretize import CARTPOLE_BOXES, Edges, discretized, uniform_edges
 
 #: Held-out evaluation episode k is ``reset(seed=EVAL_SEED_BASE + k)``; training resets
 #: are seeded with 32-bit values, so no evaluation seed equals a training seed (and on
@@ -57,22 +57,20 @@ class Task:
     threshold: float | None = None
     """Fixed threshold (box tasks); toy tasks compute theirs, CupFinder from the scripted
     controller."""
-    discretization: tuple[tuple[float, ...], tuple[float, ...], tuple[int, ...]] | None = None
-    """(low, high, bins) of the grid for the tabular methods on a Box task."""
+    discretization: Edges | None = None
+    """Per-dimension edges of the boxes for the tabular methods on a Box task."""
 
     def make(self, *, tabular: bool) -> gym.Env[Any, Any]:
         """The env; with ``tabular`` a Box task is discretized (raw otherwise)."""
         env = gym.make(self.env_id, **self.make_kwargs)
         if tabular and self.discretization is not None:
-            low, high, bins = self.discretization
-            env, _ = discretized(env, low, high, bins)
+            env, _ = discretized(env, self.discretization)
         return env
 
     def discretizer_name(self) -> str | None:
         if self.discretization is None:
             return None
-        low, high, bins = self.discretization
-        return discretized(gym.make(self.env_id, **self.make_kwargs), low, high, bins)[1]
+        return discretized(gym.make(self.env_id, **self.make_kwargs), self.discretization)[1]
 
     def eval_seeds(self) -> list[int]:
         return [EVAL_SEED_BASE + k for k in range(self.eval_episodes)]
@@ -125,8 +123,8 @@ TASKS: dict[str, Task] = {
             10,
             1000,
             threshold=-110.0,
-            # position, velocity: the observation space's own bounds, 20 x 20 cells
-            discretization=((-1.2, -0.07), (0.6, 0.07), (20, 20)),
+            # position, velocity: 20 equal bins each on the observation space's bounds
+            discretization=uniform_edges((-1.2, -0.07), (0.6, 0.07), (20, 20)),
         ),
         Task(
             "cartpole",
@@ -137,9 +135,8 @@ TASKS: dict[str, Task] = {
             10,
             1000,
             threshold=475.0,
-            # x, x_dot, theta, theta_dot: x and theta at the termination limits
-            # (2.4, 12 degrees), the velocities where almost all visited values lie
-            discretization=((-2.4, -3.0, -0.21, -3.5), (2.4, 3.0, 0.21, 3.5), (3, 3, 8, 8)),
+            # the 162 boxes of Michie & Chambers (1968)
+            discretization=CARTPOLE_BOXES,
         ),
     )
 }

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "bench"))
 
 from _peers.adapter import PeerPolicy, identity, one_hot, tabulate  # noqa: E402
-from _peers.discretize import GridDiscretizer  # noqa: E402
+from _peers.discretize import CARTPOLE_BOXES, EdgesDiscretizer, uniform_edges  # noqa: E402
 from _peers.methods import TextbookQLearning, budget, find_method, methods_for  # noqa: E402
 from _peers.tasks import TASKS, optimal_return, toy_threshold  # noqa: E402
 from _peers.zoo import sb3_kwargs, zoo_entry  # noqa: E402
@@ -60,20 +60,20 @@ def _stub(n_states: int = 16, n_actions: int = 4, seed: int = 3) -> StubModel:
 def test_one_hot_is_what_flatten_observation_feeds_the_model() -> None:
     env = _frozenlake()
     wrapped = gym.wrappers.FlattenObservation(_frozenlake())
-    transform = one_hot(env.observation_space)  # type: ignore[arg-type]
+    transform = one_hot(env.observation_space)
     obs, _ = env.reset(seed=5)
     flat, _ = wrapped.reset(seed=5)
     assert transform(obs).dtype == np.float32
     np.testing.assert_array_equal(transform(obs), flat)
     assert transform(obs).argmax() == obs and transform(obs).sum() == 1
     with pytest.raises(ValueError, match="Discrete"):
-        one_hot(gym.spaces.Box(0, 1, (2,)))  # type: ignore[arg-type]
+        one_hot(gym.spaces.Box(0, 1, (2,)))
 
 
 def test_greedy_policy_through_evaluate_matches_the_models_argmax() -> None:
     env = _frozenlake()
     model = _stub()
-    policy = PeerPolicy(model, 4, transform=one_hot(env.observation_space))  # type: ignore[arg-type]
+    policy = PeerPolicy(model, 4, transform=one_hot(env.observation_space))
     summary = evaluate(policy, env, seed=100, episodes=20)
     assert summary.policy == "callable" and len(summary.episodes) == 20
     # the same episodes from the table of the model's argmax, state by state
@@ -92,8 +92,8 @@ def test_tabulated_policies_equal_the_callable_and_give_the_exact_return() -> No
         policy = PeerPolicy(
             model,
             4,
-            mode=mode,  # type: ignore[arg-type]
-            transform=one_hot(env.observation_space),  # type: ignore[arg-type]
+            mode=mode,
+            transform=one_hot(env.observation_space),
             probabilities=model.probs,
         )
         table = tabulate(policy, 16)
@@ -151,20 +151,29 @@ def test_box_observations_pass_through_and_bad_models_are_refused() -> None:
     with pytest.raises(ValueError, match="probabilities"):
         PeerPolicy(Box(), 2, mode="behaviour")
     with pytest.raises(ValueError, match="mode"):
-        PeerPolicy(Box(), 2, mode="sampled")  # type: ignore[arg-type]
+        PeerPolicy(Box(), 2, mode="sampled")
 
 
-def test_grid_discretizer_cells_and_clipping() -> None:
-    env = GridDiscretizer(gym.make("MountainCar-v0"), (-1.2, -0.07), (0.6, 0.07), (20, 20))
-    assert env.observation_space == gym.spaces.Discrete(400)
-    assert env.observation(np.array([-1.2, -0.07])) == 0
-    assert env.observation(np.array([0.6, 0.07])) == 399  # the upper edge is the last cell
-    assert env.observation(np.array([-5.0, 1.0])) == 19  # clipped: first x cell, last v cell
-    assert env.observation(np.array([-1.2 + 0.09 * 3.5, 0.0])) == 3 * 20 + 10
-    obs, _ = env.reset(seed=0)
-    assert 0 <= obs < 400
+def test_discretizer_gives_gymnasiums_states_and_the_162_boxes() -> None:
+    edges = uniform_edges((-1.2, -0.07), (0.6, 0.07), (20, 20))
+    env = EdgesDiscretizer(gym.make("MountainCar-v0"), edges)
+    reference = gym.wrappers.DiscretizeObservation(gym.make("MountainCar-v0"), bins=20)
+    assert env.observation_space == reference.observation_space == gym.spaces.Discrete(400)
+    rng = np.random.default_rng(0)
+    samples = rng.uniform((-1.5, -0.1), (0.9, 0.1), size=(2000, 2))  # some outside the bounds
+    samples[:4] = [(-1.2, -0.07), (0.6, 0.07), (-0.3, 0.0), (0.6, -0.07)]
+    for x in samples:
+        assert env.observation(x) == reference.observation(x.astype(np.float32)), x
+    boxes = EdgesDiscretizer(gym.make("CartPole-v1"), CARTPOLE_BOXES)
+    assert boxes.observation_space == gym.spaces.Discrete(162)
+    # strides 54, 18, 3, 1; the angle 0 lies on an edge, so in the box above it (3)
+    assert boxes.observation(np.zeros(4)) == 1 * 54 + 1 * 18 + 3 * 3 + 1
+    assert boxes.observation(np.array([-9.0, -9.0, -1.0, -9.0])) == 0
+    assert boxes.observation(np.array([9.0, 9.0, 1.0, 9.0])) == 161
     with pytest.raises(ValueError, match="entries"):
-        GridDiscretizer(gym.make("MountainCar-v0"), (0,), (1,), (2,))
+        EdgesDiscretizer(gym.make("MountainCar-v0"), ((0.0,),))
+    with pytest.raises(ValueError, match="increasing"):
+        EdgesDiscretizer(gym.make("MountainCar-v0"), ((0.0, 0.0), ()))
 
 
 def test_zoo_entries_become_sb3_keywords() -> None:
