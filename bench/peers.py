@@ -175,11 +175,30 @@ def worker(args: argparse.Namespace) -> int:
     return 0
 
 
-def _stored(path: Path, fingerprint: str) -> bool:
+def _stored(path: Path, task: Task, method: Method, cap: int | None) -> bool:
+    """True if ``path`` holds a finished run with the current fingerprint."""
+    from _peers.run import fingerprint
+
     try:
-        return json.loads(path.read_text("utf-8")).get("fingerprint") == fingerprint
+        record = json.loads(path.read_text("utf-8"))
     except (OSError, ValueError):
         return False
+    return record.get("fingerprint") == fingerprint(task, method, cap, record.get("versions"))
+
+
+def _running_elsewhere(args: argparse.Namespace, task: Task, method: Method, seed: int) -> bool:
+    """True if another process on this machine runs this job into the same folder (two
+    passes started side by side share the work)."""
+    want = ["--worker", task.name, method.name, str(seed), "--out", str(args.out)]
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            argv = (proc / "cmdline").read_bytes().decode(errors="replace").split("\0")
+        except OSError:
+            continue
+        for i in range(len(argv) - len(want) + 1):
+            if argv[i : i + len(want)] == want:
+                return True
+    return False
 
 
 def _spawn(args: argparse.Namespace, task: Task, method: Method, seed: int) -> int:
@@ -221,8 +240,6 @@ def main(argv: list[str] | None = None) -> int:
     jobs.sort(key=lambda j: (j[2], list(TASKS).index(j[0].name)))
     if args.report:
         return _report(args)
-    from _peers.run import fingerprint
-
     todo = []
     for task, method, seed in jobs:
         path = (
@@ -231,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
             else run_path(args.out, task.name, method.name, seed)
         )
         cap = None if args.timing else args.max_interactions
-        fresh = not args.force and _stored(path, fingerprint(task, method, cap))
+        fresh = not args.force and _stored(path, task, method, cap)
         if args.list:
             print(f"{'stored ' if fresh else 'to run '} {task.name:14s} {method.name:14s} {seed}")
         if not fresh:
@@ -250,6 +267,18 @@ def main(argv: list[str] | None = None) -> int:
 
     def one(job: tuple[int, tuple[Task, Method, int]]) -> None:
         i, (task, method, seed) = job
+        path = run_path(args.out, task.name, method.name, seed)
+        cap = None if args.timing else args.max_interactions
+        if not args.timing and (
+            _running_elsewhere(args, task, method, seed)
+            or (not args.force and _stored(path, task, method, cap))
+        ):
+            print(
+                f"[{i}/{len(todo)}] {task.name} {method.name} seed {seed}: done or running "
+                "in another process, skipped",
+                flush=True,
+            )
+            return
         t0 = time.perf_counter()
         rc = _spawn(args, task, method, seed)
         status = "ok" if rc == 0 else f"FAILED (exit {rc})"

@@ -190,7 +190,9 @@ def summarize(out: Path) -> dict[str, Any]:
         if task is None:
             continue
         method = next((m for m in methods_for(task) if m.name == record["method"]), None)
-        if method is None or record["fingerprint"] != fingerprint(task, method, record.get("cap")):
+        if method is None or record["fingerprint"] != fingerprint(
+            task, method, record.get("cap"), record.get("versions")
+        ):
             continue  # a run of other settings or code: not reported
         per_run.append(measures(task, record, limits[task.name]))
     tasks: dict[str, Any] = {}

@@ -62,13 +62,20 @@ def versions() -> dict[str, str | None]:
     return out
 
 
-def fingerprint(task: Task, method: Method, cap: int | None = None) -> str:
+def fingerprint(
+    task: Task,
+    method: Method,
+    cap: int | None = None,
+    recorded: dict[str, str | None] | None = None,
+) -> str:
     """Hash of everything a run's numbers depend on, but the seed.
 
     Task and method settings, the run procedure's version, gymnasium's version; for
     qorl methods qorl's simulation code (``qorl.experiments.config.code_fingerprint``:
     agents, model, planning, exploration, shaping, envs, training); for the peers on
-    CupFinder the source of ``qorl.envs``; for SB3 the SB3 and torch versions.
+    CupFinder the source of ``qorl.envs``; for SB3 the SB3 and torch versions (those
+    ``recorded`` in a run when this Python has no SB3, so that a report made from the
+    project's own venv accepts runs of the peers venv).
     """
     from qorl.experiments.config import code_fingerprint
 
@@ -89,6 +96,8 @@ def fingerprint(task: Task, method: Method, cap: int | None = None) -> str:
     elif task.kind == "cupfinder":
         data["qorl_env_code"] = _source_hash("envs")
     if method.family == "sb3":
+        if v["stable-baselines3"] is None and recorded is not None:
+            v = recorded
         data["sb3"] = [v["stable-baselines3"], v["torch"]]
     blob = json.dumps(data, sort_keys=True, default=repr).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
