@@ -133,7 +133,7 @@ def measures(task: Task, record: dict[str, Any], threshold: dict[str, Any]) -> d
         "to_threshold": to_threshold,
         "final_score": score(task, last),
         "final_return": float(last[_policy(task)]["mean_return"]),
-        "updates": int(record["updates"]),
+        "updates": _updates(record),
         "wall_s_per_10k": record["train_wall_s"] / n * 1e4,
         "cpu_s_per_10k": record["train_cpu_s"] / n * 1e4,
         "peak_rss_mb": float(record["peak_rss_mb"]),
@@ -154,6 +154,20 @@ def measures(task: Task, record: dict[str, Any], threshold: dict[str, Any]) -> d
         tail = eps[-CRITERION_WINDOW:, 1]
         out["final_train_actions"] = float(tail.mean()) if tail.size else None
     return out
+
+
+def _updates(record: dict[str, Any]) -> int:
+    """Value updates, or gradient (optimizer) steps for SB3. PPO runs recorded before
+    ``updates_unit`` existed hold SB3's ``_n_updates``, which counts PPO's epochs: they
+    are converted with the run's n_steps, n_envs and batch size."""
+    n = int(record["updates"])
+    if record["method"] != "ppo" or "updates_unit" in record:
+        return n
+    zoo = record["settings"].get("zoo") or {}
+    n_steps = int(zoo.get("n_steps", 2048))  # SB3 2.x defaults where the zoo has none
+    n_envs = int(zoo.get("n_envs", 1))
+    batch = int(zoo.get("batch_size", 64))
+    return n * -(-n_steps * n_envs // batch)
 
 
 def load_runs(out: Path) -> list[dict[str, Any]]:

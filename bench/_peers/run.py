@@ -299,6 +299,7 @@ def run(
         "budget": n,
         "interactions": made,
         "updates": updates,
+        "updates_unit": "optimizer steps" if method.family == "sb3" else "value updates",
         "train_wall_s": wall,
         "train_cpu_s": cpu,
         "eval_wall_s": clock.eval_wall,

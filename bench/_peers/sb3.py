@@ -97,8 +97,18 @@ def policy(task: Task, model: Any, mode: str) -> PeerPolicy:
     )
 
 
+def minibatches_per_epoch(n_steps: int, n_envs: int, batch_size: int) -> int:
+    """PPO's gradient steps per epoch: its rollout buffer yields ceil(size / batch)."""
+    return -(-int(n_steps) * int(n_envs) // int(batch_size))
+
+
 def gradient_updates(model: Any) -> int:
-    """Gradient steps so far (SB3's ``_n_updates``: one per minibatch step for both)."""
+    """Gradient steps (optimizer steps) so far. SB3's ``_n_updates`` counts them for
+    DQN but counts epochs for PPO, which makes one step per minibatch (no early stop:
+    ``target_kl`` is None here)."""
+    if isinstance(model, PPO):
+        per_epoch = minibatches_per_epoch(model.n_steps, model.n_envs, model.batch_size)
+        return int(model._n_updates) * per_epoch
     return int(model._n_updates)
 
 
