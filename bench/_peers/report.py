@@ -267,25 +267,44 @@ def _goal(task: Task, rows: dict[str, Any], threshold: dict[str, Any]) -> dict[s
     if not higher:
         s_final = min(v["final_score"]["median"] for v in sb3.values())
     final_ok = q_final >= s_final - 1e-9 if higher else q_final <= s_final + 1e-9
-    if not math.isfinite(q_med):
-        verdict = "not met: qorl's best method does not reach the threshold"
-    elif not math.isfinite(s_med):
-        verdict = (
-            f"interactions: SB3 does not reach the threshold within its budget "
-            f"(qorl's best reaches it at {q_med:,.0f})"
-        )
-    elif q_med <= s_med / 10:
-        verdict = f"interactions: met ({s_med / q_med:.1f}x fewer)"
-    else:
-        verdict = f"interactions: not met ({s_med / q_med:.1f}x fewer, goal 10x)"
+    s_budget = max(v["budget"] for v in sb3.values())
+    met, verdict = _interactions_verdict(q_med, s_med, s_budget, "threshold")
     verdict += "; final score: " + ("no worse" if final_ok else "worse than SB3's best")
-    return {
+    out = {
         "best_sb3": best_sb3,
         "best_qorl": best_qorl,
         "best_sb3_final": s_final,
         "goal": verdict,
-        "goal_met": bool(math.isfinite(q_med) and q_med <= s_med / 10 and final_ok),
+        "goal_met": None if met is None else bool(met and final_ok),
     }
+    if task.kind == "cupfinder":  # the second measure: the training criterion
+        q_crit = min(v["to_criterion"]["median"] for v in qorl.values())
+        s_crit = min(v["to_criterion"]["median"] for v in sb3.values())
+        met_c, text = _interactions_verdict(q_crit, s_crit, s_budget, "training criterion")
+        out["goal_criterion"] = text
+        out["goal_criterion_met"] = met_c
+    return out
+
+
+def _interactions_verdict(
+    q_med: float, s_med: float, s_budget: int, what: str
+) -> tuple[bool | None, str]:
+    """Is qorl's median <= 1/10 of SB3's? None: SB3 never reached it and its budget is
+    under 10x qorl's median, so it cannot be told."""
+    if not math.isfinite(q_med):
+        return False, f"not met: qorl's best method does not reach the {what}"
+    if not math.isfinite(s_med):
+        factor = s_budget / q_med
+        met = True if factor >= 10 else None
+        return met, (
+            f"interactions ({what}): {'met' if met else 'undecided'}, SB3 does not reach "
+            f"it within {s_budget:,} interactions (>= {factor:.1f}x qorl's {q_med:,.0f})"
+        )
+    met = q_med <= s_med / 10
+    return met, (
+        f"interactions ({what}): {'met' if met else 'not met'} "
+        f"({s_med / q_med:.1f}x fewer, goal 10x)"
+    )
 
 
 def _signed(value: float, threshold: dict[str, Any]) -> float:
@@ -360,6 +379,11 @@ def table(summary: dict[str, Any]) -> str:
             lines.append(
                 f"Best qorl method: {data['best_qorl']}; best SB3 method: {data['best_sb3']}. "
                 f"Goal: {data['goal']}."
+                + (
+                    f" Training criterion: {data['goal_criterion']}."
+                    if "goal_criterion" in data
+                    else ""
+                )
             )
             lines.append("")
     return "\n".join(lines)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -285,3 +286,53 @@ def test_a_short_run_is_stored_and_reported(tmp_path: Path) -> None:
         "--out", str(tmp_path), "--no-progress",
     )  # fmt: skip
     assert again.returncode == 0 and "1 runs stored, 0 to run" in again.stdout
+
+
+def test_goal_verdicts_and_ppo_gradient_steps() -> None:
+    from _peers.report import _interactions_verdict, _updates
+
+    assert _interactions_verdict(1000.0, 20_000.0, 30_000, "threshold")[0] is True
+    assert _interactions_verdict(5000.0, 20_000.0, 30_000, "threshold")[0] is False
+    assert _interactions_verdict(math.inf, 20_000.0, 30_000, "threshold")[0] is False
+    met, text = _interactions_verdict(1000.0, math.inf, 30_000, "threshold")
+    assert met is True and ">= 30.0x" in text
+    assert _interactions_verdict(9000.0, math.inf, 30_000, "threshold")[0] is None
+    # PPO runs recorded SB3's epoch counter: 10 epochs x ceil(2048 / 64) minibatches
+    ppo = {"method": "ppo", "updates": 10, "settings": {"zoo": None}}
+    assert _updates(ppo) == 320
+    zoo = {"method": "ppo", "updates": 20, "settings": {"zoo": {"n_steps": 16, "n_envs": 16}}}
+    assert _updates(zoo) == 20 * 4
+    assert _updates({**ppo, "updates_unit": "optimizer steps"}) == 10
+    assert _updates({"method": "dqn", "updates": 7, "settings": {}}) == 7
+
+
+def test_measures_of_a_record() -> None:
+    from _peers.report import measures
+
+    task = TASKS["taxi"]
+
+    def row(point: int, exact: float) -> dict[str, Any]:
+        return {
+            "point": point,
+            "interactions": point,
+            "updates": point,
+            "greedy": {"exact_return": exact, "mean_return": exact, "mean_length": 10.0},
+        }
+
+    record = {
+        "method": "ps",
+        "family": "qorl",
+        "seed": 0,
+        "budget": 1000,
+        "interactions": 1000,
+        "updates": 5000,
+        "train_wall_s": 2.0,
+        "train_cpu_s": 1.0,
+        "peak_rss_mb": 100.0,
+        "rss_before_training_mb": 90.0,
+        "fingerprint": "x",
+        "evaluations": [row(100, -50.0), row(300, 7.6), row(1000, 7.0)],
+    }
+    m = measures(task, record, {"threshold": 7.5335, "higher_is_better": True})
+    assert m["to_threshold"] == 300  # the first point reaching it, even if it drops later
+    assert m["final_score"] == 7.0 and m["cpu_s_per_10k"] == pytest.approx(10.0)
