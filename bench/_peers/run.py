@@ -303,6 +303,7 @@ def run(
         "train_wall_s": wall,
         "train_cpu_s": cpu,
         "eval_wall_s": clock.eval_wall,
+        "eval_cpu_s": clock.eval_cpu,
         "rss_before_training_mb": rss_before,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "evaluations": evaluations,
