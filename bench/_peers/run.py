@@ -29,7 +29,6 @@ import sys
 import time
 import zlib
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -73,9 +72,9 @@ def fingerprint(
     Task and method settings, the run procedure's version, gymnasium's version; for
     qorl methods qorl's simulation code (``qorl.experiments.config.code_fingerprint``:
     agents, model, planning, exploration, shaping, envs, training); for the peers on
-    CupFinder the source of ``qorl.envs``; for SB3 the SB3 and torch versions (those
-    ``recorded`` in a run when this Python has no SB3, so that a report made from the
-    project's own venv accepts runs of the peers venv).
+    CupFinder what qorl's env does (:func:`env_behaviour`); for SB3 the SB3 and torch
+    versions (those ``recorded`` in a run when this Python has no SB3, so that a report
+    made from the project's own venv accepts runs of the peers venv).
     """
     from qorl.experiments.config import code_fingerprint
 
@@ -94,7 +93,7 @@ def fingerprint(
     if method.family == "qorl":
         data["qorl_code"] = code_fingerprint()
     elif task.kind == "cupfinder":
-        data["qorl_env_code"] = _source_hash("envs")
+        data["qorl_env_behaviour"] = env_behaviour(task)
     if method.family == "sb3":
         if v["stable-baselines3"] is None and recorded is not None:
             v = recorded
@@ -103,14 +102,24 @@ def fingerprint(
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
-def _source_hash(part: str) -> str:
-    import qorl
-
-    root = Path(qorl.__file__).resolve().parent
+def env_behaviour(task: Task, episodes: int = 5, steps: int = 300) -> str:
+    """Hash of what the env does: ``episodes`` seeded resets, each followed by ``steps``
+    seeded random actions (resetting when an episode ends), every observation, reward
+    and end flag hashed. Unlike a hash of the source, it survives refactoring and
+    changes whenever the dynamics, the sensors or the layouts do."""
+    env = task.make(tabular=True)
+    rng = np.random.default_rng(0)
     digest = hashlib.sha256()
-    for file in sorted((root / part).rglob("*.py")):
-        digest.update(str(file.relative_to(root)).encode())
-        digest.update(file.read_bytes())
+    for k in range(episodes):
+        obs, _ = env.reset(seed=1000 + k)
+        digest.update(repr(obs).encode())
+        for _ in range(steps):
+            obs, reward, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
+            digest.update(repr((obs, float(reward), terminated, truncated)).encode())
+            if terminated or truncated:
+                obs, _ = env.reset()
+                digest.update(repr(obs).encode())
+    env.close()
     return digest.hexdigest()[:16]
 
 
