@@ -251,6 +251,8 @@ def test_cli_bad_values_and_missing_sb3_exit_2_with_one_line(tmp_path: Path) -> 
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "nope" in bad.stderr
     bad = _cli("--tasks", "pong", "--out", str(tmp_path))
     assert bad.returncode == 2 and "pong" in bad.stderr
+    bad = _cli("--jobs", "0", "--out", str(tmp_path))
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "'0'" in bad.stderr
     listed = _cli("--list", "--tasks", "taxi", "--out", str(tmp_path))
     assert listed.returncode == 0 and "0 stored, 31 to run" in listed.stdout
     if importlib.util.find_spec("stable_baselines3") is None:
