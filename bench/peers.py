@@ -143,6 +143,11 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--report", action="store_true", help="only write table, CSV and figure")
     p.add_argument("--list", action="store_true", help="list the runs and their state, no work")
+    p.add_argument(
+        "--stale",
+        action="store_true",
+        help="report also runs of other code or settings (marked with a dagger)",
+    )
     p.add_argument("--timing", action="store_true", help="timing-only pass (see below)")
     p.add_argument("--timing-interactions", type=_positive, default=20_000)
     p.add_argument("--cpu", type=int, help="pin each run's process to this CPU")
@@ -312,7 +317,7 @@ def _report(args: argparse.Namespace) -> int:
     if args.timing:
         print(timing_report(args.out))
     else:
-        print(report(args.out))
+        print(report(args.out, include_stale=args.stale))
     return 0
 
 

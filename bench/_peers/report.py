@@ -192,8 +192,11 @@ def _range(values: Sequence[float | None]) -> tuple[float, float]:
     return (min(xs), max(xs)) if xs else (math.nan, math.nan)
 
 
-def summarize(out: Path) -> dict[str, Any]:
-    """Per task and method: seeds, medians, ranges, ratios, the goal check."""
+def summarize(out: Path, include_stale: bool = False) -> dict[str, Any]:
+    """Per task and method: seeds, medians, ranges, ratios, the goal check.
+
+    Only runs with the current fingerprint count, unless ``include_stale`` (then the
+    others count too, and their methods are marked ``stale``)."""
     from _peers.run import fingerprint
 
     records = load_runs(out)
@@ -204,11 +207,14 @@ def summarize(out: Path) -> dict[str, Any]:
         if task is None:
             continue
         method = next((m for m in methods_for(task) if m.name == record["method"]), None)
-        if method is None or record["fingerprint"] != fingerprint(
+        if method is None:
+            continue
+        stale = record["fingerprint"] != fingerprint(
             task, method, record.get("cap"), record.get("versions")
-        ):
+        )
+        if stale and not include_stale:
             continue  # a run of other settings or code: not reported
-        per_run.append(measures(task, record, limits[task.name]))
+        per_run.append({**measures(task, record, limits[task.name]), "stale": stale})
     tasks: dict[str, Any] = {}
     for task in (t for t in TASKS.values() if t.name in limits):
         rows: dict[str, Any] = {}
@@ -234,6 +240,7 @@ def _method_summary(method: Method, runs: list[dict[str, Any]]) -> dict[str, Any
         "budget": runs[0]["budget"],
         "reached": sum(r["to_threshold"] is not None for r in runs),
         "discretizer": runs[0]["discretizer"],
+        "stale": any(r["stale"] for r in runs),
     }
     for key in keys:
         values = [r[key] for r in runs]
@@ -350,7 +357,7 @@ def table(summary: dict[str, Any]) -> str:
         for row in data["methods"].values():
             ratio = row.get("ratio_to_best_sb3")
             cells = [
-                row["label"],
+                row["label"] + (" †" if row["stale"] else ""),
                 f"{row['budget']:,}",
                 str(row["seeds"]),
                 f"{row['reached']}/{row['seeds']}",
@@ -375,6 +382,12 @@ def table(summary: dict[str, Any]) -> str:
             ]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
+        if any(row["stale"] for row in data["methods"].values()):
+            lines.append(
+                "† measured with other code or settings than the installed ones (a stale "
+                "fingerprint; shown because of --stale)."
+            )
+            lines.append("")
         if data.get("goal"):
             lines.append(
                 f"Best qorl method: {data['best_qorl']}; best SB3 method: {data['best_sb3']}. "
@@ -402,9 +415,13 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     os.replace(tmp, path)
 
 
-def evaluation_rows(out: Path) -> list[dict[str, Any]]:
+def evaluation_rows(out: Path, runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per evaluation of the runs in ``runs`` (the summary's)."""
+    keep = {(r["task"], r["method"], r["seed"]) for r in runs}
     rows = []
     for record in load_runs(out):
+        if (record["task"], record["method"], record["seed"]) not in keep:
+            continue
         for ev in record["evaluations"]:
             for mode in ("greedy", "behaviour"):
                 if mode in ev:
@@ -426,12 +443,12 @@ def evaluation_rows(out: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def report(out: Path) -> str:
+def report(out: Path, include_stale: bool = False) -> str:
     """Write ``runs.csv``, ``evaluations.csv``, ``summary.json``, ``table.md``,
     ``curves.png``; return the table."""
-    summary = summarize(out)
+    summary = summarize(out, include_stale)
     write_csv(out / "runs.csv", summary["runs"])
-    write_csv(out / "evaluations.csv", evaluation_rows(out))
+    write_csv(out / "evaluations.csv", evaluation_rows(out, summary["runs"]))
     _write(out / "summary.json", json.dumps(_clean(summary), indent=1))
     text = table(summary)
     _write(out / "table.md", text + "\n")
