@@ -255,7 +255,13 @@ def _goal(task: Task, rows: dict[str, Any], threshold: dict[str, Any]) -> dict[s
     qorl = {k: v for k, v in rows.items() if v["family"] == "qorl"}
     if not sb3 or not qorl:
         return {"best_sb3": None, "best_qorl": None, "goal": None}
-    best_sb3 = min(sb3, key=lambda k: sb3[k]["to_threshold"]["median"])
+    best_sb3 = min(
+        sb3,
+        key=lambda k: (
+            sb3[k]["to_threshold"]["median"],
+            _signed(sb3[k]["final_score"]["median"], threshold),
+        ),
+    )
     best_qorl = min(
         qorl,
         key=lambda k: (
