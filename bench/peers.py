@@ -317,7 +317,11 @@ def _report(args: argparse.Namespace) -> int:
     if args.timing:
         print(timing_report(args.out))
     else:
-        print(report(args.out, include_stale=args.stale))
+        if args.seeds is not None:
+            seeds = dict.fromkeys(("qorl", "textbook", "sb3"), args.seeds)
+        else:
+            seeds = {"qorl": args.qorl_seeds, "textbook": args.qorl_seeds, "sb3": args.sb3_seeds}
+        print(report(args.out, include_stale=args.stale, seeds=seeds))
     return 0
 
 

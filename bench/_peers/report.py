@@ -192,11 +192,14 @@ def _range(values: Sequence[float | None]) -> tuple[float, float]:
     return (min(xs), max(xs)) if xs else (math.nan, math.nan)
 
 
-def summarize(out: Path, include_stale: bool = False) -> dict[str, Any]:
+def summarize(
+    out: Path, include_stale: bool = False, seeds: dict[str, int] | None = None
+) -> dict[str, Any]:
     """Per task and method: seeds, medians, ranges, ratios, the goal check.
 
     Only runs with the current fingerprint count, unless ``include_stale`` (then the
-    others count too, and their methods are marked ``stale``)."""
+    others count too, and their methods are marked ``stale``); with ``seeds`` (per
+    family, e.g. ``{"qorl": 5, "textbook": 5, "sb3": 3}``) only seeds below it."""
     from _peers.run import fingerprint
 
     records = load_runs(out)
@@ -207,7 +210,7 @@ def summarize(out: Path, include_stale: bool = False) -> dict[str, Any]:
         if task is None:
             continue
         method = next((m for m in methods_for(task) if m.name == record["method"]), None)
-        if method is None:
+        if method is None or (seeds is not None and record["seed"] >= seeds[method.family]):
             continue
         stale = record["fingerprint"] != fingerprint(
             task, method, record.get("cap"), record.get("versions")
@@ -449,10 +452,10 @@ def evaluation_rows(out: Path, runs: list[dict[str, Any]]) -> list[dict[str, Any
     return rows
 
 
-def report(out: Path, include_stale: bool = False) -> str:
+def report(out: Path, include_stale: bool = False, seeds: dict[str, int] | None = None) -> str:
     """Write ``runs.csv``, ``evaluations.csv``, ``summary.json``, ``table.md``,
-    ``curves.png``; return the table."""
-    summary = summarize(out, include_stale)
+    ``curves.png`` (see :func:`summarize`); return the table."""
+    summary = summarize(out, include_stale, seeds)
     write_csv(out / "runs.csv", summary["runs"])
     write_csv(out / "evaluations.csv", evaluation_rows(out, summary["runs"]))
     _write(out / "summary.json", json.dumps(_clean(summary), indent=1))

@@ -338,3 +338,20 @@ def test_measures_of_a_record() -> None:
     m = measures(task, record, {"threshold": 7.5335, "higher_is_better": True})
     assert m["to_threshold"] == 300  # the first point reaching it, even if it drops later
     assert m["final_score"] == 7.0 and m["cpu_s_per_10k"] == pytest.approx(10.0)
+
+
+def test_the_stand_in_discretizer_gives_qorls_states() -> None:
+    library = pytest.importorskip("qorl.envs.discretize")
+    rng = np.random.default_rng(1)
+    for env_id, edges in (
+        ("CartPole-v1", CARTPOLE_BOXES),
+        ("MountainCar-v0", uniform_edges((-1.2, -0.07), (0.6, 0.07), (20, 20))),
+    ):
+        ours = EdgesDiscretizer(gym.make(env_id), edges)
+        theirs = library.discretize(gym.make(env_id), [list(e) for e in edges])
+        assert theirs.observation_space == ours.observation_space
+        space = gym.make(env_id).observation_space
+        low = np.maximum(space.low, -4.0) * 1.1
+        high = np.minimum(space.high, 4.0) * 1.1
+        for x in rng.uniform(low, high, size=(500, len(edges))).astype(np.float32):
+            assert ours.observation(x) == theirs.observation(x), (env_id, x)
