@@ -15,6 +15,9 @@ from _peers.methods import methods_for
 from _peers.report import load_runs, score
 from _peers.tasks import TASKS
 
+#: y-limits where a few very low returns would flatten every other curve (clipped).
+YLIM = {"taxi": (-450.0, 30.0), "cliffwalking": (-600.0, 30.0), "cupfinder": (0.0, 520.0)}
+
 COLOURS = {
     "q": "#9ecae1",
     "dyna": "#4292c6",
@@ -71,11 +74,11 @@ def plot(out: Path, summary: dict[str, Any], path: Path) -> None:
             handles.setdefault(method.label, line)
         ax.axhline(float(thr["threshold"]), color="black", ls=":", lw=1)
         ax.set_xscale("log")
-        ax.set_title(name)
+        ax.set_title(name + (" (y clipped)" if name in YLIM and name != "cupfinder" else ""))
         ax.set_xlabel("interactions")
         ax.set_ylabel(_ylabel(task.kind))
-        if task.kind == "cupfinder":
-            ax.set_ylim(0, 520)
+        if name in YLIM:
+            ax.set_ylim(*YLIM[name])
         ax.grid(alpha=0.3, which="both", lw=0.4)
     for ax in list(axes.flat)[len(names) :]:
         ax.axis("off")
