@@ -44,7 +44,7 @@ def test_learning_proceeds_and_everything_is_logged(tmp_path: Path) -> None:
     assert agent.steps == 80
     check_chained(list(log.experiences()), log.events())
     assert [m.step for m in metrics] == list(range(80))
-    assert sum(m.backups for m in metrics) == sum(summary.backups_per_action)
+    assert sum(m.backups for m in metrics) == summary.action_backups
     assert all(0.0 <= m.utilisation <= 1.0 for m in metrics)
     assert all(m.action > 0 for m in metrics)
     rows = list(log.experiences())
@@ -52,7 +52,12 @@ def test_learning_proceeds_and_everything_is_logged(tmp_path: Path) -> None:
     # one of the run, and not those that ended an episode (a reset came next)
     expect_none = {e.step for e in rows if e.terminated or e.truncated} | {79}
     assert {m.step for m in metrics if m.latency is None} == expect_none
-    assert sum(m.latency is not None for m in metrics) == len(summary.latencies) > 0
+    latencies = sorted(m.latency for m in metrics if m.latency is not None)
+    assert summary.latency.count == len(latencies) > 0
+    # the summary's percentiles come from a fixed histogram: within its 1 % bins
+    median = latencies[(len(latencies) + 1) // 2 - 1]
+    assert summary.percentile_latency(50) == pytest.approx(median, rel=0.011)
+    assert summary.latency.max == latencies[-1]
     for m in metrics:
         if m.latency is not None:
             assert m.log_time is not None and m.agent_time is not None and m.send_time is not None

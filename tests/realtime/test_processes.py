@@ -291,12 +291,15 @@ def test_bad_robot_messages_are_named_and_lose_nothing(
             "observation 999 is outside the observation space 0..188",
         ),
         (fake_robot(_misbehaving(version=7)), "protocol version 7 is not supported"),
-        (fake_robot(_misbehaving(garbage=True)), "sent a bad message: not a JSON message"),
+        (fake_robot(_misbehaving(garbage=True)), "not a JSON message"),
     ]:
-        bad = _run(learn_cmd(fake.address, log_dir, 40, "--resume"))
-        assert bad.returncode == 2
+        # each bad reply is dropped and announced, the act re-sent after a backoff; when
+        # the retries are used up the run stops naming the last problem
+        bad = _run(learn_cmd(fake.address, log_dir, 40, "--resume", "--retries", "2"))
+        assert bad.returncode == 2 and "Traceback" not in bad.stderr
         last = bad.stderr.strip().splitlines()[-1]
         assert last.startswith("qorl learn: error: robot ") and message in last
+        assert "sent a bad message for " in last and "(3 bad in 3 attempts" in last
         assert "the log holds 20 interactions" in last
         assert _count(log_dir) == 20
     # the good robot again: the run continues to 40 with every interaction once

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -54,7 +55,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--log", required=True, type=Path, metavar="DIR", help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --log")
     p.add_argument(
-        "--seed", type=int, default=0, help="agent seed of a new run (default %(default)s)"
+        "--seed",
+        type=int,
+        default=None,
+        help="agent seed of a new run (default 0; on --resume: the logged one)",
     )
     p.add_argument(
         "--timeout",
@@ -131,9 +135,10 @@ class _Display:
         if mode == "auto":
             mode = "bar" if sys.stderr.isatty() else "lines"
         self.mode = mode
-        self.latencies: list[float] = []
-        self.backups: list[int] = []
-        self.util: list[float] = []
+        # the display shows recent windows only: bounded, whatever the run's length
+        self.latencies: deque[float] = deque(maxlen=500)
+        self.backups: deque[int] = deque(maxlen=100)
+        self.util: deque[float] = deque(maxlen=100)
         self.count = initial
         self.bar: Any = None
         self._last = 0.0
@@ -145,14 +150,14 @@ class _Display:
             )
 
     def text(self) -> str:
-        lat = np.asarray(self.latencies[-500:]) * 1e3
+        lat = np.asarray(self.latencies) * 1e3
         lat_s = (
             f"lat p50 {np.percentile(lat, 50):.2f} p99 {np.percentile(lat, 99):.2f} ms"
             if lat.size
             else "lat -"
         )
-        bpa = float(np.mean(self.backups[-100:])) if self.backups else 0.0
-        util = float(np.mean(self.util[-100:])) if self.util else 0.0
+        bpa = float(np.mean(self.backups)) if self.backups else 0.0
+        util = float(np.mean(self.util)) if self.util else 0.0
         return f"{lat_s} | {bpa:.0f} backups/act | idle used {util:.0%}"
 
     def __call__(self, m: Any) -> None:
@@ -181,8 +186,44 @@ class _Display:
             self.bar.close()
 
 
+def _robot_failure(exc: Exception, log: Any) -> str:
+    """One line for a robot failure that ended the run, with what happens on --resume."""
+    from qorl.realtime.robot import RobotRefused, RobotUnusable
+
+    try:
+        intent = log.intent()
+        held = f"the log holds {log.count()} interactions"
+    except Exception as log_exc:  # the log failed too: say so, keep the robot's error
+        return f"{exc} (and the log cannot be read: {str(log_exc).splitlines()[0]})"
+    if isinstance(exc, RobotRefused) and exc.code in ("stale_step", "step_conflict"):
+        return (
+            f"{exc} ({held}; the robot remembers this run's steps differently from the log: "
+            "restart the robot, which then forgets this run, and --resume)"
+        )
+    if isinstance(exc, RobotUnusable):
+        return f"{exc} ({held}; fix the robot, then --resume)"
+    if intent is not None:
+        return f"{exc} ({held}; step {intent.step} is pending and is re-sent on --resume)"
+    return f"{exc} ({held}; --resume continues)"
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``qorl learn``."""
+    from qorl.realtime.experience_log import ExperienceLogError
+    from qorl.realtime.learner import LostSteps
+
+    try:
+        return _learn(args)
+    except (ExperienceLogError, LostSteps) as exc:
+        raise CliError(str(exc)) from None
+    except MemoryError:
+        raise CliError(
+            "out of memory (the robot's observation and action spaces are too large for "
+            "this computer)"
+        ) from None
+
+
+def _learn(args: argparse.Namespace) -> int:
     from qorl.realtime.experience_log import ExperienceLog
     from qorl.realtime.learner import (
         RealTimeConfig,
@@ -196,9 +237,11 @@ def run(args: argparse.Namespace) -> int:
     from qorl.realtime.zmq_robot import RemoteRobot, validate_address
 
     validate_address(args.robot)
+    if str(args.log).strip() in ("", "."):
+        raise CliError(f"--log must name a run directory, got {str(args.log)!r}")
     if args.interactions < 0:
         raise CliError(f"--interactions must be >= 0, got {args.interactions}")
-    if args.seed < 0:
+    if args.seed is not None and args.seed < 0:
         raise CliError(f"--seed must be >= 0, got {args.seed}")
     for flag, value in (("--timeout", args.timeout), ("--reset-timeout", args.reset_timeout)):
         if value is not None and not value > 0:  # also refuses nan
@@ -225,6 +268,11 @@ def run(args: argparse.Namespace) -> int:
         meta = log.meta()
         if "method" not in meta:
             meta = {}
+        if args.resume and not meta:
+            raise CliError(
+                f"--resume: {str(args.log)!r} holds no run to resume (its log is empty); "
+                "start a run without --resume"
+            )
         if not args.resume and (log.count() > 0 or log.intent() is not None or meta):
             raise CliError(
                 f"{str(args.log)!r} already holds a run ({log.count()} interactions); "
@@ -233,6 +281,11 @@ def run(args: argparse.Namespace) -> int:
         method = args.method or meta.get("method", "ps+de+tr")
         if args.resume and method != meta.get("method", method):
             raise CliError(f"--method {method} differs from the logged run's {meta['method']}")
+        if args.resume and args.seed is not None and args.seed != meta.get("seed", args.seed):
+            raise CliError(
+                f"--seed {args.seed} differs from the logged run's seed {meta['seed']} "
+                "(a resumed run keeps its seed; leave --seed out)"
+            )
         try:
             robot = RemoteRobot(
                 args.robot,
@@ -252,7 +305,7 @@ def run(args: argparse.Namespace) -> int:
                 f"{robot.n_actions} actions; the logged run had {meta['n_observations']} "
                 f"and {meta['n_actions']}"
             )
-        seed = int(meta.get("seed", args.seed))
+        seed = int(meta.get("seed", 0 if args.seed is None else args.seed))
         if not meta:
             log.set_meta(
                 {
@@ -273,6 +326,7 @@ def run(args: argparse.Namespace) -> int:
             log,
             lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
             qorl.load_agent,
+            say=say,
         )
         if args.resume:
             if replayed:
@@ -296,7 +350,7 @@ def run(args: argparse.Namespace) -> int:
             robot.n_actions,
         )
         display = _Display(args.progress, args.interactions, log.count())
-        with open_metrics(args.log) as metrics:
+        with open_metrics(args.log, say=say) as metrics:
             learner = RealTimeLearner(
                 robot, agent, log, config, on_step=display, metrics_file=metrics, say=say
             )
@@ -304,15 +358,11 @@ def run(args: argparse.Namespace) -> int:
                 summary = learner.run()
             except RobotError as exc:
                 intent = log.intent()
-                pending = (
-                    ""
-                    if intent is None
-                    else f"; step {intent.step} is pending and is re-sent on --resume"
-                )
-                log.event("error", None if intent is None else intent.step, str(exc))
-                raise CliError(
-                    f"{exc} (the log holds {log.count()} interactions{pending})"
-                ) from None
+                try:
+                    log.event("error", None if intent is None else intent.step, str(exc))
+                except Exception:  # the robot's error is the one to report
+                    pass
+                raise CliError(_robot_failure(exc, log)) from None
         display.close()
         display = None
         print(summary.describe(), file=sys.stderr)

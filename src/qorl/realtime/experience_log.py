@@ -3,9 +3,10 @@
 Real experience is the expensive resource (0.4 s of robot time each), so it is
 written down before anything else happens with it. One log directory holds one run:
 
-    DIR/experience.sqlite     the log (WAL mode)
+    DIR/experience.sqlite     the log (WAL mode; with DIR/experience.sqlite-wal and -shm)
+    DIR/run.json              the run's id: the directory remembers that a run lives here
     DIR/checkpoints/step-N/   agent checkpoints (``agent.save``), N = first step not included
-    DIR/metrics.jsonl         per-step timing metrics (best effort, not durable)
+    DIR/metrics.jsonl         per-step timing metrics (best effort, not durable; rotated)
 
 One process writes a log at a time (the learner); the next step and the open intent
 are cached in memory so the commits on the decision path are single statements.
@@ -22,27 +23,39 @@ After a crash the intent says which action the robot may be executing; the resum
 learner re-sends it with the same step and the robot answers from its cache (or
 executes it if it never arrived), so the outcome is recovered, never duplicated. If
 the robot cannot know the step (it restarted), the intent is deleted ("voided") and
-the step index is reused, keeping the completed rows contiguous.
+the step index is reused, keeping the completed rows contiguous. A voided intent is
+kept in ``voids``: the agent chose that action (its exploration counters and step
+counter saw it), so a replay of the log records it too, and the agent after any
+resume equals a replay of the log.
 
 Durability: WAL with ``synchronous=NORMAL`` (default) makes every commit survive a
 crash of the *process* (``kill -9``): the WAL frames are in the OS page cache before
 ``COMMIT`` returns. Only an OS crash or power loss can lose the last commits; use
 ``synchronous="FULL"`` (an fsync per commit, ~ms on ordinary disks, on the decision
 path) when that matters more than latency.
+
+Faults: every SQLite or OS error (corrupt file, read-only file or folder, full disk)
+becomes an :class:`ExperienceLogError` naming the file and the cause. Opening checks
+the database's integrity (``PRAGMA quick_check``) and its history: a database that
+holds no run, or another run, in a directory where a run was (``run.json``,
+checkpoints, metrics) is refused, never silently started afresh.
 """
 
 from __future__ import annotations
 
+import errno
+import functools
+import hashlib
 import json
 import os
 import secrets
 import shutil
 import sqlite3
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 
@@ -72,7 +85,9 @@ CREATE TABLE IF NOT EXISTS checkpoints (
     path TEXT NOT NULL,
     updates INTEGER NOT NULL,
     acted INTEGER NOT NULL,
-    created REAL NOT NULL
+    created REAL NOT NULL,
+    voids INTEGER NOT NULL DEFAULT 0,
+    sha256 TEXT
 );
 CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -81,9 +96,67 @@ CREATE TABLE IF NOT EXISTS events (
     kind TEXT NOT NULL,
     detail TEXT NOT NULL
 );
+CREATE TABLE IF NOT EXISTS voids (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    step INTEGER NOT NULL,
+    s INTEGER NOT NULL,
+    a INTEGER NOT NULL,
+    t REAL NOT NULL
+);
 """
+#: Tables of a qorl experience log (a database with other tables only is foreign).
+_TABLES = ("meta", "steps", "checkpoints", "events", "voids")
+#: Columns added to ``checkpoints`` after the first release of the log format.
+_CHECKPOINT_COLUMNS = {"voids": "INTEGER NOT NULL DEFAULT 0", "sha256": "TEXT"}
 
 SYNCHRONOUS_MODES = ("NORMAL", "FULL")
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+class ExperienceLogError(ValueError):
+    """The experience log cannot be used: the message names the file and the cause."""
+
+
+def _cause(exc: BaseException) -> str:
+    """A short human reason for an SQLite or OS error, with what to do about it."""
+    if isinstance(exc, OSError):
+        if exc.errno == errno.ENOSPC or exc.errno == errno.EFBIG:
+            return f"{exc.strerror or exc}: the disk is full; free space, then --resume"
+        if exc.errno in (errno.EROFS, errno.EACCES, errno.EPERM):
+            return f"{exc.strerror or exc}: choose a writable --log folder"
+        return str(exc.strerror or exc)
+    text = str(exc) or type(exc).__name__
+    low = text.lower()
+    if "disk is full" in low:
+        return f"{text}: free space on the disk, then --resume (nothing committed is lost)"
+    if "readonly" in low or "read-only" in low:
+        return f"{text}: the file or its folder is read-only; choose a writable --log"
+    if "malformed" in low or "not a database" in low or "corrupt" in low:
+        return f"{text}: the file is damaged; restore it from a backup or use another --log"
+    if "unable to open" in low:
+        return f"{text}: the folder cannot be written or does not exist"
+    if "disk i/o error" in low:
+        return f"{text}: the disk failed or is full"
+    return text
+
+
+def _guarded(method: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Turn SQLite and OS errors raised inside a method into ExperienceLogError."""
+
+    @functools.wraps(method)
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        try:
+            return method(*args, **kwargs)
+        except (sqlite3.Error, OSError) as exc:
+            log = args[0]
+            where = getattr(log, "path", "the experience log")
+            if isinstance(exc, OSError) and exc.filename is not None:
+                where = exc.filename
+            raise ExperienceLogError(f"experience log {str(where)!r}: {_cause(exc)}") from None
+
+    return wrapper
 
 
 @dataclass(frozen=True)
@@ -119,16 +192,40 @@ class Intent:
 
 
 @dataclass(frozen=True)
+class Void:
+    """A voided intent: action ``a`` chosen in state ``s`` for ``step``, never an
+    experience (``id`` orders the voids of the run)."""
+
+    id: int
+    step: int
+    s: int
+    a: int
+
+
+@dataclass(frozen=True)
 class Checkpoint:
     """An agent checkpoint that includes exactly the interactions ``< step``.
 
     ``acted``: the agent had also already chosen (``act``) the action of ``step``.
+    ``voids``: how many voided intents of the log it includes. ``sha256``: the
+    checksum of the agent file (None for checkpoints written before it was kept).
     """
 
     step: int
     path: Path
     updates: int
     acted: bool
+    voids: int = 0
+    sha256: str | None = None
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's content, hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 class ExperienceLog:
@@ -145,27 +242,149 @@ class ExperienceLog:
         if mode not in SYNCHRONOUS_MODES:
             raise ValueError(f"synchronous must be one of {SYNCHRONOUS_MODES}, got {synchronous!r}")
         self.directory = Path(directory)
-        if self.directory.exists() and not self.directory.is_dir():
-            raise ValueError(f"log directory {str(self.directory)!r} is not a directory")
-        self.directory.mkdir(parents=True, exist_ok=True)
         self.path = self.directory / "experience.sqlite"
         self.checkpoint_dir = self.directory / "checkpoints"
-        try:
-            self._db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
-            journal = self._db.execute("PRAGMA journal_mode=WAL").fetchone()[0]
-        except sqlite3.DatabaseError as exc:
-            raise ValueError(f"{str(self.path)!r} is not a usable experience log: {exc}") from None
-        if str(journal).lower() != "wal":
-            raise ValueError(f"{str(self.path)!r}: cannot enable WAL mode (got {journal!r})")
-        self._db.execute(f"PRAGMA synchronous={mode}")
-        # WAL checkpoints (copying the WAL into the database, with fsyncs) would run
-        # inside some commit on the decision path; the learner calls maintain() in its
-        # idle time instead.
-        self._db.execute("PRAGMA wal_autocheckpoint=0")
-        self._db.executescript(_SCHEMA)
         self.synchronous = mode
-        self._refresh()
+        if self.directory.exists() and not self.directory.is_dir():
+            raise ValueError(f"log directory {str(self.directory)!r} is not a directory")
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ExperienceLogError(
+                f"cannot create the log directory {str(self.directory)!r}: {_cause(exc)}"
+            ) from None
+        self._db = self._open(mode)
+        try:
+            self._check_history()
+            self._refresh()
+        except BaseException:
+            self._db.close()
+            raise
 
+    @_guarded
+    def _open(self, mode: str) -> sqlite3.Connection:
+        """Connect, check the file's integrity and kind, set WAL; create the schema."""
+        fresh = not self.path.exists() or self.path.stat().st_size == 0
+        try:
+            db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
+        except (sqlite3.Error, OSError) as exc:
+            raise ExperienceLogError(f"experience log {str(self.path)!r}: {_cause(exc)}") from None
+        try:
+            if not fresh:
+                tables = {
+                    row[0]
+                    for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+                }
+                if tables and "steps" not in tables:
+                    found = ", ".join(sorted(t for t in tables if not t.startswith("sqlite_")))
+                    raise ExperienceLogError(
+                        f"{str(self.path)!r} is not a usable experience log: it is another "
+                        f"SQLite database (tables: {found}); choose another --log"
+                    )
+                problems = [row[0] for row in db.execute("PRAGMA quick_check(5)")]
+                if problems != ["ok"]:
+                    raise ExperienceLogError(
+                        f"{str(self.path)!r} is not a usable experience log: the integrity "
+                        f"check failed ({'; '.join(problems)}); restore it from a backup or "
+                        "use another --log"
+                    )
+            journal = db.execute("PRAGMA journal_mode=WAL").fetchone()[0]
+            if str(journal).lower() != "wal":
+                raise ExperienceLogError(
+                    f"{str(self.path)!r}: cannot enable WAL mode (got {journal!r})"
+                )
+            db.execute(f"PRAGMA synchronous={mode}")
+            # WAL checkpoints (copying the WAL into the database, with fsyncs) would run
+            # inside some commit on the decision path; the learner calls maintain() in
+            # its idle time instead.
+            db.execute("PRAGMA wal_autocheckpoint=0")
+            db.executescript(_SCHEMA)
+            columns = {row[1] for row in db.execute("PRAGMA table_info(checkpoints)")}
+            for name, kind in _CHECKPOINT_COLUMNS.items():
+                if name not in columns:
+                    db.execute(f"ALTER TABLE checkpoints ADD COLUMN {name} {kind}")
+        except ExperienceLogError:
+            db.close()
+            raise
+        except (sqlite3.Error, OSError) as exc:
+            db.close()
+            if isinstance(exc, sqlite3.DatabaseError) and not isinstance(
+                exc, sqlite3.OperationalError
+            ):
+                raise ExperienceLogError(
+                    f"{str(self.path)!r} is not a usable experience log: {_cause(exc)}"
+                ) from None
+            raise ExperienceLogError(f"experience log {str(self.path)!r}: {_cause(exc)}") from None
+        return db
+
+    # ------------------------------------------------------------------ history
+    @property
+    def run_file(self) -> Path:
+        """``DIR/run.json``: the id of the run that lives in this directory."""
+        return self.directory / "run.json"
+
+    def _traces(self) -> list[str]:
+        """What in the directory shows that a run lived here (besides the database)."""
+        found = []
+        if self.run_file.exists():
+            found.append("run.json")
+        if self.checkpoint_dir.is_dir():
+            steps = sorted(p.name for p in self.checkpoint_dir.glob("step-*"))
+            if steps:
+                found.append(f"{len(steps)} checkpoints (up to {steps[-1]})")
+        metrics = self.directory / "metrics.jsonl"
+        if metrics.exists() and metrics.stat().st_size > 0:
+            found.append("metrics.jsonl")
+        return found
+
+    def _recorded_run(self) -> str | None:
+        """The run id in ``run.json`` (None if there is no such file)."""
+        try:
+            text = self.run_file.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            return None
+        try:
+            run = json.loads(text)["run"]
+        except (ValueError, KeyError, TypeError):
+            raise ExperienceLogError(
+                f"{str(self.run_file)!r} is damaged ({text[:40]!r}); it names the run that "
+                "lives in this directory"
+            ) from None
+        return str(run)
+
+    @_guarded
+    def _check_history(self) -> None:
+        """Refuse a database that does not hold the run this directory remembers."""
+        row = self._db.execute("SELECT value FROM meta WHERE key = 'run'").fetchone()
+        stored = None if row is None else str(json.loads(row[0]))
+        has_rows = self._db.execute("SELECT 1 FROM steps LIMIT 1").fetchone() is not None
+        has_meta = self._db.execute("SELECT 1 FROM meta LIMIT 1").fetchone() is not None
+        recorded = self._recorded_run()
+        if stored is None and not has_rows and not has_meta:
+            traces = self._traces()
+            if traces:
+                raise ExperienceLogError(
+                    f"{str(self.path)!r} holds no run, but {str(self.directory)!r} is the "
+                    f"folder of one ({', '.join(traces)}): the log was emptied, truncated or "
+                    "replaced. Restore experience.sqlite (with its -wal file) from a backup, "
+                    "or choose another --log"
+                )
+            return
+        if recorded is not None and stored is not None and recorded != stored:
+            raise ExperienceLogError(
+                f"{str(self.path)!r} holds run {stored}, but {str(self.directory)!r} is the "
+                f"folder of run {recorded} (run.json): the database was replaced by another "
+                "run's. Restore this run's experience.sqlite, or choose another --log"
+            )
+        if stored is not None and recorded is None:
+            self._write_run_file(stored)
+
+    def _write_run_file(self, run: str) -> None:
+        tmp = self.run_file.with_name(f".run.json.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"run": run, "log": self.path.name}) + "\n", encoding="utf-8")
+        os.replace(tmp, self.run_file)
+
+    @_guarded
     def _refresh(self) -> None:
         """Re-read the next step and open intent (cached: one writer per log)."""
         row = self._db.execute("SELECT MAX(step) FROM steps").fetchone()
@@ -176,16 +395,19 @@ class ExperienceLog:
         ).fetchone()
         self._intent: Intent | None = None if row is None else Intent(*row)
 
+    @_guarded
     def maintain(self) -> None:
         """Checkpoint the WAL into the database (PASSIVE: never blocks); call in idle time."""
         self._db.execute("PRAGMA wal_checkpoint(PASSIVE)")
 
     # ------------------------------------------------------------------ meta
+    @_guarded
     def meta(self) -> dict[str, Any]:
         """The run's stored settings (JSON values)."""
         rows = self._db.execute("SELECT key, value FROM meta").fetchall()
         return {k: json.loads(v) for k, v in rows}
 
+    @_guarded
     def set_meta(self, values: Mapping[str, Any]) -> None:
         with self._transaction():
             for k, v in values.items():
@@ -193,8 +415,10 @@ class ExperienceLog:
                     "INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)", (k, json.dumps(v))
                 )
 
+    @_guarded
     def run_id(self) -> str:
-        """This run's id (random, created with the log): part of the robot's idempotency key."""
+        """This run's id (random, created with the log): part of the robot's idempotency
+        key. Creating it also writes ``run.json``, so the directory remembers the run."""
         row = self._db.execute("SELECT value FROM meta WHERE key = 'run'").fetchone()
         if row is not None:
             value: str = json.loads(row[0])
@@ -203,9 +427,12 @@ class ExperienceLog:
         self._db.execute(
             "INSERT OR IGNORE INTO meta(key, value) VALUES ('run', ?)", (json.dumps(run),)
         )
-        return self.run_id()
+        value = self.run_id()
+        self._write_run_file(value)
+        return value
 
     # ------------------------------------------------------------------ steps
+    @_guarded
     def begin_step(
         self, step: int, episode: int, s: int, a: int, *, boot: str = "", robot_episode: int = 0
     ) -> None:
@@ -227,6 +454,7 @@ class ExperienceLog:
         )
         self._next = int(step) + 1
 
+    @_guarded
     def complete_step(
         self, step: int, r: float, s2: int, terminated: bool, truncated: bool
     ) -> None:
@@ -247,17 +475,45 @@ class ExperienceLog:
             raise ValueError(f"step {step} is not an open intent of the log")
         self._intent = None
 
+    @_guarded
     def void_step(self, step: int, reason: str) -> None:
-        """Delete the open intent ``step`` (its action never ran) and record why."""
+        """Delete the open intent ``step`` (its outcome was never reported, so it is not
+        an experience), keep it in ``voids`` (the agent did choose it) and record why.
+
+        Checkpoints that acted for the voided step are dropped in the same transaction
+        (older ones remain), so every checkpoint left is one a replay can continue."""
+        dropped = [c for c in self.checkpoints() if c.step >= step]
         with self._transaction():
-            cur = self._db.execute("DELETE FROM steps WHERE step = ? AND r IS NULL", (int(step),))
-            if cur.rowcount != 1:
+            row = self._db.execute(
+                "SELECT s, a FROM steps WHERE step = ? AND r IS NULL", (int(step),)
+            ).fetchone()
+            if row is None:
                 raise ValueError(f"step {step} is not an open intent of the log")
+            self._db.execute("DELETE FROM steps WHERE step = ?", (int(step),))
+            self._db.execute(
+                "INSERT INTO voids(step, s, a, t) VALUES (?, ?, ?, ?)",
+                (int(step), int(row[0]), int(row[1]), time.time()),
+            )
             self._event("void", step, reason)
+            for ckpt in dropped:
+                self._db.execute("DELETE FROM checkpoints WHERE step = ?", (ckpt.step,))
         self._refresh()
-        for ckpt in self.checkpoints():
-            if ckpt.step >= step:  # it acted for the voided step; drop it, older ones remain
-                self._drop_checkpoint(ckpt)
+        for ckpt in dropped:
+            shutil.rmtree(ckpt.path.parent, ignore_errors=True)
+
+    @_guarded
+    def voids(self, after: int = 0) -> list[Void]:
+        """The voided intents with ``id > after``, in the order they were voided."""
+        rows = self._db.execute(
+            "SELECT id, step, s, a FROM voids WHERE id > ? ORDER BY id", (int(after),)
+        ).fetchall()
+        return [Void(int(i), int(k), int(s_), int(a)) for i, k, s_, a in rows]
+
+    @_guarded
+    def void_count(self) -> int:
+        """Number of voided intents so far (the id of the newest one)."""
+        row = self._db.execute("SELECT MAX(id) FROM voids").fetchone()
+        return 0 if row[0] is None else int(row[0])
 
     def intent(self) -> Intent | None:
         """The open intent (an action sent or about to be sent, outcome not logged)."""
@@ -267,10 +523,12 @@ class ExperienceLog:
         """The step index the next interaction gets."""
         return self._next
 
+    @_guarded
     def count(self) -> int:
         """Number of completed interactions."""
         return int(self._db.execute("SELECT COUNT(*) FROM steps WHERE r IS NOT NULL").fetchone()[0])
 
+    @_guarded
     def last_completed(self) -> Experience | None:
         rows = list(self.experiences(self._last_completed_step()))
         return rows[-1] if rows else None
@@ -281,14 +539,20 @@ class ExperienceLog:
 
     def experiences(self, from_step: int = 0) -> Iterator[Experience]:
         """Completed interactions with ``step >= from_step``, in order."""
-        cur = self._db.execute(
-            "SELECT step, episode, s, a, r, s2, terminated, truncated, boot, robot_episode "
-            "FROM steps WHERE step >= ? AND r IS NOT NULL ORDER BY step",
-            (int(from_step),),
-        )
-        for step, episode, s, a, r, s2, term, trunc, boot, r_ep in cur:
-            yield Experience(step, episode, s, a, float(r), s2, bool(term), bool(trunc), boot, r_ep)
+        try:
+            cur = self._db.execute(
+                "SELECT step, episode, s, a, r, s2, terminated, truncated, boot, robot_episode "
+                "FROM steps WHERE step >= ? AND r IS NOT NULL ORDER BY step",
+                (int(from_step),),
+            )
+            for step, episode, s, a, r, s2, term, trunc, boot, r_ep in cur:
+                yield Experience(
+                    step, episode, s, a, float(r), s2, bool(term), bool(trunc), boot, r_ep
+                )
+        except sqlite3.Error as exc:
+            raise ExperienceLogError(f"experience log {str(self.path)!r}: {_cause(exc)}") from None
 
+    @_guarded
     def arrays(
         self, from_step: int = 0
     ) -> tuple[IntArray, IntArray, FloatArray, IntArray, BoolArray]:
@@ -308,6 +572,7 @@ class ExperienceLog:
         )
 
     # ------------------------------------------------------------------ checkpoints
+    @_guarded
     def save_checkpoint(self, agent: Any, step: int, *, acted: bool) -> Checkpoint:
         """Save ``agent`` (which includes the interactions ``< step``) atomically.
 
@@ -339,22 +604,36 @@ class ExperienceLog:
                 os.fsync(fd)
             finally:
                 os.close(fd)
+        digest = file_sha256(final / "agent.npz")
+        voids = self.void_count()
         self._db.execute(
-            "INSERT OR REPLACE INTO checkpoints(step, path, updates, acted, created) "
-            "VALUES (?, ?, ?, ?, ?)",
-            (int(step), final.name, int(agent.updates), int(bool(acted)), time.time()),
+            "INSERT OR REPLACE INTO checkpoints(step, path, updates, acted, created, voids, "
+            "sha256) VALUES (?, ?, ?, ?, ?, ?, ?)",
+            (
+                int(step),
+                final.name,
+                int(agent.updates),
+                int(bool(acted)),
+                time.time(),
+                voids,
+                digest,
+            ),
         )
-        return Checkpoint(int(step), final / "agent.npz", int(agent.updates), bool(acted))
+        return Checkpoint(
+            int(step), final / "agent.npz", int(agent.updates), bool(acted), voids, digest
+        )
 
+    @_guarded
     def checkpoints(self) -> list[Checkpoint]:
         rows = self._db.execute(
-            "SELECT step, path, updates, acted FROM checkpoints ORDER BY step"
+            "SELECT step, path, updates, acted, voids, sha256 FROM checkpoints ORDER BY step"
         ).fetchall()
         return [
-            Checkpoint(int(s), self.checkpoint_dir / p / "agent.npz", int(u), bool(a))
-            for s, p, u, a in rows
+            Checkpoint(int(s), self.checkpoint_dir / p / "agent.npz", int(u), bool(a), int(v), h)
+            for s, p, u, a, v, h in rows
         ]
 
+    @_guarded
     def latest_checkpoint(self) -> Checkpoint | None:
         """The newest checkpoint whose files exist (None if there is none)."""
         for ckpt in reversed(self.checkpoints()):
@@ -362,6 +641,7 @@ class ExperienceLog:
                 return ckpt
         return None
 
+    @_guarded
     def prune_checkpoints(self, keep: int = 2) -> None:
         """Delete all but the newest ``keep`` checkpoints (and stray temporary dirs)."""
         ckpts = self.checkpoints()
@@ -382,10 +662,12 @@ class ExperienceLog:
             (time.time(), step, kind, detail),
         )
 
+    @_guarded
     def event(self, kind: str, step: int | None, detail: str) -> None:
         """Record a notable event (robot restart, resume, error) in the log."""
         self._event(kind, step, detail)
 
+    @_guarded
     def events(self) -> list[tuple[int | None, str, str]]:
         return [
             (s, k, d)
@@ -409,8 +691,12 @@ class ExperienceLog:
         return ExperienceLog._Tx(self._db)
 
     def close(self) -> None:
+        """Checkpoint the WAL (best effort: a full disk or a damaged file must not hide
+        the error that ended the run) and close the database."""
         try:
             self._db.execute("PRAGMA wal_checkpoint(PASSIVE)")
+        except sqlite3.Error:
+            pass
         finally:
             self._db.close()
 

@@ -19,16 +19,30 @@ action sent, ``time.perf_counter``), the **backups** done while the action ran, 
 Book-keeping that is not needed to choose the action (metrics file, progress display,
 checkpoints) is done after the action is sent, inside the idle time.
 
-Resume (:meth:`RealTimeLearner.resume_agent`): load the newest checkpoint (or build a
-fresh agent), replay the logged interactions after it, then reconcile with the robot:
-a pending intent is re-sent with the same step (the robot answers from its cache or
-executes it), or voided if the robot cannot know it (it restarted).
+Resume (:func:`resume_agent`): load the newest checkpoint that loads and matches its
+checksum (or build a fresh agent), replay the logged interactions and voided intents
+after it, then reconcile with the robot: a pending intent is re-sent with the same
+step (the robot answers from its cache or executes it), or voided if the robot cannot
+know it (it restarted); a robot that executed steps the log does not hold stops the
+run with :class:`LostSteps`.
+
+Faults of the robot never loop: an act that fails because the robot has no episode
+(``needs_reset``) or answers under another ``boot`` is voided and the episode is
+restarted, with a backoff after the first failure (the idle time is used for
+planning); :attr:`RealTimeConfig.max_failed_acts` such failures in a row end the run
+with :class:`~qorl.realtime.robot.RobotUnusable`.
+
+Memory stays flat over any run length: the summary keeps running totals and a
+fixed-size latency histogram, and the metrics file is rotated
+(:class:`MetricsLog`).
 """
 
 from __future__ import annotations
 
 import gc
 import json
+import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -37,11 +51,27 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from qorl.realtime.experience_log import Checkpoint, ExperienceLog, Intent
-from qorl.realtime.robot import Robot, RobotNeedsReset, StepResult
+from qorl.realtime.experience_log import (
+    Checkpoint,
+    ExperienceLog,
+    ExperienceLogError,
+    Intent,
+    file_sha256,
+)
+from qorl.realtime.robot import (
+    Robot,
+    RobotBootChanged,
+    RobotNeedsReset,
+    RobotUnusable,
+    StepResult,
+)
 
 #: Longest single blocking wait on the robot when the planner has nothing to do (s).
 _IDLE_WAIT = 0.05
+
+
+class LostSteps(RuntimeError):
+    """The robot executed steps of this run that the log does not hold."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +94,12 @@ class RealTimeConfig:
             ``gc_every`` interactions (a collection can otherwise land between an
             observation and the next action and cost milliseconds).
         gc_every: interactions between two idle-time collections.
+        max_failed_acts: acts in a row that may fail because the robot has no episode
+            for them (``needs_reset``) or answers under another ``boot``, each followed
+            by a reset, before the robot counts as unusable and the run stops.
+        failure_backoff: wait before the reset after the second failed act in a row
+            (seconds, doubling with each further one; the first failure, e.g. after a
+            robot restart, resets at once). The wait is used for planning.
     """
 
     interactions: int
@@ -75,6 +111,8 @@ class RealTimeConfig:
     resume_plan_seconds: float = 5.0
     manage_gc: bool = True
     gc_every: int = 100
+    max_failed_acts: int = 5
+    failure_backoff: float = 0.1
 
     def __post_init__(self) -> None:
         if (
@@ -99,6 +137,16 @@ class RealTimeConfig:
             raise ValueError(
                 "max_backups_per_action must be None or an int >= 0, got "
                 f"{self.max_backups_per_action!r}"
+            )
+        if (
+            isinstance(self.max_failed_acts, bool)
+            or not isinstance(self.max_failed_acts, int)
+            or self.max_failed_acts < 1
+        ):
+            raise ValueError(f"max_failed_acts must be an int >= 1, got {self.max_failed_acts!r}")
+        if not (isinstance(self.failure_backoff, (int, float)) and 0 <= self.failure_backoff <= 60):
+            raise ValueError(
+                f"failure_backoff must be in [0, 60] seconds, got {self.failure_backoff!r}"
             )
 
 
@@ -130,9 +178,39 @@ class StepMetrics:
     send_time: float | None = None
 
 
+class LatencyHistogram:
+    """Decision latencies in fixed log-spaced bins: percentiles to within 0.5 %, in
+    constant memory (1 us to 100 s; values outside are clamped into the end bins)."""
+
+    LOW = 1e-6
+    HIGH = 100.0
+    RATIO = 1.01
+
+    def __init__(self) -> None:
+        self._log_ratio = math.log(self.RATIO)
+        n_bins = int(math.ceil(math.log(self.HIGH / self.LOW) / self._log_ratio)) + 1
+        self.counts = np.zeros(n_bins, dtype=np.int64)
+        self.count = 0
+        self.max = 0.0
+
+    def add(self, seconds: float) -> None:
+        k = int(math.log(max(seconds, self.LOW) / self.LOW) / self._log_ratio)
+        self.counts[min(k, self.counts.size - 1)] += 1
+        self.count += 1
+        self.max = max(self.max, seconds)
+
+    def percentile(self, q: float) -> float | None:
+        """The ``q``-th percentile (0..100) in seconds (bin centre), None if empty."""
+        if self.count == 0:
+            return None
+        rank = max(1, int(math.ceil(q / 100.0 * self.count)))
+        k = int(np.searchsorted(np.cumsum(self.counts), rank))
+        return min(self.LOW * self.RATIO ** (k + 0.5), self.max)
+
+
 @dataclass
 class RunSummary:
-    """What a call to :meth:`RealTimeLearner.run` did."""
+    """What a call to :meth:`RealTimeLearner.run` did (running totals: constant memory)."""
 
     interactions: int = 0
     total_interactions: int = 0
@@ -144,12 +222,14 @@ class RunSummary:
     resent: int = 0
     ignored: int = 0
     robot_restarts: int = 0
-    latencies: list[float] = field(default_factory=list)
-    backups_per_action: list[int] = field(default_factory=list)
-    utilisation: list[float] = field(default_factory=list)
+    bad_replies: int = 0
+    #: backups done while actions ran (the sum over this run's interactions)
+    action_backups: int = 0
+    utilisation_sum: float = 0.0
+    latency: LatencyHistogram = field(default_factory=LatencyHistogram)
 
     def percentile_latency(self, q: float) -> float | None:
-        return float(np.percentile(self.latencies, q)) if self.latencies else None
+        return self.latency.percentile(q)
 
     def describe(self) -> str:
         p50, p99 = self.percentile_latency(50), self.percentile_latency(99)
@@ -158,16 +238,80 @@ class RunSummary:
             if p50 is None or p99 is None
             else f"p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms"
         )
-        bpa = float(np.mean(self.backups_per_action)) if self.backups_per_action else 0.0
-        util = float(np.mean(self.utilisation)) if self.utilisation else 0.0
+        bpa = self.action_backups / self.interactions if self.interactions else 0.0
+        util = self.utilisation_sum / self.interactions if self.interactions else 0.0
         return (
             f"{self.interactions} interactions this run ({self.total_interactions} in the log), "
             f"{self.episodes} episodes ended, {self.targets} reached the target; "
             f"decision latency {lat}; {bpa:.0f} backups/action, idle-time utilisation {util:.0%}; "
             f"{self.updates} value updates in total; {self.voided} voided intents; "
             f"{self.resent} requests re-sent, {self.ignored} late or duplicate replies ignored, "
-            f"{self.robot_restarts} robot restarts"
+            f"{self.bad_replies} bad replies dropped, {self.robot_restarts} robot restarts"
         )
+
+
+class MetricsLog:
+    """``DIR/metrics.jsonl``, one compact JSON object per interaction, rotated.
+
+    When the file exceeds ``max_bytes`` it becomes ``metrics.jsonl.1`` (replacing the
+    previous one) and a new file starts, so the metrics of a run of any length take at
+    most about ``2 * max_bytes`` on disk. Metrics are best effort: if the file cannot
+    be written (a full disk), one notice goes to ``say`` and writing stops; the
+    experience log, which the run depends on, reports its own errors.
+    """
+
+    def __init__(
+        self,
+        directory: Path,
+        *,
+        max_bytes: int = 32 << 20,
+        say: Callable[[str], None] | None = None,
+    ) -> None:
+        if isinstance(max_bytes, bool) or not isinstance(max_bytes, int) or max_bytes < 1024:
+            raise ValueError(f"max_bytes must be an int >= 1024, got {max_bytes!r}")
+        self.path = Path(directory) / "metrics.jsonl"
+        self.max_bytes = max_bytes
+        self._say = say
+        self._fh: TextIO | None = open(self.path, "a", encoding="utf-8")
+        self._size = self._fh.tell()
+        self.rotations = 0
+
+    def write(self, line: str) -> None:
+        fh = self._fh
+        if fh is None:
+            return
+        try:
+            fh.write(line)
+            fh.write("\n")
+            fh.flush()
+            self._size += len(line) + 1
+            if self._size >= self.max_bytes:
+                fh.close()
+                os.replace(self.path, self.path.with_name(self.path.name + ".1"))
+                self._fh = open(self.path, "a", encoding="utf-8")
+                self._size = 0
+                self.rotations += 1
+        except OSError as exc:
+            self.close()
+            if self._say is not None:
+                self._say(
+                    f"cannot write {self.path} any more ({exc.strerror or exc}); "
+                    "metrics stopped, learning goes on"
+                )
+
+    def close(self) -> None:
+        if self._fh is not None:
+            try:
+                self._fh.close()
+            except OSError:
+                pass
+            self._fh = None
+
+    def __enter__(self) -> MetricsLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 class RealTimeLearner:
@@ -180,7 +324,8 @@ class RealTimeLearner:
         log: the run's :class:`~qorl.realtime.experience_log.ExperienceLog`.
         config: loop settings.
         on_step: called with each :class:`StepMetrics` (in the idle time).
-        metrics_file: optional text stream receiving one JSON line per interaction.
+        metrics_file: optional :class:`MetricsLog` (or text stream) receiving one JSON
+            line per interaction.
         say: receives one-line notices (resend, voided step, new episode).
     """
 
@@ -192,7 +337,7 @@ class RealTimeLearner:
         config: RealTimeConfig,
         *,
         on_step: Callable[[StepMetrics], None] | None = None,
-        metrics_file: TextIO | None = None,
+        metrics_file: MetricsLog | TextIO | None = None,
         say: Callable[[str], None] | None = None,
     ) -> None:
         if robot.n_observations != agent.n_states or robot.n_actions != agent.n_actions:
@@ -243,6 +388,14 @@ class RealTimeLearner:
                 if result is not None:
                     return result, backups, planning
 
+    def _plan_for(self, seconds: float) -> None:
+        """Use ``seconds`` of waiting (a backoff) for planning, then sleep the rest."""
+        end = time.perf_counter() + seconds
+        while (now := time.perf_counter()) < end:
+            if self.agent.plan(deadline=min(end, now + 0.01)) == 0:
+                time.sleep(max(0.0, end - time.perf_counter()))
+                return
+
     def _reset(self) -> int:
         self.robot.start_reset()
         result, backups, planning = self._plan_until_result()
@@ -267,6 +420,26 @@ class RealTimeLearner:
             if was_enabled:
                 gc.enable()
 
+    def _failed_act(self, step: int, exc: Exception, failures: int) -> None:
+        """An act the robot could not use: void it, then back off or give up."""
+        log, cfg = self.log, self.config
+        log.void_step(step, str(exc))
+        self.summary.voided += 1
+        if failures >= cfg.max_failed_acts:
+            raise RobotUnusable(
+                f"{exc}; that is {failures} failed acts in a row, each right after a reset: "
+                "the robot cannot keep an episode going (is it stuck, or restarting?)"
+            )
+        if failures == 1:
+            self._say(f"robot lost step {step} ({exc}); starting a new episode")
+            return
+        wait = cfg.failure_backoff * 2 ** (failures - 2)
+        self._say(
+            f"act step {step} failed again ({failures} in a row; {exc}); "
+            f"new episode in {wait:.1f} s"
+        )
+        self._plan_for(wait)
+
     def _run(self) -> RunSummary:
         log, robot, agent, cfg = self.log, self.robot, self.agent, self.config
         summary = self.summary
@@ -275,6 +448,7 @@ class RealTimeLearner:
         step = log.next_step()
         last_ckpt = max([c.step for c in log.checkpoints()], default=0)
         completed = log.count()
+        failures = 0  # acts in a row the robot could not use
         prev_received: float | None = None
         prev: tuple[Any, ...] | None = (
             None  # the last interaction, turned into metrics in idle time
@@ -327,10 +501,9 @@ class RealTimeLearner:
                 last_ckpt = step
             try:
                 result, backups, planning = self._plan_until_result()
-            except RobotNeedsReset as exc:
-                log.void_step(step, str(exc))
-                summary.voided += 1
-                self._say(f"robot lost step {step} ({exc}); starting a new episode")
+            except (RobotNeedsReset, RobotBootChanged) as exc:
+                failures += 1
+                self._failed_act(step, exc, failures)
                 state, prev_received = None, None
                 continue
             # ---- the observation is here: commit, learn, decide (the latency path) ----
@@ -338,6 +511,7 @@ class RealTimeLearner:
             t_logged = clock()
             agent.observe(state, action, result.reward, result.obs, result.terminated)
             t_observed = clock()
+            failures = 0
             prev_received = result.received
             self._robot_ctx = (result.boot, result.episode)
             completed += 1
@@ -359,6 +533,7 @@ class RealTimeLearner:
         summary.resent = int(getattr(robot, "resent", 0))
         summary.ignored = int(getattr(robot, "ignored", 0))
         summary.robot_restarts = int(getattr(robot, "restarts", 0))
+        summary.bad_replies = int(getattr(robot, "bad_replies", 0))
         return summary
 
     def _metrics(self, prev: tuple[Any, ...], timing: tuple[float | None, ...]) -> StepMetrics:
@@ -382,29 +557,62 @@ class RealTimeLearner:
         summary = self.summary
         summary.interactions += 1
         summary.backups += backups
-        summary.backups_per_action.append(backups)
-        summary.utilisation.append(m.utilisation)
+        summary.action_backups += backups
+        summary.utilisation_sum += m.utilisation
         if latency is not None:
-            summary.latencies.append(latency)
+            summary.latency.add(latency)
         return m
 
     def _emit(self, metrics: StepMetrics) -> None:
-        if self.metrics_file is not None:
-            self.metrics_file.write(json.dumps(asdict(metrics)) + "\n")
-            self.metrics_file.flush()
+        out = self.metrics_file
+        if out is not None:
+            line = json.dumps(
+                {k: round(v, 9) if isinstance(v, float) else v for k, v in asdict(metrics).items()},
+                separators=(",", ":"),
+            )
+            if isinstance(out, MetricsLog):
+                out.write(line)
+            else:
+                out.write(line + "\n")
+                out.flush()
         if self.on_step is not None:
             self.on_step(metrics)
 
     # ------------------------------------------------------------------ resume
+    def _check_lost_steps(self, status: Any, intent: Intent | None) -> None:
+        """Stop if the robot executed steps of this run beyond the end of the log."""
+        log = self.log
+        if status.last_run != log.run_id() or status.last_step is None:
+            return
+        first_lost = log.next_step() if intent is None else intent.step
+        newest_known = first_lost - 1 if intent is None else intent.step
+        if status.last_step <= newest_known:
+            return
+        lost = (
+            f"step {first_lost}"
+            if status.last_step == first_lost
+            else f"steps {first_lost}..{status.last_step}"
+        )
+        log.event("lost-steps", first_lost, f"robot's last step {status.last_step}")
+        raise LostSteps(
+            f"{lost} of this run were lost from the log {str(log.path)!r}: the robot executed "
+            f"them (its last step is {status.last_step}), but the log ends at step "
+            f"{first_lost - 1} (was the log's -wal file deleted, or a backup restored?). "
+            f"Restore {str(log.directory)!r} from a backup; or restart the robot (it then "
+            f"forgets this run) and --resume to continue at step {first_lost} without them; "
+            "or start a new run with another --log"
+        )
+
     def _reconcile(self) -> tuple[int | None, Intent | None, int]:
         """Decide how to continue with the robot: (state, intent to re-send, episode)."""
         log = self.log
         intent = log.intent()
         last = log.last_completed()
         episode = max(intent.episode if intent else -1, last.episode if last else -1)
-        if intent is None and last is None:
+        if intent is None and last is None and log.void_count() == 0:
             return None, None, episode
         status = self.robot.status()
+        self._check_lost_steps(status, intent)
         if intent is not None:
             same = status.boot == intent.boot and status.last_run in (None, log.run_id())
             cached = same and status.last_run == log.run_id() and status.last_step == intent.step
@@ -435,8 +643,7 @@ class RealTimeLearner:
             self.summary.voided += 1
             self._say(f"voided pending step {intent.step}: {reason}")
             return None, None, episode
-        assert last is not None
-        if last.terminated or last.truncated:
+        if last is None or last.terminated or last.truncated:
             return None, None, episode
         if (
             status.boot == last.boot
@@ -463,44 +670,89 @@ def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -
     """Feed the log's interactions after ``checkpoint`` into ``agent``; return how many.
 
     The checkpointed agent has observed every interaction before ``checkpoint.step``
-    (and, if ``checkpoint.acted``, chosen that step's action); None means a fresh
-    agent. Each later row is first recorded as a taken action
-    (:meth:`qorl.agents.base.Agent.record_action`), then observed, so visit counts,
-    recency, the model and the priority queue are rebuilt. A pending intent is
-    recorded as taken too: it will be re-sent.
+    (and, if ``checkpoint.acted``, chosen that step's action) and recorded the first
+    ``checkpoint.voids`` voided intents; None means a fresh agent. The later history
+    is replayed in the order it happened: a voided intent of step k was chosen before
+    the action that completed step k (the step index is reused after a void), so each
+    step's voids are recorded first (:meth:`qorl.agents.base.Agent.record_action`),
+    then the completed row is recorded as a taken action and observed. Visit counts,
+    recency, the step counter, the model and the priority queue are rebuilt. A pending
+    intent is recorded as taken too: it will be re-sent.
     """
     start = 0 if checkpoint is None else checkpoint.step
     acted_through = start if checkpoint is not None and checkpoint.acted else start - 1
+    voids = log.voids(after=0 if checkpoint is None else checkpoint.voids)
+    v = 0
     n = 0
     for exp in log.experiences(start):
+        while v < len(voids) and voids[v].step <= exp.step:
+            agent.record_action(voids[v].s, voids[v].a)
+            v += 1
         if exp.step > acted_through:
             agent.record_action(exp.s, exp.a)
         agent.observe(exp.s, exp.a, exp.r, exp.s2, exp.terminated)
         n += 1
+    for void in voids[v:]:
+        agent.record_action(void.s, void.a)
     intent = log.intent()
     if intent is not None and intent.step > acted_through:
         agent.record_action(intent.s, intent.a)
     return n
 
 
+def load_checkpoint(ckpt: Checkpoint, load: Callable[[Path], Any], n_states: int | None) -> Any:
+    """Load ``ckpt`` with ``load`` after checking its checksum; ValueError if it is
+    missing, damaged or of another size."""
+    path = ckpt.path
+    if not path.is_file():
+        raise ValueError(f"{path} is missing")
+    if ckpt.sha256 is not None and file_sha256(path) != ckpt.sha256:
+        raise ValueError(f"{path} does not match its checksum (the file is damaged)")
+    agent = load(path)
+    if n_states is not None and getattr(agent, "n_states", n_states) != n_states:
+        raise ValueError(f"{path} holds an agent with {agent.n_states} states, not {n_states}")
+    return agent
+
+
 def resume_agent(
-    log: ExperienceLog, make: Callable[[], Any], load: Callable[[Path], Any]
+    log: ExperienceLog,
+    make: Callable[[], Any],
+    load: Callable[[Path], Any],
+    *,
+    say: Callable[[str], None] | None = None,
 ) -> tuple[Any, int, Checkpoint | None]:
     """Rebuild the agent of a run from its log: ``(agent, replayed, checkpoint)``.
 
-    Loads the newest complete checkpoint with ``load`` (or builds a fresh agent with
-    ``make`` if there is none), then :func:`replay_into` feeds it every logged
-    interaction after the checkpoint. After this the model (counts, mean rewards,
-    predecessors), visit counts, recency and step counter are exactly those of an
-    agent that saw the logged interactions; Q is the checkpoint's Q plus whatever
-    the caller's catch-up planning adds (never bit-identical to the crashed run,
-    whose planning depended on wall-clock timing), and the random stream continues
-    from the checkpoint rather than from the moment of the crash.
+    Loads the newest checkpoint that loads and matches its checksum with ``load``,
+    falling back to older ones (each refusal is passed to ``say``), or builds a fresh
+    agent with ``make`` if none is usable -- the log alone always suffices. Then
+    :func:`replay_into` feeds it every logged interaction and voided intent after the
+    checkpoint. After this the model (counts, mean rewards, predecessors), visit
+    counts, recency and step counter are exactly those of a replay of the whole log
+    into a fresh agent, voids included (tested); Q is the checkpoint's Q plus whatever
+    the caller's catch-up planning adds (never bit-identical to the crashed run, whose
+    planning depended on wall-clock timing), and the random stream continues from the
+    checkpoint rather than from the moment of the crash.
     """
-    ckpt = log.latest_checkpoint()
-    agent = make() if ckpt is None else load(ckpt.path)
-    replayed = replay_into(agent, log, ckpt)
-    return agent, replayed, ckpt
+    fresh = make()
+    n_states = getattr(fresh, "n_states", None)
+    agent, chosen = fresh, None
+    for ckpt in reversed(log.checkpoints()):
+        try:
+            agent, chosen = load_checkpoint(ckpt, load, n_states), ckpt
+            break
+        except Exception as exc:  # any failure to load means: use an older one
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            if say is not None:
+                say(
+                    f"checkpoint at step {ckpt.step} cannot be used ({reason}); "
+                    "falling back to the previous one"
+                )
+            log.event("bad-checkpoint", ckpt.step, reason)
+    if chosen is None and log.checkpoints() and say is not None:
+        say("no checkpoint can be used; rebuilding the agent from the whole log")
+    replayed = replay_into(agent, log, chosen)
+    return agent, replayed, chosen
 
 
 def warm_up(make: Callable[[], Any], n_states: int, n_actions: int) -> None:
@@ -519,6 +771,11 @@ def warm_up(make: Callable[[], Any], n_states: int, n_actions: int) -> None:
     scratch.greedy_action(0)
 
 
-def open_metrics(directory: Path) -> TextIO:
-    """The run's metrics file (append mode, one JSON object per line)."""
-    return open(directory / "metrics.jsonl", "a", encoding="utf-8")
+def open_metrics(directory: Path, *, say: Callable[[str], None] | None = None) -> MetricsLog:
+    """The run's rotated metrics file (append mode, one JSON object per line)."""
+    try:
+        return MetricsLog(directory, say=say)
+    except OSError as exc:
+        raise ExperienceLogError(
+            f"cannot open {str(Path(directory) / 'metrics.jsonl')!r}: {exc.strerror or exc}"
+        ) from None

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 from typing import Any, TypeAlias
 
@@ -41,9 +42,36 @@ ERROR_CODES: tuple[str, ...] = (
     "busy",  # another act/reset is still being executed
     "internal",  # the robot failed while executing
     "obs_out_of_range",  # (learner side) an observation outside the robot's space
+    "out_of_range",  # (learner side) a size, time or reward outside the documented limits
 )
 
+# ------------------------------------------------------------------------------ limits
+# Everything a peer says is checked against these before it is used (docs/protocol.md,
+# "Limits"). A frame is bounded before it is parsed: its size, then its nesting depth.
+
+#: Longest frame either side parses (bytes). The transport drops frames above
+#: :data:`MAX_TRANSPORT_BYTES` unread; frames in between are refused as ``malformed``.
 MAX_FRAME_BYTES = 65536
+#: Longest frame the ZeroMQ sockets accept at all (``ZMQ_MAXMSGSIZE``); a peer sending
+#: more is disconnected by ZeroMQ before anything is allocated for the frame.
+MAX_TRANSPORT_BYTES = 1 << 20
+#: Deepest nesting of JSON arrays and objects in a frame (a protocol message is one
+#: flat object, depth 1; unknown extra fields may nest a little).
+MAX_NESTING = 32
+#: Largest integer field (steps, sequence numbers, episodes): SQLite's INTEGER range.
+MAX_INT = 2**63 - 1
+#: Largest observation space a robot may announce in ``welcome``.
+MAX_OBSERVATIONS = 10_000_000
+#: Largest action space a robot may announce in ``welcome``.
+MAX_ACTIONS = 10_000
+#: Largest ``n_observations * n_actions`` (a tabular agent of this size takes ~0.4 GB).
+MAX_PAIRS = 10_000_000
+#: Longest ``action_time`` a robot may announce (seconds); it must also be > 0.
+MAX_ACTION_TIME = 60.0
+#: Largest ``|reward|`` of an observation. Rewards must be finite and within this
+#: bound, so that no value function can overflow (with gamma < 1, ``|Q| <= bound /
+#: (1 - gamma)``).
+MAX_ABS_REWARD = 1e6
 
 
 class ProtocolError(ValueError):
@@ -166,15 +194,50 @@ def _reject_constant(name: str) -> Any:
     raise ValueError(f"non-finite number {name} is not allowed")
 
 
-def _parse(frame: bytes) -> dict[str, Any]:
+_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"')
+_NOT_BRACKETS = bytes(sorted(set(range(256)) - set(b"[]{}")))
+_SEQ = re.compile(rb'"seq"\s*:\s*(\d{1,19})(?![\d.eE])')
+
+
+def nesting_depth(raw: bytes) -> int:
+    """The deepest nesting of JSON arrays and objects in ``raw`` (brackets inside
+    strings do not count); linear in the length, without parsing."""
+    brackets = _JSON_STRING.sub(b'""', raw).translate(None, _NOT_BRACKETS)
+    depth = deepest = 0
+    for ch in brackets:
+        if ch in b"[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        else:
+            depth -= 1
+    return deepest
+
+
+def check_frame(frame: object) -> bytes:
+    """``frame`` as bytes if its size and nesting are within the limits, else
+    :class:`ProtocolError` (``malformed``). Nothing is parsed before this passes."""
     if not isinstance(frame, (bytes, bytearray, memoryview)):
         raise ProtocolError("malformed", f"frame must be bytes, got {type(frame).__name__}")
     raw = bytes(frame)
     if len(raw) > MAX_FRAME_BYTES:
-        raise ProtocolError("malformed", f"frame of {len(raw)} bytes exceeds {MAX_FRAME_BYTES}")
+        raise ProtocolError(
+            "malformed", f"frame of {len(raw)} bytes exceeds the limit of {MAX_FRAME_BYTES}"
+        )
+    # cheap test first: a frame with few brackets cannot nest deeply
+    if raw.count(b"[") + raw.count(b"{") > MAX_NESTING:
+        depth = nesting_depth(raw)
+        if depth > MAX_NESTING:
+            raise ProtocolError(
+                "malformed", f"frame nests {depth} levels deep (the limit is {MAX_NESTING})"
+            )
+    return raw
+
+
+def _parse(frame: bytes) -> dict[str, Any]:
+    raw = check_frame(frame)
     try:
         body = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
-    except (UnicodeDecodeError, ValueError) as exc:
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         preview = raw[:60].decode("utf-8", errors="replace")
         raise ProtocolError("malformed", f"not a JSON message ({exc}): {preview!r}") from None
     if not isinstance(body, dict):
@@ -192,8 +255,24 @@ def _parse(frame: bytes) -> dict[str, Any]:
     return body
 
 
+def guess_seq(frame: bytes) -> int | None:
+    """The ``seq`` of a frame that could not be decoded, read from its first bytes
+    only (never parses the frame); None if there is none."""
+    match = _SEQ.search(bytes(frame[:256]))
+    if match is None:
+        return None
+    value = int(match.group(1))
+    return value if value <= MAX_INT else None
+
+
 def _int(
-    body: dict[str, Any], key: str, kind: str, *, optional: bool = False, minimum: int = 0
+    body: dict[str, Any],
+    key: str,
+    kind: str,
+    *,
+    optional: bool = False,
+    minimum: int = 0,
+    maximum: int = MAX_INT,
 ) -> Any:
     if key not in body:
         if optional:
@@ -206,6 +285,9 @@ def _int(
         raise ProtocolError("malformed", f"{kind}.{key} must be an integer, got {value!r}")
     if value < minimum:
         raise ProtocolError("malformed", f"{kind}.{key} must be >= {minimum}, got {value!r}")
+    if value > maximum:
+        code = "malformed" if maximum == MAX_INT else "out_of_range"
+        raise ProtocolError(code, f"{kind}.{key} must be <= {maximum}, got {value!r}")
     return value
 
 
@@ -291,8 +373,8 @@ def decode_reply(frame: bytes, *, n_observations: int | None = None) -> Reply:
             seq=seq,
             robot=_str(body, "robot", kind),
             boot=_str(body, "boot", kind),
-            n_observations=_int(body, "n_observations", kind, minimum=1),
-            n_actions=_int(body, "n_actions", kind, minimum=1),
+            n_observations=_int(body, "n_observations", kind, minimum=1, maximum=MAX_OBSERVATIONS),
+            n_actions=_int(body, "n_actions", kind, minimum=1, maximum=MAX_ACTIONS),
             action_time=_float(body, "action_time", kind),
             last_run=_optional_str(body, "last_run", kind),
             last_step=_int(body, "last_step", kind, optional=True),
@@ -300,6 +382,18 @@ def decode_reply(frame: bytes, *, n_observations: int | None = None) -> Reply:
             episode_active=_bool(body, "episode_active", kind),
             obs=_int(body, "obs", kind, optional=True),
         )
+        if welcome.n_observations * welcome.n_actions > MAX_PAIRS:
+            raise ProtocolError(
+                "out_of_range",
+                f"welcome announces {welcome.n_observations} observations x "
+                f"{welcome.n_actions} actions, more than the limit of {MAX_PAIRS} pairs",
+            )
+        if not 0 < welcome.action_time <= MAX_ACTION_TIME:
+            raise ProtocolError(
+                "out_of_range",
+                f"welcome.action_time must be in (0, {MAX_ACTION_TIME:g}] seconds, "
+                f"got {welcome.action_time!r}",
+            )
         if welcome.obs is not None and welcome.obs >= welcome.n_observations:
             raise ProtocolError(
                 "obs_out_of_range",
@@ -312,12 +406,18 @@ def decode_reply(frame: bytes, *, n_observations: int | None = None) -> Reply:
         raise ProtocolError(
             "obs_out_of_range", f"observation {obs} is outside the observation space 0..{upper}"
         )
+    reward = _float(body, "reward", kind)
+    if not abs(reward) <= MAX_ABS_REWARD:
+        raise ProtocolError(
+            "out_of_range",
+            f"observation.reward {reward!r} is outside [-{MAX_ABS_REWARD:g}, {MAX_ABS_REWARD:g}]",
+        )
     return Observation(
         seq=seq,
         boot=_str(body, "boot", kind),
         step=_int(body, "step", kind, optional=True),
         obs=obs,
-        reward=_float(body, "reward", kind),
+        reward=reward,
         terminated=_bool(body, "terminated", kind),
         truncated=_bool(body, "truncated", kind),
         episode=_int(body, "episode", kind),

@@ -55,6 +55,14 @@ class RobotNeedsReset(RobotError):
     """The robot has no episode in progress for this act (it restarted or the episode ended)."""
 
 
+class RobotBootChanged(RobotError):
+    """The robot answered an act under another boot id than the episode's: not usable."""
+
+
+class RobotUnusable(RobotError):
+    """The robot cannot keep an episode going: acts keep failing right after resets."""
+
+
 class RobotRefused(RobotError):
     """The robot refused a request; ``code`` is the protocol error code."""
 

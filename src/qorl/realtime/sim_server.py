@@ -9,6 +9,10 @@ meanwhile the server stays responsive: ``hello`` is answered at once, a retried
 ``busy``. A retried request (same client identity and ``seq``) is answered from a
 cache; a retried ``act`` from a *new* client (a learner that restarted) is recognised
 by its ``step`` and answered with the cached observation (never executed twice).
+
+The server never dies of a message: a frame is bounded (size, nesting) before it is
+parsed, and any failure while handling one becomes an ``error`` reply (``malformed``
+for a bad frame, ``internal`` for anything else) and a logged line.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from typing import Any, TextIO
 import zmq
 
 from qorl.realtime.protocol import (
+    MAX_TRANSPORT_BYTES,
     Act,
     Error,
     Hello,
@@ -32,6 +37,7 @@ from qorl.realtime.protocol import (
     Reset,
     decode_request,
     encode,
+    guess_seq,
 )
 from qorl.realtime.robot import EnvRobot, make_cupfinder
 
@@ -46,15 +52,6 @@ class _PendingAct:
     due: float
     result: Observation
     recipients: list[tuple[bytes, int]] = field(default_factory=list)
-
-
-def _guess_seq(frame: bytes) -> int | None:
-    try:
-        body = json.loads(frame.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError):
-        return None
-    seq = body.get("seq") if isinstance(body, dict) else None
-    return seq if isinstance(seq, int) and not isinstance(seq, bool) and seq >= 0 else None
 
 
 class SimServer:
@@ -108,6 +105,7 @@ class SimServer:
         self._ctx = context or zmq.Context.instance()
         self._sock = self._ctx.socket(zmq.ROUTER)
         self._sock.setsockopt(zmq.LINGER, 0)
+        self._sock.setsockopt(zmq.MAXMSGSIZE, MAX_TRANSPORT_BYTES)
         try:
             self._sock.bind(bind)
         except zmq.ZMQError as exc:
@@ -117,15 +115,16 @@ class SimServer:
         self._pending: _PendingAct | None = None
         self.handled = 0
         self.executed = 0
+        self.failed = 0
 
     # ------------------------------------------------------------------ messaging
     def _say(self, text: str) -> None:
         if self._log is not None:
             self._log(text)
 
-    def _send(self, identity: bytes, seq: int | None, frame: bytes) -> None:
+    def _send(self, identity: bytes, seq: int | None, frame: bytes, *, cache: bool = True) -> None:
         self._sock.send_multipart([identity, frame])
-        if seq is not None:
+        if seq is not None and cache:
             self._cache[identity] = (seq, frame)
             self._cache.move_to_end(identity)
             while len(self._cache) > _CACHE_SIZE:
@@ -135,16 +134,31 @@ class SimServer:
         stamped = Observation(**{**obs.__dict__, "seq": seq, "t_robot": time.perf_counter()})
         self._send(identity, seq, encode(stamped))
 
-    def _error(self, identity: bytes, seq: int | None, code: str, message: str) -> None:
+    def _error(
+        self, identity: bytes, seq: int | None, code: str, message: str, *, cache: bool = True
+    ) -> None:
         self._say(f"error {code}: {message}")
-        self._send(identity, seq, encode(Error(seq=seq, code=code, message=message)))
+        frame = encode(Error(seq=seq, code=code, message=message))
+        self._send(identity, seq, frame, cache=cache)
 
     def _handle(self, identity: bytes, frame: bytes) -> None:
         self.handled += 1
         try:
+            self._dispatch(identity, frame)
+        except Exception as exc:  # never die of a message: answer it, log it, keep serving
+            self.failed += 1
+            message = f"handling a request failed: {type(exc).__name__}: {exc}"
+            try:
+                self._error(identity, guess_seq(frame), "internal", message, cache=False)
+            except Exception as send_exc:  # the reply cannot be sent either: a logged drop
+                self._say(f"{message}; the error reply was dropped ({send_exc})")
+
+    def _dispatch(self, identity: bytes, frame: bytes) -> None:
+        try:
             request = decode_request(frame)
         except ProtocolError as exc:
-            self._error(identity, _guess_seq(frame), exc.code, str(exc))
+            # not cached: the seq was only guessed, the request never understood
+            self._error(identity, guess_seq(frame), exc.code, str(exc), cache=False)
             return
         cached = self._cache.get(identity)
         if cached is not None and cached[0] == request.seq:
@@ -207,23 +221,25 @@ class SimServer:
             self._reply_observation(identity, seq, pending.result)
         if self._trace is not None:
             r = pending.result
-            self._trace.write(
-                json.dumps(
-                    {
-                        "run": pending.run,
-                        "step": pending.step,
-                        "action": pending.action,
-                        "obs": r.obs,
-                        "reward": r.reward,
-                        "terminated": r.terminated,
-                        "truncated": r.truncated,
-                        "episode": r.episode,
-                        "boot": r.boot,
-                    }
-                )
-                + "\n"
+            line = json.dumps(
+                {
+                    "run": pending.run,
+                    "step": pending.step,
+                    "action": pending.action,
+                    "obs": r.obs,
+                    "reward": r.reward,
+                    "terminated": r.terminated,
+                    "truncated": r.truncated,
+                    "episode": r.episode,
+                    "boot": r.boot,
+                }
             )
-            self._trace.flush()
+            try:
+                self._trace.write(line + "\n")
+                self._trace.flush()
+            except (OSError, ValueError) as exc:  # full disk, closed file: serve on, say so
+                self._say(f"cannot write the trace any more ({exc}); tracing stopped")
+                self._trace = None
 
     # ------------------------------------------------------------------ loop
     def serve(

@@ -13,7 +13,16 @@ names the address, the request and the time waited.
 ZeroMQ reconnects by itself when the robot process restarts on the same address;
 the new robot answers the retried ``act`` with ``needs_reset``
 (:class:`~qorl.realtime.robot.RobotNeedsReset`), and its new ``boot`` id is counted
-in ``restarts``.
+in ``restarts``. An observation of an ``act`` under another ``boot`` than the one the
+episode began with contradicts that rule (a restarted robot has no episode), so it is
+not used: :class:`~qorl.realtime.robot.RobotBootChanged`.
+
+A reply that cannot be used -- not decodable, over the size or nesting limits, or
+with a value outside the documented limits (``docs/protocol.md``) -- is dropped and
+announced through ``notify``; the request is then re-sent after a backoff (0.1 s,
+doubling, at most the request's patience), and when all retries are used up,
+:class:`RobotProtocolError` names the last problem. A robot never crashes the client,
+and an unusable one ends it after a bounded time.
 """
 
 from __future__ import annotations
@@ -26,6 +35,7 @@ from typing import Any
 import zmq
 
 from qorl.realtime.protocol import (
+    MAX_TRANSPORT_BYTES,
     Act,
     Error,
     Hello,
@@ -39,6 +49,7 @@ from qorl.realtime.protocol import (
 )
 from qorl.realtime.robot import (
     Robot,
+    RobotBootChanged,
     RobotError,
     RobotNeedsReset,
     RobotRefused,
@@ -47,6 +58,11 @@ from qorl.realtime.robot import (
 )
 
 _SCHEMES = ("tcp://", "ipc://", "inproc://")
+#: First wait before re-sending a request whose reply was unusable (s); doubles.
+_BAD_REPLY_BACKOFF = 0.1
+#: Most frames read in one receive call (a flood of late replies cannot starve the
+#: retry clock).
+_MAX_FRAMES_PER_RECEIVE = 100
 
 
 class RobotProtocolError(RobotError, ValueError):
@@ -64,7 +80,11 @@ class _Outstanding:
     first_sent: float
     next_retry: float
     patience: float
+    boot: str | None
     attempts: int = 1
+    bad: int = 0
+    last_bad: str = ""
+    last_bad_code: str = ""
 
 
 def validate_address(address: str) -> str:
@@ -121,6 +141,7 @@ class RemoteRobot(Robot):
         self._ctx = context or zmq.Context.instance()
         self._sock = self._ctx.socket(zmq.DEALER)
         self._sock.setsockopt(zmq.LINGER, 0)
+        self._sock.setsockopt(zmq.MAXMSGSIZE, MAX_TRANSPORT_BYTES)
         try:
             self._sock.connect(address)
         except zmq.ZMQError as exc:
@@ -131,6 +152,7 @@ class RemoteRobot(Robot):
         self.ignored = 0
         self.resent = 0
         self.restarts = 0
+        self.bad_replies = 0
         self.boot: str | None = None
         self.n_observations = 0
         self.n_actions = 0
@@ -159,7 +181,7 @@ class RemoteRobot(Robot):
         frame = encode(request)
         self._sock.send(frame)
         now = time.perf_counter()
-        self._out = _Outstanding(request, frame, now, now + patience, patience)
+        self._out = _Outstanding(request, frame, now, now + patience, patience, self.boot)
 
     def _next_seq(self) -> int:
         self._seq += 1
@@ -183,10 +205,13 @@ class RemoteRobot(Robot):
         )
 
     # ----------------------------------------------------------------- replies
-    def _describe(self, out: _Outstanding) -> str:
+    @staticmethod
+    def _what(out: _Outstanding) -> str:
         req = out.request
-        what = f"act step {req.step} (action {req.action})" if isinstance(req, Act) else req.type
-        return f"robot {self.address} did not answer {what}"
+        return f"act step {req.step} (action {req.action})" if isinstance(req, Act) else req.type
+
+    def _describe(self, out: _Outstanding) -> str:
+        return f"robot {self.address} did not answer {self._what(out)}"
 
     def _receive(self, wait_s: float) -> Any:
         """Return the reply to the outstanding request if it arrives within wait_s."""
@@ -194,7 +219,7 @@ class RemoteRobot(Robot):
         assert out is not None
         if wait_s > 0 and not self._sock.poll(max(1, int(wait_s * 1000)), zmq.POLLIN):
             return None
-        while True:
+        for _ in range(_MAX_FRAMES_PER_RECEIVE):
             try:
                 frame = self._sock.recv(zmq.NOBLOCK)
             except zmq.Again:
@@ -202,10 +227,8 @@ class RemoteRobot(Robot):
             try:
                 reply = decode_reply(frame, n_observations=self.n_observations or None)
             except ProtocolError as exc:
-                self._out = None
-                raise RobotProtocolError(
-                    exc.code, f"robot {self.address} sent a bad message: {exc}"
-                ) from None
+                self._drop_bad(out, exc.code, str(exc))
+                continue
             if reply.seq != out.request.seq and not (
                 isinstance(reply, Error) and reply.seq is None
             ):
@@ -214,6 +237,19 @@ class RemoteRobot(Robot):
             # an error with seq null answers a request the robot could not read: with at
             # most one request outstanding it is this one (never dropped as "late")
             return reply
+        return None
+
+    def _drop_bad(self, out: _Outstanding, code: str, problem: str) -> None:
+        """Drop an unusable reply, say so, and re-send the request after a backoff."""
+        out.bad += 1
+        out.last_bad, out.last_bad_code = problem, code
+        self.bad_replies += 1
+        backoff = min(out.patience, _BAD_REPLY_BACKOFF * 2 ** (out.bad - 1))
+        out.next_retry = min(out.next_retry, time.perf_counter() + backoff)
+        if self._notify is not None:
+            self._notify(
+                f"robot {self.address} sent a bad message for {self._what(out)}: {problem}; dropped"
+            )
 
     def _wait_reply(self, timeout: float | None) -> Any:
         end = None if timeout is None else time.perf_counter() + timeout
@@ -229,6 +265,13 @@ class RemoteRobot(Robot):
             if now >= out.next_retry:
                 if out.attempts > self.retries:
                     self._out = None
+                    if out.bad:
+                        raise RobotProtocolError(
+                            out.last_bad_code,
+                            f"robot {self.address} sent a bad message for {self._what(out)} "
+                            f"({out.bad} bad in {out.attempts} attempts, "
+                            f"{now - out.first_sent:.1f} s): {out.last_bad}",
+                        )
                     raise RobotTimeout(
                         f"{self._describe(out)} after {out.attempts} attempts "
                         f"({now - out.first_sent:.1f} s); is it running at that address?"
@@ -236,7 +279,7 @@ class RemoteRobot(Robot):
                 self._sock.send(out.frame)  # same frame, same seq: idempotent retry
                 out.attempts += 1
                 self.resent += 1
-                if self._notify is not None:
+                if self._notify is not None and out.bad == 0:
                     self._notify(
                         f"{self._describe(out)} within {out.patience:.1f} s; re-sending "
                         f"(attempt {out.attempts} of {self.retries + 1})"
@@ -263,6 +306,12 @@ class RemoteRobot(Robot):
         if self.boot is not None and boot != self.boot:
             self.restarts += 1
         self.boot = boot
+        if isinstance(out.request, Act) and out.boot is not None and boot != out.boot:
+            raise RobotBootChanged(
+                f"robot {self.address} answered act step {out.request.step} as boot {boot}, "
+                f"but the episode began under boot {out.boot} (a restarted robot has no "
+                "episode and must answer needs_reset); the observation is not used"
+            )
         if isinstance(out.request, Hello):
             if not isinstance(reply, Welcome):
                 raise RobotProtocolError(
