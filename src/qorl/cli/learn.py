@@ -203,7 +203,7 @@ def _robot_failure(exc: Exception, log: Any) -> str:
     if isinstance(exc, RobotUnusable):
         return f"{exc} ({held}; fix the robot, then --resume)"
     if intent is not None:
-        return f"{exc} ({held}; step {intent.step} is pending and is re-sent on --resume)"
+        return f"{exc} ({held}; step {intent.step} is pending: --resume re-sends or voids it)"
     return f"{exc} ({held}; --resume continues)"
 
 

@@ -27,10 +27,13 @@ know it (it restarted); a robot that executed steps the log does not hold stops 
 run with :class:`LostSteps`.
 
 Faults of the robot never loop: an act that fails because the robot has no episode
-(``needs_reset``) or answers under another ``boot`` is voided and the episode is
-restarted, with a backoff after the first failure (the idle time is used for
-planning); :attr:`RealTimeConfig.max_failed_acts` such failures in a row end the run
-with :class:`~qorl.realtime.robot.RobotUnusable`.
+(``needs_reset``) is voided and the episode is restarted, with a backoff after the
+first failure (the idle time is used for planning);
+:attr:`RealTimeConfig.max_failed_acts` such failures in a row end the run with
+:class:`~qorl.realtime.robot.RobotUnusable`. An observation under another ``boot``
+than its episode's (:class:`~qorl.realtime.robot.RobotBootChanged`) is never used:
+it ends the run, the intent stays pending, and ``--resume`` sorts it out with the
+robot's ``welcome``.
 
 Memory stays flat over any run length: the summary keeps running totals and a
 fixed-size latency histogram, and the metrics file is rotated
@@ -60,7 +63,6 @@ from qorl.realtime.experience_log import (
 )
 from qorl.realtime.robot import (
     Robot,
-    RobotBootChanged,
     RobotNeedsReset,
     RobotUnusable,
     StepResult,
@@ -95,8 +97,8 @@ class RealTimeConfig:
             observation and the next action and cost milliseconds).
         gc_every: interactions between two idle-time collections.
         max_failed_acts: acts in a row that may fail because the robot has no episode
-            for them (``needs_reset``) or answers under another ``boot``, each followed
-            by a reset, before the robot counts as unusable and the run stops.
+            for them (``needs_reset``), each followed by a reset, before the robot
+            counts as unusable and the run stops.
         failure_backoff: wait before the reset after the second failed act in a row
             (seconds, doubling with each further one; the first failure, e.g. after a
             robot restart, resets at once). The wait is used for planning.
@@ -427,8 +429,9 @@ class RealTimeLearner:
         self.summary.voided += 1
         if failures >= cfg.max_failed_acts:
             raise RobotUnusable(
-                f"{exc}; that is {failures} failed acts in a row, each right after a reset: "
-                "the robot cannot keep an episode going (is it stuck, or restarting?)"
+                f"{exc}; that is {failures} failed acts in a row, with a new episode before "
+                "each retry: the robot cannot keep an episode going (is it stuck, or "
+                "restarting?)"
             )
         if failures == 1:
             self._say(f"robot lost step {step} ({exc}); starting a new episode")
@@ -501,7 +504,7 @@ class RealTimeLearner:
                 last_ckpt = step
             try:
                 result, backups, planning = self._plan_until_result()
-            except (RobotNeedsReset, RobotBootChanged) as exc:
+            except RobotNeedsReset as exc:
                 failures += 1
                 self._failed_act(step, exc, failures)
                 state, prev_received = None, None

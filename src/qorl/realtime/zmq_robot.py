@@ -179,9 +179,18 @@ class RemoteRobot(Robot):
                 f"({self._out.request.type} seq {self._out.request.seq})"
             )
         frame = encode(request)
-        self._sock.send(frame)
+        self._send(frame)
         now = time.perf_counter()
         self._out = _Outstanding(request, frame, now, now + patience, patience, self.boot)
+
+    def _send(self, frame: bytes) -> None:
+        """Send without ever blocking: while ZeroMQ has no connection to the robot (it
+        dropped one, e.g. after an oversized frame, and is reconnecting) the frame is
+        not sent, and the request's retry clock sends it again."""
+        try:
+            self._sock.send(frame, zmq.NOBLOCK)
+        except zmq.Again:
+            pass
 
     def _next_seq(self) -> int:
         self._seq += 1
@@ -276,7 +285,7 @@ class RemoteRobot(Robot):
                         f"{self._describe(out)} after {out.attempts} attempts "
                         f"({now - out.first_sent:.1f} s); is it running at that address?"
                     )
-                self._sock.send(out.frame)  # same frame, same seq: idempotent retry
+                self._send(out.frame)  # same frame, same seq: idempotent retry
                 out.attempts += 1
                 self.resent += 1
                 if self._notify is not None and out.bad == 0:
