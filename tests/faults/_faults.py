@@ -32,6 +32,8 @@ PYTHON = sys.executable
 
 #: ``(request body, correct reply body) -> frames to send`` (``[]``: stay silent).
 Behaviour = Callable[[dict[str, Any], dict[str, Any]], list[bytes]]
+#: ``request body -> frames to send instead of consulting the robot at all``, or None.
+Intercept = Callable[[dict[str, Any]], list[bytes] | None]
 
 
 def free_port() -> int:
@@ -59,6 +61,12 @@ def frame(body: dict[str, Any]) -> bytes:
     return json.dumps(body, separators=(",", ":")).encode()
 
 
+def needs_reset(request: dict[str, Any]) -> list[bytes]:
+    """The robot's answer to an act when it has no episode (it did not move)."""
+    error = {"code": "needs_reset", "message": "no episode in progress; send reset"}
+    return [frame({"v": 1, "type": "error", "seq": request["seq"], **error})]
+
+
 def nested(depth: int, **fields: Any) -> bytes:
     """A frame whose extra field ``x`` nests ``depth`` arrays (a JSON bomb)."""
     head = frame(fields)[:-1]
@@ -68,12 +76,22 @@ def nested(depth: int, **fields: Any) -> bytes:
 class ScriptedRobot:
     """A robot speaking the protocol correctly (an :class:`EnvRobot` over FrozenLake,
     answering at once), whose every reply passes through ``behaviour`` first, which
-    may change, repeat, delay or drop it. ``requests`` records what the learner sent."""
+    may change, repeat, delay or drop it. ``intercept`` may answer a request before
+    the robot sees it (it then does not move). ``requests`` records what the learner
+    sent."""
 
-    def __init__(self, behaviour: Behaviour | None = None, *, env: Any = None) -> None:
-        self.address = f"tcp://127.0.0.1:{free_port()}"
+    def __init__(
+        self,
+        behaviour: Behaviour | None = None,
+        *,
+        intercept: Intercept | None = None,
+        env: Any = None,
+        address: str | None = None,
+    ) -> None:
+        self.address = address or f"tcp://127.0.0.1:{free_port()}"
         self.core = EnvRobot(frozen_lake() if env is None else env, seed=0, action_time=0.01)
         self.behaviour = behaviour
+        self.intercept = intercept
         self.requests: list[dict[str, Any]] = []
         #: (step, action, obs, reward) of every act the robot executed (not answered
         #: from its cache)
@@ -112,8 +130,10 @@ class ScriptedRobot:
             ident, raw = self.sock.recv_multipart()[:2]
             body = json.loads(raw)
             self.requests.append(body)
-            reply = self.correct_reply(raw)
-            frames = [frame(reply)] if self.behaviour is None else self.behaviour(body, reply)
+            frames = None if self.intercept is None else self.intercept(body)
+            if frames is None:
+                reply = self.correct_reply(raw)
+                frames = [frame(reply)] if self.behaviour is None else self.behaviour(body, reply)
             for out in frames:
                 self.sock.send_multipart([ident, out])
 

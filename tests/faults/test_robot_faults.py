@@ -23,6 +23,7 @@ from ._faults import (
     in_process,
     integrity,
     learn_cmd,
+    needs_reset,
     nested,
     rows,
     run,
@@ -150,13 +151,10 @@ def test_needs_reset_forever_stops_after_bounded_retries_with_backoff(
     scripted_robot: Callable[..., ScriptedRobot],
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    def never_ready(request: Reply, reply: Reply) -> list[bytes]:
-        if request["type"] == "act":
-            error = {"code": "needs_reset", "message": "no episode in progress; send reset"}
-            return [frame({"v": 1, "type": "error", "seq": request["seq"], **error})]
-        return [frame(reply)]
+    def never_ready(request: Reply) -> list[bytes] | None:
+        return needs_reset(request) if request["type"] == "act" else None
 
-    robot = scripted_robot(never_ready)
+    robot = scripted_robot(intercept=never_ready)
     start = time.monotonic()
     done = in_process(learn_cmd(robot.address, tmp_path / "run", 20), capsys)
     elapsed = time.monotonic() - start

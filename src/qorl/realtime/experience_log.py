@@ -253,6 +253,12 @@ class ExperienceLog:
             raise ExperienceLogError(
                 f"cannot create the log directory {str(self.directory)!r}: {_cause(exc)}"
             ) from None
+        if not os.access(self.directory, os.W_OK):
+            raise ExperienceLogError(
+                f"log directory {str(self.directory)!r} is read-only (a read-only mount, or "
+                "no write permission); SQLite needs to write next to the log even to read it: "
+                "copy the folder somewhere writable, or choose another --log"
+            )
         self._db = self._open(mode)
         try:
             self._check_history()
@@ -281,7 +287,9 @@ class ExperienceLog:
                         f"{str(self.path)!r} is not a usable experience log: it is another "
                         f"SQLite database (tables: {found}); choose another --log"
                     )
-                problems = [row[0] for row in db.execute("PRAGMA quick_check(5)")]
+                problems = [
+                    " ".join(str(row[0]).split()) for row in db.execute("PRAGMA quick_check(3)")
+                ]
                 if problems != ["ok"]:
                     raise ExperienceLogError(
                         f"{str(self.path)!r} is not a usable experience log: the integrity "
