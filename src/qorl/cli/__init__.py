@@ -37,11 +37,22 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _version() -> str:
+    """The installed package's version (the source tree's if it is not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("qorl")
+    except PackageNotFoundError:  # pragma: no cover - running from a plain checkout
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="qorl",
         description="Quasi-online reinforcement learning for robots.",
     )
+    parser.add_argument("--version", action="version", version=f"qorl {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in _COMMAND_MODULES:

@@ -22,14 +22,29 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "layouts and report mean/median actions-to-target and success rate.",
     )
     parser.add_argument(
-        "--episodes", type=int, default=100, help="layouts (episodes) per controller"
+        "--episodes",
+        type=int,
+        default=100,
+        help="layouts (episodes) per controller (default %(default)s)",
     )
     parser.add_argument(
-        "--seed", type=int, default=0, help="first layout seed (episode i uses seed+i)"
+        "--seed",
+        type=int,
+        default=0,
+        help="first layout seed; episode i uses seed+i (default %(default)s)",
     )
-    parser.add_argument("--perception", choices=("geometry", "camera"), default="geometry")
     parser.add_argument(
-        "--max-steps", type=int, default=500, help="episode cap (counts as a failure)"
+        "--perception",
+        choices=("geometry", "camera"),
+        default="geometry",
+        help="how the cup is seen: ray-cast geometry, or the camera frame through the "
+        "vision pipeline (default %(default)s)",
+    )
+    parser.add_argument(
+        "--max-steps",
+        type=int,
+        default=500,
+        help="episode cap, counted as a failure (default %(default)s)",
     )
     parser.set_defaults(func=run)
 

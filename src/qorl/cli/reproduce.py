@@ -4,15 +4,20 @@ Runs the five methods (Q-learning, Dyna, PS, PS+DE, PS+DE+TR) with the paper's
 parameters, ``--runs`` runs each, on local worker processes or Ray, and writes the
 figures, every episode as CSV, ``config.json`` and ``summary.json`` into ``--out``;
 prints the summary table. Rerunning with the same settings resumes: finished runs are
-skipped. See docs/experiments.md.
+skipped. A folder never mixes settings: other settings than the folder's
+``config.json`` are refused unless ``--force`` (which replaces its runs). See
+docs/experiments.md.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shutil
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from qorl.cli import CliError
@@ -99,9 +104,15 @@ def add_common_options(parser: argparse.ArgumentParser, *, runs: int, out: str) 
     )
     parser.add_argument("--out", default=out, help=f"output folder (default {out!r})")
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the runs in --out if they were made with other settings "
+        "(without it such a folder is refused)",
+    )
+    parser.add_argument(
         "--tau",
         default=None,
-        help="Boltzmann temperature for all methods (default: qorl.agents.registry.DEFAULT_TAU)",
+        help=f"Boltzmann temperature for all methods (default {_default_tau():g})",
     )
     parser.add_argument("--seed", default="0", help="master seed (default 0)")
     parser.add_argument(
@@ -113,6 +124,85 @@ def add_common_options(parser: argparse.ArgumentParser, *, runs: int, out: str) 
         "--eval-layouts", default="50", help="held-out layouts per evaluation (default 50)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _default_tau() -> float:
+    from qorl.experiments.config import ExperimentConfig
+
+    return float(ExperimentConfig().tau)
+
+
+def out_folder(text: str) -> Path:
+    """``--out`` as a path; an empty name (which would mean the current folder) is refused."""
+    if not str(text).strip():
+        raise CliError(f"--out must name a folder, got {text!r}")
+    return Path(text)
+
+
+#: Files an experiment writes into its folder besides ``runs/`` (removed by --force).
+_OUTPUTS: tuple[str, ...] = (
+    "config.json",
+    "scripted.json",
+    "summary.json",
+    "table.md",
+    "episodes.csv",
+    "evaluations.csv",
+    "fig2b.png",
+    "fig2c.png",
+    "heldout.png",
+)
+
+
+def _differences(old: dict[str, Any], new: dict[str, Any]) -> str:
+    keys = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+    parts = []
+    for key in keys[:3]:
+        if key == "methods":
+            names = [m.get("name") for m in old.get(key) or []]
+            wanted = [m.get("name") for m in new.get(key) or []]
+            parts.append(
+                f"methods {','.join(map(str, wanted))} (folder: {','.join(map(str, names))})"
+                if names != wanted
+                else "method settings"
+            )
+        else:
+            parts.append(f"{key} {new.get(key)!r} (folder: {old.get(key)!r})")
+    return ", ".join(parts) + (", ..." if len(keys) > 3 else "")
+
+
+def claim_folder(config: Any, out: Path, *, force: bool) -> None:
+    """Make sure ``out`` holds no runs of other settings than ``config``'s.
+
+    Same settings (its ``config.json``): nothing to do, the runs there are resumed.
+    Other settings: :class:`CliError` naming them, unless ``force``, which removes the
+    folder's runs and outputs so that the new ones never mix with them."""
+    stored_path = out / "config.json"
+    runs = out / "runs"
+    if not stored_path.exists() and not runs.exists():
+        return
+    new = json.loads(json.dumps(config.to_dict()))
+    try:
+        old = json.loads(stored_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        old = None
+    if old == new:
+        return
+    if not force:
+        what = (
+            "runs of unknown settings"
+            if old is None
+            else (f"runs made with other settings: {_differences(old, new)}")
+        )
+        raise CliError(
+            f"{str(out)!r} holds {what}; pass --force to replace them, or choose another --out"
+        )
+    try:
+        if runs.exists():
+            shutil.rmtree(runs)
+        for name in _OUTPUTS:
+            (out / name).unlink(missing_ok=True)
+    except OSError as exc:
+        raise CliError(f"--force: cannot clear {str(out)!r} ({exc.strerror or exc})") from None
 
 
 def base_config(args: argparse.Namespace) -> Any:
@@ -149,6 +239,14 @@ def backend_options(args: argparse.Namespace, jobs: int) -> dict[str, Any]:
     backend = str(args.backend).lower()
     if backend not in BACKENDS:
         raise CliError(f"unknown backend {args.backend!r} (known: {', '.join(BACKENDS)})")
+    if backend == "ray":
+        try:
+            import ray  # noqa: F401  (checked before anything is drawn or written)
+        except ImportError:
+            raise CliError(
+                "--backend ray needs Ray, which is not installed: pip install 'qorl[ray]' "
+                "(in a checkout: pip install -e '.[ray]')"
+            ) from None
     if args.address is not None and backend != "ray":
         raise CliError("--address needs --backend ray")
     if args.workers is None:
@@ -216,8 +314,10 @@ def run(args: argparse.Namespace) -> int:
     from qorl.experiments.reproduction import finish, prepare
 
     config = base_config(args)
+    folder = out_folder(args.out)
     options = backend_options(args, config.runs * len(config.methods))
-    out, jobs = prepare(config, args.out)
+    claim_folder(config, folder, force=args.force)
+    out, jobs = prepare(config, folder)
     results, resumed = run_with_progress(
         jobs, options, not args.no_progress, lambda job: f"{job.method} run {job.run_index}"
     )

@@ -11,7 +11,9 @@ Each ``--grid KEY=V1,V2,...`` adds one axis; the sweep runs every combination (a
 Every point is a complete experiment in ``--out/<point>/`` (config.json,
 summary.json, runs/...; resumable), all runs of all points share one worker pool, and
 the sweep writes ``sweep.csv``, ``sweep.json`` and ``sweep.md`` and prints the table.
-Runs at different points use the same seeds (common random numbers).
+Runs at different points use the same seeds (common random numbers), so a method that
+ignores a swept parameter (the same run fingerprint at several points) is run once per
+seed and its runs are copied into every point that shares them.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ import argparse
 import csv
 import itertools
 import json
+import sys
+from pathlib import Path
 from typing import Any
 
 from qorl.cli import CliError
@@ -27,6 +31,8 @@ from qorl.cli.reproduce import (
     add_common_options,
     backend_options,
     base_config,
+    claim_folder,
+    out_folder,
     run_with_progress,
 )
 
@@ -89,6 +95,61 @@ def point_config(base: Any, params: dict[str, float | int]) -> Any:
             names = ", ".join(m.name for m in methods)
             raise ValueError(f"--grid key {key!r} applies to none of the methods ({names})")
     return config.replace(methods=tuple(methods))
+
+
+def shared_runs(jobs: list[Any]) -> tuple[list[Any], list[int]]:
+    """Jobs with the same run fingerprint and run index give identical runs: return one
+    job per such group (preferring one already finished on disk) and, for every job,
+    the index of its group's job in that list."""
+    from qorl.experiments.runner import load_run
+
+    groups: dict[tuple[str, int], list[int]] = {}
+    for k, job in enumerate(jobs):
+        groups.setdefault((job.config.run_fingerprint(job.method), job.run_index), []).append(k)
+    unique: list[Any] = []
+    index = [0] * len(jobs)
+    for (fingerprint, run_index), members in groups.items():
+        chosen = members[0]
+        for k in members:
+            job = jobs[k]
+            if load_run(job.out_dir, job.method, run_index, fingerprint) is not None:
+                chosen = k
+                break
+        for k in members:
+            index[k] = len(unique)
+        unique.append(jobs[chosen])
+    return unique, index
+
+
+def describe_sharing(jobs: list[Any], index: list[int], points: int) -> str:
+    """One line: which methods run once for several points (they ignore a parameter)."""
+    per_method: dict[str, set[int]] = {}
+    for job, k in zip(jobs, index, strict=True):
+        per_method.setdefault(job.method, set()).add(k)
+    runs = {m: sum(1 for j in jobs if j.method == m) // points for m in per_method}
+    parts = [
+        f"{m} {len(keys) // max(runs[m], 1)} setting(s) for {points} points"
+        for m, keys in per_method.items()
+        if len(keys) < runs[m] * points
+    ]
+    return (
+        f"sweep: runs that ignore the swept parameters are made once and shared: "
+        f"{'; '.join(parts)} ({len(set(index))} runs instead of {len(jobs)})"
+    )
+
+
+def copy_shared_runs(
+    jobs: list[Any], unique: list[Any], index: list[int], results: list[Any]
+) -> None:
+    """Store each shared run in every point folder that uses it (so each point is a
+    complete, resumable experiment)."""
+    from qorl.experiments.runner import load_run, write_run
+
+    for job, k, result in zip(jobs, index, results, strict=True):
+        if job is unique[k] or job.out_dir is None:
+            continue
+        if load_run(job.out_dir, job.method, job.run_index, result.fingerprint) is None:
+            write_run(Path(job.out_dir), result)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -163,10 +224,9 @@ def format_sweep(rows: list[dict[str, Any]]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Execute `qorl sweep`."""
-    from pathlib import Path
-
     from qorl.experiments.reproduction import ensure_writable, finish, prepare
 
+    folder = out_folder(args.out)
     axes = parse_grid(args.grid)
     base = base_config(args)
     keys = [k for k, _ in axes]
@@ -175,15 +235,22 @@ def run(args: argparse.Namespace) -> int:
     ]
     configs = [point_config(base, params) for params in grid]
     options = backend_options(args, sum(c.runs * len(c.methods) for c in configs))
-    out = ensure_writable(args.out)
+    out = ensure_writable(folder)
+    for config, params in zip(configs, grid, strict=True):
+        claim_folder(config, out / point_name(params), force=args.force)
     prepared = [prepare(c, out / point_name(p)) for c, p in zip(configs, grid, strict=True)]
     jobs = [job for _, point_jobs in prepared for job in point_jobs]
-    results, resumed = run_with_progress(
-        jobs,
+    unique, index = shared_runs(jobs)
+    if len(unique) < len(jobs):
+        print(describe_sharing(jobs, index, len(grid)), file=sys.stderr, flush=True)
+    unique_results, resumed = run_with_progress(
+        unique,
         options,
         not args.no_progress,
         lambda job: f"{Path(job.out_dir).name} {job.method} run {job.run_index}",
     )
+    results = [unique_results[k] for k in index]
+    copy_shared_runs(jobs, unique, index, results)
     outputs = []
     start = 0
     for config, (point_out, point_jobs), params in zip(configs, prepared, grid, strict=True):
@@ -201,8 +268,10 @@ def run(args: argparse.Namespace) -> int:
     table = format_sweep(rows)
     (out / "sweep.md").write_text(table + "\n", encoding="utf-8")
     print(table)
+    shared = len(jobs) - len(unique)
     print(
         f"\n{len(grid)} points x {len(jobs) // max(len(grid), 1)} runs "
-        f"({resumed} resumed from disk); results in {out}/"
+        f"({resumed} resumed from disk{f', {shared} shared between points' if shared else ''}); "
+        f"results in {out}/"
     )
     return 0
