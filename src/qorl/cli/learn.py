@@ -102,7 +102,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--sync",
         choices=("normal", "full"),
         default="normal",
-        help="SQLite synchronous mode: normal survives kill -9, full also power loss",
+        help="SQLite synchronous mode: normal survives kill -9, full also power loss "
+        "(default %(default)s)",
     )
     p.add_argument(
         "--progress",
