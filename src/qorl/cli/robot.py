@@ -81,11 +81,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def run(args: argparse.Namespace) -> int:
     """Run ``qorl robot serve-sim``."""
+    from qorl.realtime.protocol import MAX_ACTION_TIME
     from qorl.realtime.sim_server import SimServer, main_print
 
-    if args.action_time < 0:
-        raise CliError(f"--action-time must be >= 0, got {args.action_time}")
-    if args.time_scale <= 0:
+    if not 0 < args.action_time <= MAX_ACTION_TIME:  # also refuses nan
+        raise CliError(
+            f"--action-time must be in (0, {MAX_ACTION_TIME:g}] seconds, got {args.action_time}"
+        )
+    if not 0 < args.time_scale < float("inf"):
         raise CliError(f"--time-scale must be > 0, got {args.time_scale}")
     if args.seed is not None and args.seed < 0:
         raise CliError(f"--seed must be >= 0, got {args.seed}")

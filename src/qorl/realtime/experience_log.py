@@ -110,6 +110,8 @@ _TABLES = ("meta", "steps", "checkpoints", "events", "voids")
 _CHECKPOINT_COLUMNS = {"voids": "INTEGER NOT NULL DEFAULT 0", "sha256": "TEXT"}
 
 SYNCHRONOUS_MODES = ("NORMAL", "FULL")
+#: SQLite page cache of the log's connection (KiB).
+_CACHE_KIB = 256
 
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
@@ -302,6 +304,10 @@ class ExperienceLog:
                     f"{str(self.path)!r}: cannot enable WAL mode (got {journal!r})"
                 )
             db.execute(f"PRAGMA synchronous={mode}")
+            # The log appends at the right edge of its B-trees: a few hot pages. A small
+            # page cache (SQLite's default is 2 MiB) keeps the learner's memory flat
+            # instead of growing with the log until the default is full.
+            db.execute(f"PRAGMA cache_size=-{_CACHE_KIB}")
             # WAL checkpoints (copying the WAL into the database, with fsyncs) would run
             # inside some commit on the decision path; the learner calls maintain() in
             # its idle time instead.

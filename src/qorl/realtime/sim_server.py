@@ -28,6 +28,7 @@ from typing import Any, TextIO
 import zmq
 
 from qorl.realtime.protocol import (
+    MAX_ACTION_TIME,
     MAX_TRANSPORT_BYTES,
     Act,
     Error,
@@ -42,6 +43,8 @@ from qorl.realtime.protocol import (
 from qorl.realtime.robot import EnvRobot, make_cupfinder
 
 _CACHE_SIZE = 64
+#: Most requests handled between two checks of the pending reply's due time.
+_MAX_PER_ROUND = 100
 
 
 @dataclass
@@ -89,9 +92,12 @@ class SimServer:
     ) -> None:
         if not isinstance(bind, str) or "://" not in bind:
             raise ValueError(f"bind address must look like tcp://HOST:PORT, got {bind!r}")
-        if not (isinstance(action_time, (int, float)) and action_time >= 0):
-            raise ValueError(f"action_time must be a number >= 0, got {action_time!r}")
-        if not (isinstance(time_scale, (int, float)) and time_scale > 0):
+        if not (isinstance(action_time, (int, float)) and 0 < action_time <= MAX_ACTION_TIME):
+            raise ValueError(
+                f"action_time must be in (0, {MAX_ACTION_TIME:g}] seconds (the protocol's "
+                f"limit), got {action_time!r}"
+            )
+        if not (isinstance(time_scale, (int, float)) and 0 < time_scale < float("inf")):
             raise ValueError(f"time_scale must be a number > 0, got {time_scale!r}")
         if isinstance(env, str):
             env = make_cupfinder(env)
@@ -263,7 +269,7 @@ class SimServer:
             if self._pending is not None:
                 wait = min(wait, max(0.0, self._pending.due - now))
             if self._sock.poll(int(wait * 1000) if wait > 0.001 else 0, zmq.POLLIN):
-                while True:
+                for _ in range(_MAX_PER_ROUND):  # a flood cannot delay a due reply forever
                     try:
                         parts = self._sock.recv_multipart(zmq.NOBLOCK)
                     except zmq.Again:
