@@ -5,7 +5,7 @@ corrupted.
 Usage::
 
     .venv/bin/python bench/killloop.py [--kills 50] [--interactions 2000] [--robot-kills 6]
-                                       [--time-scale 40] [--seed 0]
+                                       [--time-scale 8] [--seed 0]
 
 ``qorl robot serve-sim`` (CupFinder, 0.4 s per action / ``--time-scale``, with
 ``--trace``: the robot's own record of every action it executed) and ``qorl learn``
@@ -212,7 +212,7 @@ def main() -> None:
     parser.add_argument("--kills", type=int, default=50)
     parser.add_argument("--robot-kills", type=int, default=6)
     parser.add_argument("--interactions", type=int, default=2000)
-    parser.add_argument("--time-scale", type=float, default=40.0)
+    parser.add_argument("--time-scale", type=float, default=8.0)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)

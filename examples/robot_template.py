@@ -11,6 +11,12 @@ Fill in the four hardware hooks of :class:`Hardware` (``read_sonar``, ``grab_fra
 (docs/protocol.md), idempotent retries, the 189-state encoding, the reward -- is done
 here. ``--fake`` replaces the hardware by a stand-in (random sonar, a blank camera)
 to try the link without a robot. See docs/hardware.md.
+
+The protocol's limits (docs/protocol.md, "Limits") apply to what this robot says:
+``--action-time`` in (0, 60] s, rewards within +-10^6 (here -1, 0, +1), one ``boot``
+id per process. The server side comes from :class:`qorl.realtime.sim_server.SimServer`:
+every request is bounded before it is parsed, and a request it cannot handle (or a
+hardware hook that raises) gets an ``error`` reply while the robot keeps serving.
 """
 
 from __future__ import annotations
