@@ -98,7 +98,15 @@ class ScriptedRobot:
         self.executed: list[tuple[int, int, int, float]] = []
         self.sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.ROUTER)
         self.sock.setsockopt(zmq.LINGER, 0)
-        self.sock.bind(self.address)
+        end = time.monotonic() + 10
+        while True:  # a robot restarting on its address: the old socket may linger briefly
+            try:
+                self.sock.bind(self.address)
+                break
+            except zmq.ZMQError:
+                if time.monotonic() > end:
+                    raise
+                time.sleep(0.05)
         self._stop = False
         self.thread = threading.Thread(target=self._loop, daemon=True)
         self.thread.start()

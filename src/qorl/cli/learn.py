@@ -111,11 +111,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         default="auto",
         help="live display: tqdm bar, a line every 100 steps, or none (default: bar on a tty)",
     )
+    p.add_argument(
+        "--tensorboard",
+        default=None,
+        metavar="DIR",
+        help="also write TensorBoard scalars into DIR (needs qorl[tensorboard])",
+    )
     p.set_defaults(func=run)
 
 
 def _make_agent(method: str, n_states: int, n_actions: int, seed: int) -> Any:
-    import qorl
+    from qorl.agents.registry import make_agent
 
     kwargs: dict[str, Any] = {"seed": seed}
     if method.endswith("+tr"):
@@ -126,7 +132,7 @@ def _make_agent(method: str, n_states: int, n_actions: int, seed: int) -> Any:
         from qorl.envs.cupfinder import potential_table
 
         kwargs["potential"] = potential_table()
-    return qorl.make_agent(method, n_states, n_actions, **kwargs)
+    return make_agent(method, n_states, n_actions, **kwargs)
 
 
 class _Display:
@@ -249,6 +255,11 @@ def _learn(args: argparse.Namespace) -> int:
             raise CliError(f"{flag} must be > 0 seconds, got {value}")
     if args.retries < 0:
         raise CliError(f"--retries must be >= 0, got {args.retries}")
+    if args.tensorboard is not None:
+        from qorl.cli.reproduce import tensorboard_available
+        from qorl.tensorboard import RealTimeTensorBoard
+
+        tensorboard_available()
     config = RealTimeConfig(
         interactions=args.interactions,
         plan_slice=args.plan_slice,
@@ -265,6 +276,7 @@ def _learn(args: argparse.Namespace) -> int:
 
     robot: RemoteRobot | None = None
     display: _Display | None = None
+    board: Any = None
     try:
         meta = log.meta()
         if "method" not in meta:
@@ -321,12 +333,12 @@ def _learn(args: argparse.Namespace) -> int:
                 }
             )
 
-        import qorl
+        from qorl.agents.persistence import load_agent
 
         agent, replayed, ckpt = resume_agent(
             log,
             lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
-            qorl.load_agent,
+            load_agent,
             say=say,
         )
         if args.resume:
@@ -351,9 +363,13 @@ def _learn(args: argparse.Namespace) -> int:
             robot.n_actions,
         )
         display = _Display(args.progress, args.interactions, log.count())
+        on_step: Any = display
+        if args.tensorboard is not None:
+            board = RealTimeTensorBoard(args.tensorboard)
+            on_step = lambda m: (display(m), board(m))  # noqa: E731
         with open_metrics(args.log, say=say) as metrics:
             learner = RealTimeLearner(
-                robot, agent, log, config, on_step=display, metrics_file=metrics, say=say
+                robot, agent, log, config, on_step=on_step, metrics_file=metrics, say=say
             )
             try:
                 summary = learner.run()
@@ -371,6 +387,8 @@ def _learn(args: argparse.Namespace) -> int:
     finally:
         if display is not None:
             display.close()
+        if board is not None:
+            board.close()
         if robot is not None:
             robot.close()
         log.close()

@@ -17,9 +17,9 @@ from disk instead of being run again; any other run is redone from scratch (its
 partial files are overwritten), which gives the same result because runs are seeded
 deterministically (:func:`qorl.experiments.config.run_seed_sequence`).
 
-Wall time of the held-out evaluations is measured separately and subtracted from the
-episode wall times, so ``wall_seconds`` is the learner's own time (acting, model
-updates, planning, environment steps).
+The held-out evaluations run inside a training callback, whose time the training loop
+leaves out of the episode wall times, so ``wall_seconds`` is the learner's own time
+(acting, model updates, planning, environment steps).
 """
 
 from __future__ import annotations
@@ -29,11 +29,12 @@ import json
 import os
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import IO, Any
 
 from qorl.experiments.config import ExperimentConfig, MethodSpec, run_seed_sequence
+from qorl.tensorboard import TensorBoardCallback
 from qorl.training import EpisodeRecord, train
 
 EPISODE_COLUMNS: tuple[str, ...] = (
@@ -239,7 +240,7 @@ def make_env(config: ExperimentConfig) -> Any:
     """The training environment ``gymnasium.make("qorl/CupFinder-v0", **env_kwargs)``."""
     import gymnasium
 
-    import qorl  # noqa: F401  (registers the environment)
+    import qorl.envs  # noqa: F401  (registers the environment)
 
     return gymnasium.make("qorl/CupFinder-v0", **config.env_options)
 
@@ -315,13 +316,22 @@ def scripted_reference(config: ExperimentConfig) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------- a run
+def tensorboard_callback(root: str | Path, method: str, run_index: int) -> TensorBoardCallback:
+    """The TensorBoard callback of one run: event files in ``root/<method>/run_<i>``."""
+    return TensorBoardCallback(Path(root) / method.replace("+", "_") / f"run_{run_index}")
+
+
 def run_one(
     config: ExperimentConfig,
     method: str,
     run_index: int,
     out_dir: str | Path | None = None,
+    tensorboard_dir: str | Path | None = None,
 ) -> RunResult:
     """Train run ``run_index`` of ``method`` and return its records.
+
+    With ``tensorboard_dir``, TensorBoard scalars go to ``<dir>/<method>/run_<i>``
+    (:class:`qorl.tensorboard.TensorBoardCallback`, held-out results as ``heldout/*``).
 
     With ``out_dir`` the episode/evaluation rows are appended to the run's CSVs as they
     happen and the done marker is written at the end; without it nothing is written.
@@ -354,6 +364,11 @@ def run_one(
         eval_clock[0] += seconds
         row = EvaluationRow(interactions, int(agent.updates), mean_actions, success_rate, seconds)
         evaluations.append(row)
+        if board is not None:
+            board.log_scalars(
+                {"heldout/mean_actions": mean_actions, "heldout/success_rate": success_rate},
+                interactions,
+            )
         if writers:
             writers["evaluations"].write(row)
 
@@ -362,11 +377,16 @@ def run_one(
             evaluate(interactions)
 
     def on_episode(record: EpisodeRecord) -> None:
-        row = replace(record, wall_seconds=max(0.0, record.wall_seconds - eval_clock[0]))
+        row = record  # train's wall_seconds already excludes the evaluations (callbacks)
         episodes.append(row)
         if writers:
             writers["episodes"].write(row)
 
+    board = (
+        None
+        if tensorboard_dir is None
+        else tensorboard_callback(tensorboard_dir, method, run_index)
+    )
     start = time.perf_counter()
     try:
         train(
@@ -377,6 +397,7 @@ def run_one(
             seed=reset_seed,
             on_episode=on_episode,
             on_step=on_step,
+            callbacks=None if board is None else [board],
         )
         wall = time.perf_counter() - start - eval_clock[0]
         if not evaluations or evaluations[-1].interactions != config.interactions:
@@ -385,6 +406,8 @@ def run_one(
         env.close()
         for writer in writers.values():
             writer.close()
+        if board is not None:
+            board.close()
 
     result = RunResult(
         method=method,

@@ -54,6 +54,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from qorl.agents.base import Agent
 from qorl.realtime.experience_log import (
     Checkpoint,
     ExperienceLog,
@@ -334,7 +335,7 @@ class RealTimeLearner:
     def __init__(
         self,
         robot: Robot,
-        agent: Any,
+        agent: Agent,
         log: ExperienceLog,
         config: RealTimeConfig,
         *,
@@ -669,7 +670,7 @@ class RealTimeLearner:
         return None, None, episode
 
 
-def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -> int:
+def replay_into(agent: Agent, log: ExperienceLog, checkpoint: Checkpoint | None) -> int:
     """Feed the log's interactions after ``checkpoint`` into ``agent``; return how many.
 
     The checkpointed agent has observed every interaction before ``checkpoint.step``
@@ -703,7 +704,7 @@ def replay_into(agent: Any, log: ExperienceLog, checkpoint: Checkpoint | None) -
     return n
 
 
-def load_checkpoint(ckpt: Checkpoint, load: Callable[[Path], Any], n_states: int | None) -> Any:
+def load_checkpoint(ckpt: Checkpoint, load: Callable[[Path], Agent], n_states: int | None) -> Agent:
     """Load ``ckpt`` with ``load`` after checking its checksum; ValueError if it is
     missing, damaged or of another size."""
     path = ckpt.path
@@ -719,11 +720,11 @@ def load_checkpoint(ckpt: Checkpoint, load: Callable[[Path], Any], n_states: int
 
 def resume_agent(
     log: ExperienceLog,
-    make: Callable[[], Any],
-    load: Callable[[Path], Any],
+    make: Callable[[], Agent],
+    load: Callable[[Path], Agent],
     *,
     say: Callable[[str], None] | None = None,
-) -> tuple[Any, int, Checkpoint | None]:
+) -> tuple[Agent, int, Checkpoint | None]:
     """Rebuild the agent of a run from its log: ``(agent, replayed, checkpoint)``.
 
     Loads the newest checkpoint that loads and matches its checksum with ``load``,
@@ -758,7 +759,7 @@ def resume_agent(
     return agent, replayed, chosen
 
 
-def warm_up(make: Callable[[], Any], n_states: int, n_actions: int) -> None:
+def warm_up(make: Callable[[], Agent], n_states: int, n_actions: int) -> None:
     """Exercise a throw-away agent from ``make`` so every numba kernel is compiled or
     loaded from its cache before the first real decision (the first call of a kernel
     can take milliseconds)."""
