@@ -45,6 +45,8 @@ from qorl.realtime.robot import EnvRobot, make_cupfinder
 _CACHE_SIZE = 64
 #: Most requests handled between two checks of the pending reply's due time.
 _MAX_PER_ROUND = 100
+#: Most error lines logged per 10 s.
+_ERRORS_PER_WINDOW = 20
 
 
 @dataclass
@@ -122,11 +124,26 @@ class SimServer:
         self.handled = 0
         self.executed = 0
         self.failed = 0
+        self._window: list[float] = [time.monotonic(), 0, 0]  # start, shown, suppressed
 
     # ------------------------------------------------------------------ messaging
     def _say(self, text: str) -> None:
         if self._log is not None:
             self._log(text)
+
+    def _say_error(self, text: str) -> None:
+        """Log an error line, at most :data:`_ERRORS_PER_WINDOW` per 10 s (a client
+        flooding bad frames cannot flood the log)."""
+        now = time.monotonic()
+        if now - self._window[0] > 10.0:
+            if self._window[2]:
+                self._say(f"{self._window[2]} more errors in the last 10 s not shown")
+            self._window = [now, 0, 0]
+        if self._window[1] < _ERRORS_PER_WINDOW:
+            self._window[1] += 1
+            self._say(text)
+        else:
+            self._window[2] += 1
 
     def _send(self, identity: bytes, seq: int | None, frame: bytes, *, cache: bool = True) -> None:
         self._sock.send_multipart([identity, frame])
@@ -143,7 +160,7 @@ class SimServer:
     def _error(
         self, identity: bytes, seq: int | None, code: str, message: str, *, cache: bool = True
     ) -> None:
-        self._say(f"error {code}: {message}")
+        self._say_error(f"error {code}: {message}")
         frame = encode(Error(seq=seq, code=code, message=message))
         self._send(identity, seq, frame, cache=cache)
 

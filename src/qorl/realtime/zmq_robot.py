@@ -85,6 +85,7 @@ class _Outstanding:
     bad: int = 0
     last_bad: str = ""
     last_bad_code: str = ""
+    announced: int = 0  # the last attempt whose bad reply was announced
 
 
 def validate_address(address: str) -> str:
@@ -253,9 +254,10 @@ class RemoteRobot(Robot):
         out.bad += 1
         out.last_bad, out.last_bad_code = problem, code
         self.bad_replies += 1
-        backoff = min(out.patience, _BAD_REPLY_BACKOFF * 2 ** (out.bad - 1))
+        backoff = min(out.patience, _BAD_REPLY_BACKOFF * 2 ** (out.attempts - 1))
         out.next_retry = min(out.next_retry, time.perf_counter() + backoff)
-        if self._notify is not None:
+        if self._notify is not None and out.announced < out.attempts:  # one line per attempt
+            out.announced = out.attempts
             self._notify(
                 f"robot {self.address} sent a bad message for {self._what(out)}: {problem}; dropped"
             )
