@@ -58,7 +58,8 @@ def test_the_readme_says_how_to_run_qorl_and_python_from_the_venv() -> None:
     # disk use and the time of both commands, measured on a 2-core machine
     assert re.search(r"\d(\.\d)? GB", setup)
     assert "2 cores" in setup or "2-core" in setup
-    assert re.search(r"`scripts/main\.sh`[^\n]*\d+ min", setup) or "main.sh" in setup
+    for script in ("main", "test"):
+        assert re.search(rf"`bash scripts/{script}\.sh`[^|\n]*\| \d+(\.\d+)? min", setup), script
     assert "DISK_AND_TIME" not in README
 
 
@@ -205,6 +206,8 @@ def test_watch_memory_stays_flat_and_an_interrupt_keeps_the_frames(tmp_path: Pat
         [PYTHON, "-m", "qorl", "watch", "--display", "gif", "--interactions", "100000",
          "--every", "2", "--output", str(partial)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # a shell's background job ignores SIGINT, and a child would inherit that
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     try:
 
