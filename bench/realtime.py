@@ -173,9 +173,9 @@ def run_anytime(
     label = f"anytime ({sync.lower()})" if method == "ps+de+tr" else f"anytime {method}"
     row = _stats(
         label,
-        summary.latencies,
-        summary.backups_per_action,
-        summary.utilisation,
+        [m.latency for m in metrics if m.latency is not None],
+        [m.backups for m in metrics],
+        [m.utilisation for m in metrics],
         [m.action for m in metrics],
     )
     row.update(
