@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from qorl.realtime.protocol import MAX_ABS_REWARD, MAX_FRAME_BYTES, MAX_TRANSPORT_BYTES
+from qorl.realtime.protocol import MAX_FRAME_BYTES, MAX_ROBOT_REWARD, MAX_TRANSPORT_BYTES
 
 from ._faults import (
     ScriptedRobot,
@@ -62,7 +62,7 @@ _BAD_REPLIES: list[tuple[str, str, Callable[[Reply], list[bytes]], str]] = [
      "observation.obs must be an integer"),
     ("obs outside the space", "act", _with(obs=16), "observation 16 is outside"),
     ("reward 1e308", "act", _with(reward=1e308), "observation.reward 1e+308 is outside"),
-    ("reward above the bound", "act", _with(reward=2 * MAX_ABS_REWARD),
+    ("reward above the bound", "act", _with(reward=2 * MAX_ROBOT_REWARD),
      "observation.reward 2000000.0 is outside"),
     ("reward NaN", "act", lambda r: [frame(r).replace(b'"reward":0.0', b'"reward":NaN')],
      "non-finite number NaN"),

@@ -68,10 +68,10 @@ MAX_ACTIONS = 10_000
 MAX_PAIRS = 10_000_000
 #: Longest ``action_time`` a robot may announce (seconds); it must also be > 0.
 MAX_ACTION_TIME = 60.0
-#: Largest ``|reward|`` of an observation. Rewards must be finite and within this
-#: bound, so that no value function can overflow (with gamma < 1, ``|Q| <= bound /
-#: (1 - gamma)``).
-MAX_ABS_REWARD = 1e6
+#: Largest ``|reward|`` a robot may report. Far tighter than the agents' own bound
+#: (:data:`qorl._validation.MAX_ABS_REWARD`): a robot's reward of more than a million
+#: is taken for a fault of the robot, not a reward to learn from.
+MAX_ROBOT_REWARD = 1e6
 
 
 class ProtocolError(ValueError):
@@ -407,10 +407,11 @@ def decode_reply(frame: bytes, *, n_observations: int | None = None) -> Reply:
             "obs_out_of_range", f"observation {obs} is outside the observation space 0..{upper}"
         )
     reward = _float(body, "reward", kind)
-    if not abs(reward) <= MAX_ABS_REWARD:
+    if not abs(reward) <= MAX_ROBOT_REWARD:
         raise ProtocolError(
             "out_of_range",
-            f"observation.reward {reward!r} is outside [-{MAX_ABS_REWARD:g}, {MAX_ABS_REWARD:g}]",
+            f"observation.reward {reward!r} is outside "
+            f"[-{MAX_ROBOT_REWARD:g}, {MAX_ROBOT_REWARD:g}]",
         )
     return Observation(
         seq=seq,
