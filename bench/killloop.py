@@ -37,7 +37,6 @@ import json
 import os
 import platform
 import signal
-import socket
 import sqlite3
 import subprocess
 import sys
@@ -49,16 +48,10 @@ from typing import Any
 import numpy as np
 
 import qorl
+from _loopback import free_port, logged_interactions
 from qorl.envs.cupfinder import potential_table
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import replay_into
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
 class Robot:
@@ -95,20 +88,6 @@ class Robot:
             except ValueError:
                 pass
         return out
-
-
-def count(log: Path) -> int:
-    db = log / "experience.sqlite"
-    if not db.exists():
-        return 0
-    try:
-        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-        try:
-            return int(con.execute("SELECT COUNT(*) FROM steps WHERE r IS NOT NULL").fetchone()[0])
-        finally:
-            con.close()
-    except sqlite3.Error:
-        return 0
 
 
 def has_run(log: Path) -> bool:
@@ -228,7 +207,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         log = root / "run"
-        address = f"tcp://127.0.0.1:{_port()}"
+        address = f"tcp://127.0.0.1:{free_port()}"
         robots = [Robot(address, root / "trace-0.jsonl", args.time_scale, args.seed)]
         start = time.monotonic()
         kills = 0
@@ -241,7 +220,10 @@ def main() -> None:
                 )
                 time.sleep(float(rng.uniform(0.5, 6.0)))
                 if proc.poll() is not None:  # it finished or failed before the kill
-                    print(f"  learner exited by itself with {proc.returncode} at {count(log)}")
+                    print(
+                        f"  learner exited by itself with {proc.returncode} "
+                        f"at {logged_interactions(log)}"
+                    )
                     if proc.returncode == 0:
                         break
                     continue
@@ -255,7 +237,7 @@ def main() -> None:
                         Robot(address, root / f"trace-{k}.jsonl", args.time_scale, args.seed + k)
                     )
                 print(
-                    f"  kill {kills:3d}: {count(log):5d} interactions logged"
+                    f"  kill {kills:3d}: {logged_interactions(log):5d} interactions logged"
                     + (" (and the robot)" if kills in robot_rounds else ""),
                     flush=True,
                 )

@@ -31,7 +31,6 @@ import argparse
 import os
 import platform
 import resource
-import socket
 import subprocess
 import sys
 import tempfile
@@ -42,22 +41,16 @@ from typing import Any
 import numpy as np
 
 import qorl
+from _loopback import free_port
 from qorl.envs.cupfinder.observation import potential_table
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, StepMetrics, resume_agent
 from qorl.realtime.zmq_robot import RemoteRobot
 
 
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
 class Server:
     def __init__(self, time_scale: float, seed: int) -> None:
-        self.address = f"tcp://127.0.0.1:{_port()}"
+        self.address = f"tcp://127.0.0.1:{free_port()}"
         self.proc = subprocess.Popen(
             [
                 sys.executable,

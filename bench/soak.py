@@ -23,8 +23,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import socket
-import sqlite3
 import subprocess
 import sys
 import tempfile
@@ -33,12 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
+from _loopback import free_port, logged_interactions
 
 
 def rss_bytes(pid: int) -> int | None:
@@ -50,20 +43,6 @@ def rss_bytes(pid: int) -> int | None:
     except OSError:
         return None
     return None
-
-
-def logged(log: Path) -> int:
-    db = log / "experience.sqlite"
-    if not db.exists():
-        return 0
-    try:
-        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-        try:
-            return int(con.execute("SELECT COUNT(*) FROM steps WHERE r IS NOT NULL").fetchone()[0])
-        finally:
-            con.close()
-    except sqlite3.Error:
-        return 0
 
 
 def main() -> None:
@@ -86,7 +65,7 @@ def main() -> None:
     )
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "run"
-        address = f"tcp://127.0.0.1:{_port()}"
+        address = f"tcp://127.0.0.1:{free_port()}"
         qorl = [sys.executable, "-m", "qorl"]
         robot = subprocess.Popen(
             [*qorl, "robot", "serve-sim", "--bind", address, "--time-scale",
@@ -105,7 +84,7 @@ def main() -> None:
                 time.sleep(args.every)
                 rss = rss_bytes(learner.pid)
                 if rss is not None:
-                    samples.append((time.monotonic() - start, logged(log), rss))
+                    samples.append((time.monotonic() - start, logged_interactions(log), rss))
             _, err = learner.communicate()
         finally:
             if learner.poll() is None:
