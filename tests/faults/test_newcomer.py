@@ -186,20 +186,25 @@ def test_watch_checks_its_output_before_training(tmp_path: Path) -> None:
 def test_watch_memory_stays_flat_and_an_interrupt_keeps_the_frames(tmp_path: Path) -> None:
     from PIL import Image
 
-    gif = tmp_path / "a.gif"
-    proc = subprocess.Popen(
-        [PYTHON, "-m", "qorl", "watch", "--display", "gif", "--interactions", "600", "--every",
-         "1", "--output", str(gif), "--method", "ps"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    out, err = proc.communicate()
-    assert proc.returncode == 0, err
-    assert f"the GIF (600 frames, every 1th step) goes to {gif}" in out
-    assert Image.open(gif).n_frames == 600
-    # 600 RGB frames of 800x480 alone would take 690 MB; the GIF is streamed instead
-    assert usage.ru_maxrss < 450_000, f"peak {usage.ru_maxrss / 1e3:.0f} MB"
+    def peak_kb(frames: int) -> int:
+        gif = tmp_path / f"a{frames}.gif"
+        proc = subprocess.Popen(
+            [PYTHON, "-m", "qorl", "watch", "--display", "gif", "--interactions", str(frames),
+             "--every", "1", "--output", str(gif), "--method", "ps"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out, err = proc.communicate()
+        assert proc.returncode == 0, err
+        assert f"the GIF ({frames} frames, every 1th step) goes to {gif}" in out
+        assert Image.open(gif).n_frames == frames
+        return int(usage.ru_maxrss)
+
+    # 540 more RGB frames of 800x480 would take 620 MB more if they were kept; the GIF is
+    # streamed, so the peak is that of the process (interpreter, numba, matplotlib) either way
+    small, large = peak_kb(60), peak_kb(600)
+    assert large - small < 100_000, f"peak {small / 1e3:.0f} MB -> {large / 1e3:.0f} MB"
 
     partial = tmp_path / "partial.gif"
     proc = subprocess.Popen(
