@@ -5,9 +5,10 @@ Usage::
     .venv/bin/python bench/tasks.py [--out bench/results/tasks] [--tasks taxi,cliff,...]
         [--methods q,dyna,ps,ps+de] [--seeds 5] [--workers 1] [--quick] [--no-progress]
 
-For every task x method x seed: ``qorl.make_agent(method, ...)`` with its defaults (no
-per-task settings), trained with ``qorl.training.train`` (its default planning budget,
-2000 value updates per interaction) in ten chunks of a tenth of the budget; after each
+For every task x method x seed: ``qorl.make_agent(method, env=env)`` with its defaults
+(no per-task settings; the discount follows the env's time limit), trained with
+``qorl.training.train`` (its default planning budget, 2000 value updates per
+interaction) in ten chunks of a tenth of the budget; after each
 chunk the greedy policy is evaluated with ``qorl.evaluate`` on a separate env: 100
 episodes (Monte-Carlo) and, on the toy-text tasks, its exact expected return from the
 env's true model ``env.unwrapped.P`` over the task's time limit. Each run's record
@@ -213,9 +214,13 @@ class Job:
 
 
 def fingerprint(task: Task, method: str, seed: int, settings: Settings) -> dict[str, Any]:
+    env = make_env(task)
+    config = qorl.make_agent(method, env=env).get_config()  # the defaults this code has
+    env.close()
     return {
         "task": asdict(task) | {"interactions": settings.interactions[task.name]},
         "method": method,
+        "agent_config": config,
         "seed": seed,
         "chunks": settings.chunks,
         "eval_episodes": settings.eval_episodes,
@@ -235,7 +240,7 @@ def run_job(job: Job) -> dict[str, Any]:
     task, settings = job.task, job.settings
     env, eval_env = make_env(task), make_env(task)
     n_states, n_actions = check_discrete_env(env)
-    agent = qorl.make_agent(job.method, n_states, n_actions, seed=job.seed)
+    agent = qorl.make_agent(job.method, env=env, seed=job.seed)
     total = settings.interactions[task.name]
     curve = []
     episodes = 0

@@ -12,7 +12,11 @@ Convention for every document in :data:`DOCS` (write new examples the same way):
   wall-clock times, and for nothing else.
 * A block that prints nothing needs no output block; an output block after a block
   that prints nothing fails, as does a ```` ```output ```` block that follows no
-  Python block.
+  Python or command block.
+* A fenced ```` ```bash ```` block of one ``qorl ...`` command line followed directly by
+  an ```` ```output ```` block is run too (``python -m qorl ...`` of this checkout, in
+  the same kind of temporary directory), and what it prints (stdout, then stderr) is
+  compared the same way. Other bash blocks (set-up commands) are not run.
 * Show printed values in the output block, not as ``# comments`` after the ``print``
   (comments are not checked).
 
@@ -26,6 +30,9 @@ import difflib
 import doctest
 import io
 import re
+import shlex
+import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,20 +42,29 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The documents whose examples are run and whose shown output is checked.
-DOCS: tuple[str, ...] = ("README.md", "docs/core.md", "docs/cupfinder.md")
+DOCS: tuple[str, ...] = (
+    "README.md",
+    "docs/core.md",
+    "docs/cupfinder.md",
+    "docs/your-task.md",
+    "docs/defaults.md",
+)
 
 _FENCE = re.compile(r"^```([^\n`]*)\n(.*?)^```[ \t]*$", re.S | re.M)
 
 
 @dataclass(frozen=True)
 class Example:
-    """One ```python block of a document and the ```output block after it, if any."""
+    """One ```python block (or ``qorl`` command) of a document and the ```output block
+    after it, if any."""
 
     doc: str
     line: int
     """Line number of the opening fence (1-based)."""
     code: str
     output: str | None
+    kind: str = "python"
+    """``"python"`` or ``"command"`` (a ``qorl ...`` line of a ```bash block)."""
 
     @property
     def name(self) -> str:
@@ -65,24 +81,42 @@ def examples(doc: str, root: Path = ROOT) -> list[Example]:
     found: list[Example] = []
     for i, (info, body, start, _) in enumerate(blocks):
         line = text.count("\n", 0, start) + 1
-        previous_is_python = (
-            i > 0 and blocks[i - 1][0] == "python" and not text[blocks[i - 1][3] : start].strip()
+        previous_runs = (
+            i > 0
+            and blocks[i - 1][0] in ("python", "bash")
+            and not text[blocks[i - 1][3] : start].strip()
         )
-        if info == "output" and not previous_is_python:
+        if info == "output" and not previous_runs:
             raise ValueError(f"{doc}:{line}: an ```output block must follow a ```python block")
-        if info != "python":
+        if info not in ("python", "bash"):
             continue
         output = None
         if i + 1 < len(blocks):
             nxt_info, nxt_body, nxt_start, _ = blocks[i + 1]
             if nxt_info == "output" and not text[blocks[i][3] : nxt_start].strip():
                 output = nxt_body
+        if info == "bash":
+            if output is None:
+                continue  # set-up commands: not run
+            if len(body.strip().splitlines()) != 1 or not body.strip().startswith("qorl "):
+                raise ValueError(
+                    f"{doc}:{line}: a ```bash block with an ```output block must be one "
+                    f"'qorl ...' command line"
+                )
+            found.append(Example(doc, line, body.strip(), output, kind="command"))
+            continue
         found.append(Example(doc, line, body, output))
     return found
 
 
 def run(example: Example, namespace: dict[str, object] | None = None) -> str:
     """Execute ``example`` (in ``namespace``, default a fresh one); return what it printed."""
+    if example.kind == "command":
+        argv = shlex.split(example.code)
+        done = subprocess.run(
+            [sys.executable, "-m", "qorl", *argv[1:]], capture_output=True, text=True, timeout=600
+        )
+        return done.stdout + done.stderr
     buffer = io.StringIO()
     if namespace is None:
         namespace = {}
@@ -128,7 +162,7 @@ ALL = [example for doc in DOCS for example in examples(doc)]
 
 def test_every_doc_has_examples() -> None:
     for doc in DOCS:
-        assert examples(doc), f"{doc} has no ```python example"
+        assert any(e.kind == "python" for e in examples(doc)), f"{doc} has no ```python example"
 
 
 @pytest.mark.parametrize("example", ALL, ids=[e.name for e in ALL])
@@ -170,11 +204,16 @@ def test_harness_pairs_blocks(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="must follow a ```python block"):
         examples("doc.md", tmp_path)
     doc.write_text(
-        "```python\nprint(1)\n```\n\n```output\n1\n```\n```bash\necho\n```\n```python\nx=2\n```\n",
+        "```python\nprint(1)\n```\n\n```output\n1\n```\n```bash\necho\n```\n```python\nx=2\n```\n"
+        "```bash\nqorl --version\n```\n```output\nqorl ...\n```\n",
         encoding="utf-8",
     )
     found = examples("doc.md", tmp_path)
-    assert [(e.line, e.code, e.output) for e in found] == [
-        (1, "print(1)\n", "1\n"),
-        (11, "x=2\n", None),
+    assert [(e.line, e.code, e.output, e.kind) for e in found] == [
+        (1, "print(1)\n", "1\n", "python"),
+        (11, "x=2\n", None, "python"),
+        (14, "qorl --version", "qorl ...\n", "command"),
     ]
+    doc.write_text("```bash\npip install qorl\n```\n```output\nok\n```\n", encoding="utf-8")
+    with pytest.raises(ValueError, match="one 'qorl ...' command line"):
+        examples("doc.md", tmp_path)

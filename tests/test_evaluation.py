@@ -117,7 +117,7 @@ def test_policy_snapshots_are_copies(method: str) -> None:
 
 
 def test_behaviour_probabilities_follow_the_temperature() -> None:
-    agent = qorl.make_agent("ps", n_states=2, n_actions=2, seed=0, tau=0.5)
+    agent = qorl.make_agent("ps", n_states=2, n_actions=2, seed=0, tau=0.5, q_init=0.0)
     agent.observe(0, 1, 1.0, 1, True)
     agent.plan()
     probs = agent.action_probabilities()

@@ -20,10 +20,13 @@ import numpy.typing as npt
 
 from qorl._types import BoolArray, FloatArray, IntArray
 
-#: The discount used wherever none is given: planners, shaping and agents (the
-#: paper's 0.95). It lives in this base module because planning and shaping both
-#: need it and neither layer may import the other.
-DEFAULT_GAMMA: float = 0.95
+#: The discount used wherever none is given and no horizon is known: planners,
+#: shaping and agents (0.99, an effective horizon 1 / (1 - gamma) of 100 steps, as
+#: deep-RL libraries default to). :func:`qorl.make_agent` with an env that has a time
+#: limit H uses 1 - 1/H instead; the paper's 0.95 (a horizon of 20) caps long tasks
+#: (docs/defaults.md, "The discount"). It lives in this base module because planning
+#: and shaping both need it and neither layer may import the other.
+DEFAULT_GAMMA: float = 0.99
 
 #: Largest accepted |reward| (and |potential|, |q_init|). With every reward, every
 #: potential value and the initial Q within 1e100, a shaped reward is within 3e100,
@@ -324,3 +327,18 @@ def check_discrete_env(env: gym.Env[Any, Any]) -> tuple[int, int]:
         check_discrete_space("observation_space", getattr(env, "observation_space", None)),
         check_discrete_space("action_space", getattr(env, "action_space", None)),
     )
+
+
+def time_limit(env: gym.Env[Any, Any]) -> int | None:
+    """The env's time limit: the tightest ``TimeLimit`` in its wrapper chain, else its
+    spec's ``max_episode_steps``, else None."""
+    limits = []
+    inner: Any = env
+    while isinstance(inner, gym.Wrapper):
+        if isinstance(inner, gym.wrappers.TimeLimit):
+            limits.append(int(inner._max_episode_steps))
+        inner = inner.env
+    spec_limit = getattr(getattr(env, "spec", None), "max_episode_steps", None)
+    if not limits and spec_limit is not None:
+        limits.append(int(spec_limit))
+    return min(limits) if limits else None

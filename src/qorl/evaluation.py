@@ -54,7 +54,7 @@ import gymnasium as gym
 import numpy as np
 
 from qorl._types import FloatArray, IntArray
-from qorl._validation import check_discrete_space, check_positive_int
+from qorl._validation import check_discrete_space, check_positive_int, time_limit
 from qorl.agents.base import Agent
 
 #: Names of the two policies of an agent that :func:`evaluate` can run.
@@ -295,20 +295,6 @@ def _episode_seeds(episodes: int | None, seed: int | Sequence[int] | None) -> li
     return [int(s) for s in seeds]
 
 
-def _time_limit(env: gym.Env[Any, Any]) -> int | None:
-    """The tightest ``TimeLimit`` in the wrapper chain, else the spec's, else None."""
-    limits = []
-    inner: Any = env
-    while isinstance(inner, gym.Wrapper):
-        if isinstance(inner, gym.wrappers.TimeLimit):
-            limits.append(int(inner._max_episode_steps))
-        inner = inner.env
-    spec_limit = getattr(getattr(env, "spec", None), "max_episode_steps", None)
-    if not limits and spec_limit is not None:
-        limits.append(int(spec_limit))
-    return min(limits) if limits else None
-
-
 def _check_table_env(table: TablePolicy, env: gym.Env[Any, Any]) -> None:
     """A table (or an agent) needs Discrete spaces of its sizes."""
     for name, size in (("observation_space", table.n_states), ("action_space", table.n_actions)):
@@ -383,7 +369,7 @@ def evaluate(
     if table is not None:
         _check_table_env(table, env)
     seeds = _episode_seeds(episodes, seed)
-    limit = _time_limit(env)
+    limit = time_limit(env)
     if max_steps is None:
         cap = limit if limit is not None else DEFAULT_MAX_STEPS
     else:

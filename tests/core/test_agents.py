@@ -37,14 +37,20 @@ def agent_for(
 def test_registry_names_and_defaults() -> None:
     assert METHODS == ("q", "dyna", "ps", "ps+de", "ps+de+tr")
     q = make_agent("Q-Learning", 4, 2, seed=0)
-    assert isinstance(q, QLearningAgent) and q.alpha == 0.3 and q.gamma == 0.95
-    assert q.explorer.tau == DEFAULT_TAU
+    # the library defaults: scale-free (inf / 0 until a non-zero reward is seen), and
+    # gamma 0.99 without an env's time limit
+    assert isinstance(q, QLearningAgent) and q.alpha == 0.3 and q.gamma == 0.99
+    assert q.explorer.tau == np.inf and q.get_config()["tau"] == "auto"
     dyna = make_agent("DYNA", 4, 2)
     assert isinstance(dyna, ModelBasedAgent) and dyna.planner_name == "vi"
-    assert dyna.planner.theta == 1e-4 and dyna.exploration_name == "boltzmann"
+    assert dyna.planner.theta == 0.0 and dyna.exploration_name == "boltzmann"
+    assert dyna.get_config()["theta"] == dyna.get_config()["q_init"] == "auto"
     de = make_agent("PS+DE", 4, 2)
     assert isinstance(de, ModelBasedAgent) and de.planner_name == "ps"
-    assert de.explorer.epsilon == 0.02 and de.explorer.nu == 0.1  # type: ignore[union-attr]
+    assert de.explorer.epsilon == 0.0 and de.explorer.nu == 0.1  # type: ignore[union-attr]
+    # the paper's values as numbers
+    paper = make_agent("ps+de", 4, 2, gamma=0.95, tau=DEFAULT_TAU, epsilon=0.02, theta=1e-4)
+    assert paper.get_config()["tau"] == 0.02 and paper.get_config()["epsilon"] == 0.02
     tr = make_agent("ps+de+tr", 4, 2, potential=np.zeros(4))
     assert isinstance(tr, ModelBasedAgent) and tr.shaping is not None
     assert qorl.make_agent is make_agent
@@ -391,7 +397,7 @@ def test_q_init_sets_untried_values_and_shaping_equivalence() -> None:
     """q_init fixes the value of never-tried pairs; with q_init = -Phi the shaped agent
     plans exactly the values of the unshaped one minus Phi (Ng et al. 1999; Wiewiora 2003)."""
     phi = np.array([0.0, 2.0, 5.0, 1.0])
-    plain = make_agent("ps+de", n_states=4, n_actions=2, seed=0)
+    plain = make_agent("ps+de", n_states=4, n_actions=2, seed=0, q_init=0.0)
     shaped = make_agent("ps+de+tr", n_states=4, n_actions=2, seed=0, potential=phi, q_init=-phi)
     experiences = [
         (0, 0, 0.0, 1, False),

@@ -53,7 +53,8 @@ def test_a_version_1_file_of_qorl_0_1_0_loads_and_continues_exactly(path: Path) 
     info = agent_file_info(path)
     assert info.format_version == 1 and info.qorl_version == UNKNOWN_VERSION == "unknown"
     agent = load_agent(path)
-    assert agent.get_config() == header["config"]
+    # an old file held every setting as a number; the initial Q was always explicit
+    assert agent.get_config() == {**header["config"], "q_init": 0.0}
     expected = json.loads(path.with_suffix(".json").read_text())
     assert _continue(agent, expected) == expected["actions"]
     np.testing.assert_array_equal(agent.q, np.array(expected["q"]))

@@ -16,6 +16,7 @@ from qorl.agents import DEFAULT_ALPHA
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
 from qorl.agents.registry import METHODS, make_agent
+from qorl.agents.scale_free import AUTO
 from qorl.exploration import DEFAULT_EPSILON, DEFAULT_NU, DEFAULT_TAU
 from qorl.exploration.boltzmann import BoltzmannExploration
 from qorl.exploration.directed import DirectedExploration
@@ -123,8 +124,9 @@ def test_the_old_keywords_still_work() -> None:
         "gamma": 0.9,
         "theta": 0.001,
         "tau": 0.5,
-        "epsilon": DEFAULT_EPSILON,
+        "epsilon": "auto",
         "nu": DEFAULT_NU,
+        "q_init": "auto",
     }
 
 
@@ -133,7 +135,9 @@ def _default(callable_: object, name: str) -> object:
 
 
 def test_each_default_is_the_constant_of_its_layer() -> None:
-    """Every signature refers to the one named constant (the same object, not a copy)."""
+    """Every signature refers to the one named constant (the same object, not a copy):
+    the components built on their own use the absolute values of their layer, the
+    agents and make_agent the scale-free "auto"."""
     gamma = _validation.DEFAULT_GAMMA
     for owner in (
         PrioritizedSweeping,
@@ -142,18 +146,22 @@ def test_each_default_is_the_constant_of_its_layer() -> None:
         PotentialShapingWrapper,
         QLearningAgent,
         ModelBasedAgent,
-        make_agent,
     ):
         assert _default(owner, "gamma") is gamma, owner
-    for owner in (PrioritizedSweeping, ValueIteration, ModelBasedAgent):
+    assert _default(make_agent, "gamma") is AUTO  # 1 - 1/H from the env, else DEFAULT_GAMMA
+    for owner in (PrioritizedSweeping, ValueIteration):
         assert _default(owner, "theta") is DEFAULT_THETA, owner
-    for owner in (PrioritizedSweeping, ValueIteration, QLearningAgent, ModelBasedAgent):
         assert _default(owner, "q_init") is DEFAULT_Q_INIT, owner
-    for owner in (BoltzmannExploration, DirectedExploration, QLearningAgent, ModelBasedAgent):
+    for owner in (BoltzmannExploration, DirectedExploration):
         assert _default(owner, "tau") is DEFAULT_TAU, owner
-    assert _default(make_agent, "tau") is DEFAULT_TAU
+    assert _default(DirectedExploration, "epsilon") is DEFAULT_EPSILON
+    for owner in (QLearningAgent, ModelBasedAgent, make_agent):
+        assert _default(owner, "tau") is AUTO, owner
+    for owner in (QLearningAgent, ModelBasedAgent):
+        assert _default(owner, "epsilon") is AUTO, owner
+        assert _default(owner, "q_init") is AUTO, owner
+    assert _default(ModelBasedAgent, "theta") is AUTO
     for owner in (DirectedExploration, QLearningAgent, ModelBasedAgent):
-        assert _default(owner, "epsilon") is DEFAULT_EPSILON, owner
         assert _default(owner, "nu") is DEFAULT_NU, owner
     assert _default(QLearningAgent, "alpha") is DEFAULT_ALPHA
     assert qorl.agents.registry.DEFAULT_TAU is DEFAULT_TAU  # the old import path
@@ -165,7 +173,7 @@ def test_make_agent_builds_with_the_layer_defaults() -> None:
     assert (q.alpha, q.gamma, q.get_config()["tau"]) == (
         DEFAULT_ALPHA,
         _validation.DEFAULT_GAMMA,
-        DEFAULT_TAU,
+        "auto",
     )
     de = make_agent("ps+de", 4, 2)
     assert isinstance(de, ModelBasedAgent)
@@ -173,9 +181,10 @@ def test_make_agent_builds_with_the_layer_defaults() -> None:
         "planner": "ps",
         "exploration": "directed",
         "gamma": _validation.DEFAULT_GAMMA,
-        "theta": DEFAULT_THETA,
-        "tau": DEFAULT_TAU,
-        "epsilon": DEFAULT_EPSILON,
+        "theta": "auto",
+        "tau": "auto",
+        "epsilon": "auto",
         "nu": DEFAULT_NU,
+        "q_init": "auto",
     }
     assert not de.q.any() and DEFAULT_Q_INIT == 0.0

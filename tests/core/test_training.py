@@ -98,7 +98,7 @@ def test_budget_zero_means_no_planning_and_unfinished_episode_not_recorded() -> 
 
 
 def test_corridor_is_solved_and_value_updates_counted() -> None:
-    agent = make_agent("dyna", 4, 2, seed=0)
+    agent = make_agent("dyna", 4, 2, seed=0, gamma=0.95, q_init=0.0)
     records = train(agent, Corridor(), interactions=200, seed=0)
     assert records and all(r.terminated and r.total_reward == 1.0 for r in records)
     # Q of moving right from 0: 3 steps to the reward, gamma = 0.95 -> 0.95^2

@@ -15,12 +15,24 @@ import numpy as np
 import numpy.typing as npt
 
 from qorl._types import FloatArray, SeedLike, as_generator
-from qorl._validation import DEFAULT_GAMMA, check_experience, check_index, check_positive_int
+from qorl._validation import (
+    DEFAULT_GAMMA,
+    check_experience,
+    check_index,
+    check_positive_int,
+    check_q_init,
+    check_real,
+    check_tau,
+    check_theta,
+)
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
-from qorl.exploration import DEFAULT_EPSILON, DEFAULT_NU, DEFAULT_TAU
+from qorl.agents.scale_free import AUTO, RewardScale, auto_or, is_auto, moved
+from qorl.exploration import DEFAULT_NU, EPSILON_PER_SCALE, TAU_PER_SCALE
+from qorl.exploration.boltzmann import BoltzmannExploration
+from qorl.exploration.directed import DirectedExploration
 from qorl.model.tabular import TabularModel
-from qorl.planning import DEFAULT_Q_INIT, DEFAULT_THETA
+from qorl.planning import DEFAULT_Q_INIT, THETA_PER_SCALE
 from qorl.planning.prioritized_sweeping import PrioritizedSweeping
 from qorl.planning.value_iteration import ValueIteration
 from qorl.shaping.potential import Potential
@@ -56,23 +68,34 @@ class ModelBasedAgent(Agent):
     exploration:
         ``"boltzmann"`` or ``"directed"`` (Q + epsilon sqrt(m/n), SPEC 3.3).
     gamma:
-        Discount in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`, 0.95).
+        Discount in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`, 0.99;
+        :func:`qorl.make_agent` with an env uses 1 - 1/H for a time limit H).
     theta:
-        Planner threshold >= 0 (default :data:`qorl.planning.DEFAULT_THETA`, 1e-4).
+        Planner threshold >= 0, or ``"auto"`` (default):
+        :data:`qorl.planning.THETA_PER_SCALE` times the reward scale S (see
+        :mod:`qorl.agents.scale_free`). The paper: 1e-4.
     tau:
-        Boltzmann temperature > 0 (default :data:`qorl.exploration.DEFAULT_TAU`).
-    epsilon, nu:
-        Directed exploration (defaults :data:`qorl.exploration.DEFAULT_EPSILON`,
-        :data:`~qorl.exploration.DEFAULT_NU`, the paper's 0.02, 0.1).
+        Boltzmann temperature > 0, or ``"auto"`` (default):
+        :data:`qorl.exploration.TAU_PER_SCALE` times S (inf while S = 0). The paper
+        experiment: 0.02.
+    epsilon:
+        Directed exploration's bonus scale >= 0, or ``"auto"`` (default):
+        :data:`qorl.exploration.EPSILON_PER_SCALE` times S. The paper: 0.02.
+    nu:
+        Directed exploration's stand-in for n = 0 (default
+        :data:`qorl.exploration.DEFAULT_NU`, the paper's 0.1).
     potential:
         Optional Phi (array over states or callable), tabulated once at construction.
     q_init:
-        Initial Q (scalar, per-state array or full table; default
-        :data:`qorl.planning.DEFAULT_Q_INIT`, 0). Never-tried
-        pairs keep it, so it sets the optimism about untried actions. With a
-        potential, Q = 0 means the *untransformed* values start at Phi(s) (shaping is
-        equivalent to initialising Q with Phi: Wiewiora 2003); ``q_init=-Phi`` undoes
-        that. See docs/investigations/transformed-reward-optimism.md.
+        Initial Q (scalar, per-state array or full table), or ``"auto"`` (default):
+        optimism about untried actions in units of the rewards seen, max(R_hi,
+        r_mean / (1 - gamma)), raised as rewards come in (see
+        :mod:`qorl.agents.scale_free`; with a potential, an untried pair's
+        untransformed value is the larger of that and Phi(s)). A number: never-tried
+        pairs keep it. With a potential, Q = 0 means the *untransformed* values start
+        at Phi(s) (shaping is equivalent to initialising Q with Phi: Wiewiora 2003);
+        ``q_init=-Phi`` undoes that. The paper: 0. See
+        docs/investigations/transformed-reward-optimism.md.
     seed:
         Seed or Generator for the exploration's randomness.
     """
@@ -85,29 +108,57 @@ class ModelBasedAgent(Agent):
         planner: str = "ps",
         exploration: str = "boltzmann",
         gamma: float = DEFAULT_GAMMA,
-        theta: float = DEFAULT_THETA,
-        tau: float = DEFAULT_TAU,
-        epsilon: float = DEFAULT_EPSILON,
+        theta: float | str = AUTO,
+        tau: float | str = AUTO,
+        epsilon: float | str = AUTO,
         nu: float = DEFAULT_NU,
         potential: Potential | None = None,
-        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
+        q_init: float | npt.ArrayLike | str = AUTO,
         seed: SeedLike = None,
     ) -> None:
         self.n_states = check_positive_int("n_states", n_states)
         self.n_actions = check_positive_int("n_actions", n_actions)
         if planner not in PLANNERS:
             raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+        fixed_tau = auto_or("tau", tau, check_tau)
+        fixed_epsilon = auto_or(
+            "epsilon", epsilon, lambda v: check_real("epsilon", v, low=0.0, finite=True)
+        )
+        fixed_theta = auto_or("theta", theta, check_theta)
+        optimism = is_auto(q_init)
+        if isinstance(q_init, str) and not optimism:
+            raise ValueError(f"q_init must be a number, an array or 'auto', got {q_init!r}")
+        #: Which settings follow the reward scale (``"auto"``).
+        self.auto: dict[str, bool] = {
+            "tau": fixed_tau is None,
+            "epsilon": fixed_epsilon is None and exploration == "directed",
+            "theta": fixed_theta is None,
+            "q_init": optimism,
+        }
         self.planner_name = planner
         self.exploration_name = exploration
         self.model = TabularModel(self.n_states, self.n_actions)
-        self.planner = self._make_planner(self.model, gamma, theta, q_init)
+        initial = 0.0 if optimism else check_q_init(q_init, self.n_states, self.n_actions)
+        self.planner = self._make_planner(
+            self.model, gamma, 0.0 if fixed_theta is None else fixed_theta, initial
+        )
         self.gamma = self.planner.gamma
         self.explorer = c.make_exploration(
-            exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
+            exploration,
+            self.n_states,
+            self.n_actions,
+            tau=float("inf") if fixed_tau is None else fixed_tau,
+            epsilon=0.0 if fixed_epsilon is None else fixed_epsilon,
+            nu=nu,
         )
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
         self._steps = 0
+        #: The rewards' range and mean, which the ``"auto"`` settings follow.
+        self.reward_scale = RewardScale()
+        self._optimism = 0.0  # the optimistic value applied last
+        if optimism and self.shaping is not None:
+            self._set_untried(0.0)
 
     def _make_planner(
         self,
@@ -151,6 +202,8 @@ class ModelBasedAgent(Agent):
         s, a, r, s2, term = check_experience(
             self.n_states, self.n_actions, state, action, reward, next_state, terminated
         )
+        if any(self.auto.values()):
+            self._see_reward(r)
         if self.shaping is not None:
             r = self.shaping.transform(r, s, s2, term)
         self.model.update_unchecked(s, a, r, s2, term)  # checked above, once
@@ -159,6 +212,36 @@ class ModelBasedAgent(Agent):
 
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
         return self.planner.plan(max_updates=max_updates, deadline=deadline)
+
+    # ------------------------------------------------------- scale-free settings
+    def _see_reward(self, reward: float) -> None:
+        """Follow the reward scale: rescale tau, epsilon, theta; raise the optimism."""
+        grew = self.reward_scale.see(reward)
+        if grew:
+            self._rescale()
+        if self.auto["q_init"]:
+            value = self.reward_scale.optimistic_value(self.gamma)
+            if value != self._optimism and (grew or moved(value, self._optimism)):
+                self._optimism = value
+                self._set_untried(value)
+
+    def _rescale(self) -> None:
+        scale = self.reward_scale
+        explorer = self.explorer
+        if self.auto["tau"] and isinstance(explorer, (BoltzmannExploration, DirectedExploration)):
+            explorer.tau = scale.temperature(TAU_PER_SCALE)
+        if self.auto["epsilon"] and isinstance(explorer, DirectedExploration):
+            explorer.epsilon = scale.per_scale(EPSILON_PER_SCALE)
+        if self.auto["theta"]:
+            self.planner.theta = scale.per_scale(THETA_PER_SCALE)
+
+    def _set_untried(self, value: float) -> None:
+        """Q of never-tried pairs: ``value`` (shaped: max(value, Phi(s)) - Phi(s))."""
+        if self.shaping is None:
+            self.planner.set_unobserved_q(value)
+        else:
+            assert self.shaping.table is not None
+            self.planner.set_unobserved_q(np.maximum(value - self.shaping.table, 0.0))
 
     @property
     def q(self) -> FloatArray:
@@ -174,13 +257,16 @@ class ModelBasedAgent(Agent):
 
     # ---------------------------------------------------------------- persistence
     def get_config(self) -> dict[str, Any]:
-        return {
+        config: dict[str, Any] = {
             "planner": self.planner_name,
             "exploration": self.exploration_name,
             "gamma": self.gamma,
             "theta": self.planner.theta,
             **self.explorer.get_config(),
+            "q_init": 0.0,  # the Q table itself is in the state
         }
+        config.update({name: AUTO for name, auto in self.auto.items() if auto and name in config})
+        return config
 
     def state_dict(self) -> dict[str, np.ndarray]:
         state: dict[str, np.ndarray] = {
@@ -192,6 +278,8 @@ class ModelBasedAgent(Agent):
         if self.shaping is not None:
             assert self.shaping.table is not None
             state["potential"] = self.shaping.table.copy()
+        if any(self.auto.values()):
+            state["reward_scale"] = np.append(self.reward_scale.state(), self._optimism)
         return state
 
     def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
@@ -202,12 +290,23 @@ class ModelBasedAgent(Agent):
         counters = np.asarray(state["counters"])
         if counters.shape != (1,) or counters[0] < 0:
             raise ValueError(f"agent counters must be one step count >= 0, got {counters!r}")
+        scale = RewardScale()
+        optimism = 0.0
+        if "reward_scale" in state:
+            saved = np.asarray(state["reward_scale"], dtype=np.float64)
+            if saved.shape != (5,) or not np.isfinite(saved[4]):
+                raise ValueError(f"reward_scale must be 5 finite numbers, got {saved!r}")
+            scale.load(saved[:4])
+            optimism = float(saved[4])
         model = TabularModel.from_state_dict(self.n_states, self.n_actions, c.part("model.", state))
         planner = self._make_planner(model, self.planner.gamma, self.planner.theta)
         planner.load_state_dict(c.part("planner.", state))
         self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
         self.model, self.planner = model, planner
         self._steps = int(counters[0])
+        self.reward_scale, self._optimism = scale, optimism
+        if any(self.auto.values()):
+            self._rescale()
 
     def __repr__(self) -> str:
         return (

@@ -87,7 +87,9 @@ def load_agent(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Agent:
         _check_env(file, env)
     try:
         potential = file.arrays.get("potential")
-        agent = cls(file.n_states, file.n_actions, potential=potential, seed=0, **file.config)
+        # files written before the scale-free settings held every value as a number
+        config = {"q_init": 0.0, **file.config}
+        agent = cls(file.n_states, file.n_actions, potential=potential, seed=0, **config)
         agent.load_state_dict(file.arrays)
         agent.rng = _generator(file.rng_state)
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:

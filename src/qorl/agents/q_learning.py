@@ -26,12 +26,15 @@ from qorl._validation import (
     check_positive_int,
     check_q_init,
     check_real,
+    check_tau,
 )
 from qorl.agents import DEFAULT_ALPHA
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
-from qorl.exploration import DEFAULT_EPSILON, DEFAULT_NU, DEFAULT_TAU
-from qorl.planning import DEFAULT_Q_INIT
+from qorl.agents.scale_free import AUTO, Q_LEARNING_TAU_PER_SCALE, RewardScale, auto_or, is_auto
+from qorl.exploration import DEFAULT_NU, EPSILON_PER_SCALE
+from qorl.exploration.boltzmann import BoltzmannExploration
+from qorl.exploration.directed import DirectedExploration
 from qorl.shaping.potential import Potential
 
 
@@ -46,20 +49,27 @@ class QLearningAgent(Agent):
         Learning rate in (0, 1] (default :data:`qorl.agents.DEFAULT_ALPHA`, the
         paper's 0.3, the best in [0.1, 0.8]).
     gamma:
-        Discount in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`, 0.95).
+        Discount in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`, 0.99;
+        :func:`qorl.make_agent` with an env uses 1 - 1/H for a time limit H).
     tau:
-        Boltzmann temperature > 0 (default :data:`qorl.exploration.DEFAULT_TAU`).
+        Boltzmann temperature > 0, or ``"auto"`` (default):
+        :data:`qorl.agents.scale_free.Q_LEARNING_TAU_PER_SCALE` times the reward
+        scale S (inf while S = 0; see :mod:`qorl.agents.scale_free`). The paper
+        experiment: 0.02.
     exploration:
         ``"boltzmann"`` (the paper's Q-learning) or ``"directed"``.
-    epsilon, nu:
-        Directed-exploration parameters (defaults
-        :data:`qorl.exploration.DEFAULT_EPSILON`, :data:`~qorl.exploration.DEFAULT_NU`,
-        the paper's 0.02, 0.1); unused by Boltzmann.
+    epsilon:
+        Directed exploration's bonus scale >= 0, or ``"auto"`` (default):
+        :data:`qorl.exploration.EPSILON_PER_SCALE` times S; unused by Boltzmann.
+    nu:
+        Directed exploration's stand-in for n = 0 (default
+        :data:`qorl.exploration.DEFAULT_NU`, the paper's 0.1).
     potential:
         Optional shaping potential Phi (array or callable over states).
     q_init:
-        Initial Q (scalar, per-state array or full table; default
-        :data:`qorl.planning.DEFAULT_Q_INIT`, 0).
+        Initial Q (scalar, per-state array or full table), or ``"auto"`` (default),
+        which is 0: optimism did not help Q-learning on the tasks of
+        docs/defaults.md.
     seed:
         Seed or Generator for the exploration's randomness.
 
@@ -74,25 +84,45 @@ class QLearningAgent(Agent):
         *,
         alpha: float = DEFAULT_ALPHA,
         gamma: float = DEFAULT_GAMMA,
-        tau: float = DEFAULT_TAU,
+        tau: float | str = AUTO,
         exploration: str = "boltzmann",
-        epsilon: float = DEFAULT_EPSILON,
+        epsilon: float | str = AUTO,
         nu: float = DEFAULT_NU,
         potential: Potential | None = None,
-        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
+        q_init: float | npt.ArrayLike | str = AUTO,
         seed: SeedLike = None,
     ) -> None:
         self.n_states = check_positive_int("n_states", n_states)
         self.n_actions = check_positive_int("n_actions", n_actions)
         self.alpha = check_real("alpha", alpha, low=0.0, high=1.0, low_open=True)
         self.gamma = check_gamma(gamma)
+        fixed_tau = auto_or("tau", tau, check_tau)
+        fixed_epsilon = auto_or(
+            "epsilon", epsilon, lambda v: check_real("epsilon", v, low=0.0, finite=True)
+        )
+        if isinstance(q_init, str) and not is_auto(q_init):
+            raise ValueError(f"q_init must be a number, an array or 'auto', got {q_init!r}")
+        #: Which settings follow the reward scale (``"auto"``).
+        self.auto: dict[str, bool] = {
+            "tau": fixed_tau is None,
+            "epsilon": fixed_epsilon is None and exploration == "directed",
+        }
         self.exploration_name = exploration
         self.explorer = c.make_exploration(
-            exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
+            exploration,
+            self.n_states,
+            self.n_actions,
+            tau=float("inf") if fixed_tau is None else fixed_tau,
+            epsilon=0.0 if fixed_epsilon is None else fixed_epsilon,
+            nu=nu,
         )
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
-        self._q: FloatArray = check_q_init(q_init, self.n_states, self.n_actions)
+        #: The rewards' range, which the ``"auto"`` settings follow.
+        self.reward_scale = RewardScale()
+        self._q: FloatArray = check_q_init(
+            0.0 if is_auto(q_init) else q_init, self.n_states, self.n_actions
+        )
         self._q_view = read_only(self._q)
         self._updates = 0
         self._steps = 0
@@ -126,6 +156,8 @@ class QLearningAgent(Agent):
         s, a, r, s2, term = check_experience(
             self.n_states, self.n_actions, state, action, reward, next_state, terminated
         )
+        if any(self.auto.values()) and self.reward_scale.see(r):
+            self._rescale()
         if self.shaping is not None:
             r = self.shaping.transform(r, s, s2, term)
         target = r if term else r + self.gamma * float(self._q[s2].max())
@@ -135,6 +167,14 @@ class QLearningAgent(Agent):
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
         check_budget(max_updates, deadline)
         return 0
+
+    def _rescale(self) -> None:
+        scale = self.reward_scale
+        explorer = self.explorer
+        if self.auto["tau"] and isinstance(explorer, (BoltzmannExploration, DirectedExploration)):
+            explorer.tau = scale.temperature(Q_LEARNING_TAU_PER_SCALE)
+        if self.auto["epsilon"] and isinstance(explorer, DirectedExploration):
+            explorer.epsilon = scale.per_scale(EPSILON_PER_SCALE)
 
     @property
     def q(self) -> FloatArray:
@@ -150,12 +190,15 @@ class QLearningAgent(Agent):
 
     # ---------------------------------------------------------------- persistence
     def get_config(self) -> dict[str, Any]:
-        return {
+        config: dict[str, Any] = {
             "alpha": self.alpha,
             "gamma": self.gamma,
             "exploration": self.exploration_name,
             **self.explorer.get_config(),
+            "q_init": 0.0,  # the Q table itself is in the state
         }
+        config.update({name: AUTO for name, auto in self.auto.items() if auto and name in config})
+        return config
 
     def state_dict(self) -> dict[str, np.ndarray]:
         state = {
@@ -166,6 +209,8 @@ class QLearningAgent(Agent):
         if self.shaping is not None:
             assert self.shaping.table is not None
             state["potential"] = self.shaping.table.copy()
+        if any(self.auto.values()):
+            state["reward_scale"] = self.reward_scale.state()
         return state
 
     def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
@@ -180,9 +225,15 @@ class QLearningAgent(Agent):
             or (counters < 0).any()
         ):
             raise ValueError("Q-learning state has the wrong shapes or non-finite values")
+        scale = RewardScale()
+        if "reward_scale" in state:
+            scale.load(np.asarray(state["reward_scale"]))
         self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
         self._q[:] = q
         self._updates, self._steps = int(counters[0]), int(counters[1])
+        self.reward_scale = scale
+        if any(self.auto.values()):
+            self._rescale()
 
     def __repr__(self) -> str:
         return (

@@ -8,11 +8,17 @@
 | ``ps+de``    | PS + directed exploration (epsilon, nu)                  |
 | ``ps+de+tr`` | PS+DE + transformed reward (needs ``potential``)         |
 
-All share gamma and one Boltzmann temperature ``tau``. The defaults are the library's
-(today the paper's values, and 0.02 for tau), each defined once in its layer:
-``qorl._validation.DEFAULT_GAMMA``, ``qorl.exploration.DEFAULT_TAU`` (also importable
-from here as ``DEFAULT_TAU``), ``DEFAULT_EPSILON``, ``DEFAULT_NU``,
-``qorl.planning.DEFAULT_THETA``, ``DEFAULT_Q_INIT`` and ``qorl.agents.DEFAULT_ALPHA``.
+All share gamma and one Boltzmann temperature ``tau``. The library's defaults are
+scale-free (``"auto"``, :mod:`qorl.agents.scale_free`): tau, epsilon, theta and the
+optimism about untried actions follow the range of the rewards seen, and gamma
+follows the env's time limit H (1 - 1/H; :data:`qorl._validation.DEFAULT_GAMMA`,
+0.99, without one). Their factors are defined once in their layers
+(``qorl.exploration.TAU_PER_SCALE``, ``EPSILON_PER_SCALE``,
+``qorl.planning.THETA_PER_SCALE``, ``qorl.agents.scale_free``); ``DEFAULT_NU`` and
+``qorl.agents.DEFAULT_ALPHA`` are the paper's. The paper experiment passes its own
+values explicitly (``qorl.experiments.config.PAPER_METHODS``); ``DEFAULT_TAU`` (the
+paper experiment's 0.02, also importable from here) is what a strategy built on its
+own uses. Why these choices, measured against the paper's values: docs/defaults.md.
 """
 
 from __future__ import annotations
@@ -22,14 +28,15 @@ from typing import Any
 import gymnasium as gym
 
 from qorl._types import SeedLike
-from qorl._validation import DEFAULT_GAMMA, check_discrete_env
+from qorl._validation import DEFAULT_GAMMA, check_discrete_env, check_gamma, time_limit
 from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
+from qorl.agents.scale_free import AUTO, is_auto
 from qorl.exploration import DEFAULT_TAU
 from qorl.shaping.potential import Potential
 
-__all__ = ["DEFAULT_TAU", "METHODS", "canonical_method", "make_agent"]
+__all__ = ["DEFAULT_TAU", "METHODS", "canonical_method", "gamma_for", "make_agent", "time_limit"]
 
 #: The methods of the paper, in the order of its Fig. 2 (each adds to the previous).
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
@@ -92,6 +99,14 @@ def _sizes(
     return env_states, env_actions
 
 
+def gamma_for(env: gym.Env[Any, Any] | None) -> float:
+    """The discount of ``gamma="auto"``: 1 - 1/H for an env with a time limit H (an
+    effective horizon 1 / (1 - gamma) of H steps, so the discount does not cap what an
+    episode can reach), else :data:`qorl._validation.DEFAULT_GAMMA` (0.99)."""
+    limit = None if env is None else time_limit(env)
+    return DEFAULT_GAMMA if limit is None else 1.0 - 1.0 / limit
+
+
 def make_agent(
     method: str,
     n_states: int | None = None,
@@ -99,12 +114,17 @@ def make_agent(
     *,
     env: gym.Env[Any, Any] | None = None,
     seed: SeedLike = None,
-    gamma: float = DEFAULT_GAMMA,
-    tau: float = DEFAULT_TAU,
+    gamma: float | str = AUTO,
+    tau: float | str = AUTO,
     potential: Potential | None = None,
     **overrides: Any,
 ) -> Agent:
-    """Create the learner ``method`` (see :data:`METHODS`) with the paper's defaults.
+    """Create the learner ``method`` (see :data:`METHODS`) with the library's defaults.
+
+    The defaults are scale-free and need no tuning for a task's reward unit or
+    horizon (docs/defaults.md); every setting can also be given as a number (the
+    paper experiment's: ``gamma=0.95, tau=0.02, theta=1e-4, epsilon=0.02, nu=0.1,
+    q_init=0``, and ``alpha=0.3`` for ``q``).
 
     Keyword arguments
     -----------------
@@ -118,21 +138,29 @@ def make_agent(
     seed:
         Seed or Generator of the agent's exploration.
     gamma:
-        Discount in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`, 0.95).
+        Discount in [0, 1], or ``"auto"`` (default, :func:`gamma_for`): 1 - 1/H for
+        an env with a time limit H, else 0.99.
     tau:
-        Boltzmann temperature > 0 (default :data:`qorl.exploration.DEFAULT_TAU`).
+        Boltzmann temperature > 0, or ``"auto"`` (default): a factor times the reward
+        range seen so far (0.02 for the model-based methods, 0.005 for ``q``).
     potential:
         Phi over states: required by ``ps+de+tr``, refused by the other methods.
     alpha:
         Q-learning's learning rate (``q`` only; default
-        :data:`qorl.agents.DEFAULT_ALPHA`).
+        :data:`qorl.agents.DEFAULT_ALPHA`, 0.3).
     theta:
-        Planner threshold (``dyna``, ``ps*``; default :data:`qorl.planning.DEFAULT_THETA`).
-    epsilon, nu:
-        Directed exploration's parameters (defaults
-        :data:`qorl.exploration.DEFAULT_EPSILON`, :data:`~qorl.exploration.DEFAULT_NU`).
+        Planner threshold >= 0 (``dyna``, ``ps*``), or ``"auto"`` (default): 1e-4
+        times the reward range.
+    epsilon:
+        Directed exploration's bonus scale >= 0, or ``"auto"`` (default): 0.05 times
+        the reward range.
+    nu:
+        Directed exploration's stand-in for n = 0 (default
+        :data:`~qorl.exploration.DEFAULT_NU`, 0.1).
     q_init:
-        Initial Q (default :data:`qorl.planning.DEFAULT_Q_INIT`, 0).
+        Initial Q (number, per-state or full array), or ``"auto"`` (default):
+        model-based methods are optimistic about untried actions in units of the
+        rewards seen; ``q`` starts at 0.
     planner, exploration:
         Build a variant: ``planner`` ``"ps"`` or ``"vi"`` (``dyna``, ``ps*``),
         ``exploration`` ``"boltzmann"`` or ``"directed"``.
@@ -156,6 +184,11 @@ def make_agent(
         )
     if name != "ps+de+tr" and potential is not None:
         raise ValueError(f"potential is only used by method 'ps+de+tr', got it for {name!r}")
+    if is_auto(gamma):
+        gamma = gamma_for(env)
+    elif isinstance(gamma, str):
+        raise ValueError(f"gamma must be a number in [0, 1] or 'auto', got {gamma!r}")
+    gamma = check_gamma(gamma)
     if name == "q":
         return QLearningAgent(n_states, n_actions, gamma=gamma, tau=tau, seed=seed, **overrides)
     settings: dict[str, Any] = {

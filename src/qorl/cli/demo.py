@@ -145,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
     env = make_env(args.env, kwargs, bins)
     eval_env = make_env(args.env, kwargs, bins)
     n_states, n_actions = check_discrete_env(env)
-    agent = make_agent(method, n_states, n_actions, seed=seed)
+    agent = make_agent(method, env=env, seed=seed)
     print(
         f"qorl demo: {method} on {args.env} ({n_states} states, {n_actions} actions), "
         f"{interactions} interactions, <= {budget} value updates each, seed {seed}"

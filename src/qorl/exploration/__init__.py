@@ -3,9 +3,25 @@
 Every strategy implements :class:`qorl.exploration.base.Exploration`, the type agents
 hold. The exploration layer's defaults live here, once; the strategies, the agents
 and :func:`qorl.make_agent` take them from this module.
+
+Two kinds of default: the absolute values a strategy built on its own uses (the
+paper experiment's, ``DEFAULT_*``), and the factors of the reward scale S that the
+agents' scale-free ``"auto"`` settings use (``*_PER_SCALE``, see
+:mod:`qorl.agents.scale_free` and docs/defaults.md).
 """
 
-#: Boltzmann temperature shared by all methods (the paper gives none). 0.02 comes
+#: Temperature of the agents' ``tau="auto"`` (model-based agents): tau = 0.02 S, the
+#: paper experiment's 0.02 expressed in units of the reward range S. Measured against
+#: the paper's absolute value in docs/defaults.md.
+TAU_PER_SCALE: float = 0.02
+
+#: Directed exploration's bonus of the agents' ``epsilon="auto"``: epsilon = 0.05 S
+#: (the paper's absolute 0.02 was chosen for CupFinder; 0.05 S reached the most of
+#: the tasks of docs/defaults.md among 0.02 S, 0.05 S and 0.1 S).
+EPSILON_PER_SCALE: float = 0.05
+
+#: Boltzmann temperature of a strategy built on its own, and the paper experiment's
+#: (the paper gives none). 0.02 comes
 #: from a sweep on CupFinder, ``qorl sweep --grid tau=0.01,0.02,0.03,0.05,0.1
 #: --runs 5 --interactions 20000``, with the rule fixed beforehand: the most
 #: training episodes completed, averaged over the five methods. 0.01 (151.2) and

@@ -13,6 +13,10 @@ The planning layer's defaults live here, once; the planners, the agents and
 #: value iteration's convergence threshold).
 DEFAULT_THETA: float = 1e-4
 
+#: Threshold of the agents' ``theta="auto"``: theta = 1e-4 S, the paper's 1e-4 in units
+#: of the reward range S (see :mod:`qorl.agents.scale_free`).
+THETA_PER_SCALE: float = 1e-4
+
 #: Initial Q of every pair (0, as the paper implies). Never-tried pairs keep it.
 DEFAULT_Q_INIT: float = 0.0
 

@@ -77,7 +77,7 @@ class PrioritizedSweeping:
         :meth:`~qorl.model.tabular.TabularModel.view`) at every :meth:`plan` call.
     gamma:
         Discount factor in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`,
-        the paper's 0.95).
+        0.99; the paper: 0.95).
     theta:
         Priority threshold >= 0 (default :data:`qorl.planning.DEFAULT_THETA`, the
         paper's 1e-4). With theta = 0 or gamma = 1 an unbudgeted ``plan()`` need not
@@ -167,6 +167,28 @@ class PrioritizedSweeping:
             np.inf,
             True,
         )
+
+    def set_unobserved_q(self, q_init: float | npt.ArrayLike) -> None:
+        """Give every pair the model has never observed the Q of ``q_init`` (a scalar, a
+        per-state array or a full table, as the constructor's ``q_init``).
+
+        Observed pairs keep their Q, and every one of them is promoted to the top of
+        the queue (in first-seen order), so the next backups carry the new values of
+        untried actions to everything that leads to them; the convergence bound then
+        holds with Q* computed from these values. Used by scale-free optimism
+        (:mod:`qorl.agents.scale_free`), which raises untried values as rewards come in.
+        """
+        n_s, n_a = self.model.n_states, self.model.n_actions
+        table = check_q_init(q_init, n_s, n_a)
+        m = self.model.view()
+        untried = (m.sa_count == 0).reshape(n_s, n_a)
+        self._q[untried] = table[untried]
+        self._v[:] = self._q.max(axis=1)
+        for sa in m.observed[: m.n_observed]:
+            k.promote(
+                self._heap_sa, self._heap_key, self._pos, self._sa_key, self._size,
+                int(sa), np.inf, True,
+            )  # fmt: skip
 
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
         """Back up pairs in priority order until the budget, the deadline or an empty queue.

@@ -49,7 +49,7 @@ class ValueIteration:
         :meth:`~qorl.model.tabular.TabularModel.view`) at every :meth:`plan` call.
     gamma:
         Discount factor in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`,
-        the paper's 0.95).
+        0.99; the paper: 0.95).
     theta:
         Convergence threshold >= 0 on the largest change of a sweep (default
         :data:`qorl.planning.DEFAULT_THETA`, the paper's PS threshold 1e-4). theta = 0
@@ -96,6 +96,22 @@ class ValueIteration:
     def converged(self) -> bool:
         """True if a clean sweep on the current model changed no entry by more than theta."""
         return self._converged_version == self.model.version
+
+    def set_unobserved_q(self, q_init: float | npt.ArrayLike) -> None:
+        """Give every pair the model has never observed the Q of ``q_init`` (a scalar, a
+        per-state array or a full table, as the constructor's ``q_init``).
+
+        Observed pairs keep their Q; the planner is no longer converged, and converges
+        again only after a full clean sweep that includes the new values. Used by
+        scale-free optimism (:mod:`qorl.agents.scale_free`).
+        """
+        n_s, n_a = self.model.n_states, self.model.n_actions
+        table = check_q_init(q_init, n_s, n_a)
+        untried = (self.model.view().sa_count == 0).reshape(n_s, n_a)
+        self._q[untried] = table[untried]
+        self._v[:] = self._q.max(axis=1)
+        self._converged_version = -1
+        self._sweep_version = -1  # the sweep under way no longer counts as clean
 
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
         """Continue sweeping until the budget, the deadline or convergence; return backups done.

@@ -61,8 +61,8 @@ class PotentialShaping:
         :data:`~qorl._validation.MAX_ABS_REWARD`. For CupFinder, SPEC 4:
         Phi(s) = 6 - |x| - y if the target is seen in cell (x, y), else 0.
     gamma:
-        The discount of the task (default :data:`qorl._validation.DEFAULT_GAMMA`, the
-        paper's 0.95); shaping preserves optimal policies only with the same gamma as
+        The discount of the task (default :data:`qorl._validation.DEFAULT_GAMMA`, 0.99;
+        the paper: 0.95); shaping preserves optimal policies only with the same gamma as
         the learner.
     """
 

@@ -30,7 +30,7 @@ class PotentialShapingWrapper(gym.Wrapper[Any, Any, Any, Any]):
         Phi: one value per state, or a callable ``observation -> float``.
     gamma:
         Discount in [0, 1], the learner's (default
-        :data:`qorl._validation.DEFAULT_GAMMA`, the paper's 0.95).
+        :data:`qorl._validation.DEFAULT_GAMMA`, 0.99; the paper: 0.95).
     """
 
     def __init__(

@@ -1,0 +1,148 @@
+"""Scale-free settings: temperature, bonus, threshold and optimism in units of the rewards.
+
+The paper's values (tau = 0.02, epsilon = 0.02, theta = 1e-4, Q = 0 for untried pairs)
+are absolute: they were chosen for CupFinder's rewards, and on rewards of order 1 a
+temperature of 0.02 is greedy (``boltzmann_probabilities([0, -1], 0.02)`` gives
+``[1, 1.9e-22]``). An agent built with ``"auto"`` for a setting (the default of
+:func:`qorl.make_agent` and of the agent classes) expresses it in units of the
+reward scale it has seen so far:
+
+* R_lo = min(0, rewards seen), R_hi = max(0, rewards seen), S = R_hi - R_lo. Zero is
+  included because an episode's end is an absorbing state of reward 0, so 0 is
+  always an attainable per-step reward. The rewards are the task's own, before any
+  transformation by a potential.
+* tau = c_tau S (:data:`qorl.exploration.TAU_PER_SCALE`, Q-learning
+  :data:`Q_LEARNING_TAU_PER_SCALE`), epsilon = c_eps S
+  (:data:`qorl.exploration.EPSILON_PER_SCALE`), theta = c_theta S
+  (:data:`qorl.planning.THETA_PER_SCALE`). Before the first non-zero reward S = 0:
+  Q is identically 0, every action is as good as any other, so tau = inf (uniform
+  choice) and theta = 0.
+* Optimism (model-based agents, ``q_init="auto"``): every never-tried pair has
+  Q = max(R_hi, r_mean / (1 - gamma)) with r_mean the mean reward seen so far (0
+  included in the max): an untried action is assumed to be worth the best single
+  reward seen, or the average reward forever, whichever is larger. With a potential
+  Phi the value is shifted by -Phi(s), as the transformed values are. It is
+  re-applied when the range changes or the value moves by more than 10%.
+
+Multiplying every reward by c > 0 multiplies S, tau, epsilon, theta, the optimistic
+value and every Q by c, so every choice the agent makes (Boltzmann over Q / tau,
+priorities against theta) is unchanged: the agent is invariant to the reward unit.
+The measured comparison with the paper's values is in ``docs/defaults.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Literal
+
+import numpy as np
+
+from qorl._validation import MAX_ABS_REWARD
+
+#: The value that asks for a scale-free setting.
+AUTO: Literal["auto"] = "auto"
+
+#: Q-learning's temperature per unit of reward scale. Lower than the model-based
+#: agents' (:data:`qorl.exploration.TAU_PER_SCALE`): Q-learning's values grow only as
+#: fast as its updates, so its differences between actions stay small for long.
+Q_LEARNING_TAU_PER_SCALE: float = 0.005
+
+#: The optimistic value is re-applied when it leaves [v / 1.1, 1.1 v] of the value
+#: applied last (re-applying re-queues every observed pair).
+OPTIMISM_TOLERANCE: float = 1.1
+
+
+def is_auto(value: object) -> bool:
+    """True if ``value`` is the string ``"auto"``."""
+    return isinstance(value, str) and value == AUTO
+
+
+def auto_or(name: str, value: object, check: Callable[[object], float]) -> float | None:
+    """None for ``"auto"``, else ``check(value)`` (a ValueError names any other string)."""
+    if is_auto(value):
+        return None
+    if isinstance(value, str):
+        raise ValueError(f"{name} must be a number or 'auto', got {value!r}")
+    return check(value)
+
+
+class RewardScale:
+    """The range and mean of the rewards seen: R_lo, R_hi (0 included), S, r_mean.
+
+    State for persistence: :meth:`state` / :meth:`load` (four floats).
+    """
+
+    def __init__(self) -> None:
+        self.low = 0.0
+        self.high = 0.0
+        self.total = 0.0
+        self.count = 0
+
+    @property
+    def scale(self) -> float:
+        """S = R_hi - R_lo (0 until a non-zero reward is seen)."""
+        return self.high - self.low
+
+    @property
+    def mean(self) -> float:
+        """The mean of the rewards seen (0 before the first)."""
+        return self.total / self.count if self.count else 0.0
+
+    def see(self, reward: float) -> bool:
+        """Account for one reward; True if the range [R_lo, R_hi] grew."""
+        self.total += reward
+        self.count += 1
+        if self.low <= reward <= self.high:
+            return False
+        self.low = min(self.low, reward)
+        self.high = max(self.high, reward)
+        return True
+
+    def per_scale(self, factor: float) -> float:
+        """factor * S."""
+        return factor * self.scale
+
+    def temperature(self, factor: float) -> float:
+        """factor * S, or inf (uniform choice) while S = 0."""
+        return factor * self.scale if self.scale > 0.0 else float("inf")
+
+    def optimistic_value(self, gamma: float) -> float:
+        """max(0, R_hi, r_mean / (1 - gamma)) (the last term left out for gamma = 1),
+        at most :data:`qorl._validation.MAX_ABS_REWARD` (the largest accepted Q)."""
+        value = max(0.0, self.high)
+        if gamma < 1.0:
+            value = max(value, self.mean / (1.0 - gamma))
+        return min(value, MAX_ABS_REWARD)
+
+    def state(self) -> np.ndarray:
+        """[R_lo, R_hi, sum of rewards, count] as a float64 array."""
+        return np.array([self.low, self.high, self.total, float(self.count)], dtype=np.float64)
+
+    def load(self, state: np.ndarray) -> None:
+        """Restore :meth:`state` output (ValueError if it is not a valid one)."""
+        arr = np.asarray(state, dtype=np.float64)
+        if (
+            arr.shape != (4,)
+            or not np.isfinite(arr).all()
+            or arr[0] > 0.0
+            or arr[1] < 0.0
+            or arr[3] < 0
+            or arr[3] != np.floor(arr[3])
+        ):
+            raise ValueError(
+                f"reward-scale state must be [R_lo <= 0, R_hi >= 0, sum, count], got {arr!r}"
+            )
+        self.low, self.high, self.total, self.count = (
+            float(arr[0]),
+            float(arr[1]),
+            float(arr[2]),
+            int(arr[3]),
+        )
+
+
+def moved(new: float, old: float) -> bool:
+    """True if the optimistic value moved enough to be re-applied (see
+    :data:`OPTIMISM_TOLERANCE`); any change from or to 0 counts."""
+    if old == 0.0 or new == 0.0:
+        return new != old
+    return not (old / OPTIMISM_TOLERANCE <= new <= old * OPTIMISM_TOLERANCE)
