@@ -1,0 +1,196 @@
+"""Candidate default designs, built on the library's agents without changing them.
+
+A design is a dict of settings (see ``DESIGNS``):
+
+* ``gamma``: a number, or ``"horizon"`` for gamma = 1 - 1/H with H the env's time
+  limit (the effective horizon 1/(1 - gamma) equals the time limit).
+* ``tau``, ``epsilon``, ``theta``: ``("abs", x)`` - the absolute value x (today's
+  library), or ``("scale", c)`` - c times the reward scale S learned online.
+* ``optimism``: ``None`` (untried pairs at Q = 0, today), or ``"rmax"``: untried
+  pairs at V_max = R_hi+ / (1 - gamma) (R-max; shaped: V_max - Phi(s)).
+* ``alpha``: Q-learning's step size.
+
+The reward scale S
+------------------
+The agent sees every (untransformed) reward in ``observe``. It keeps
+R_lo = min(0, rewards seen) and R_hi = max(0, rewards seen); S = R_hi - R_lo. Zero is
+included because a terminal state is an absorbing state of reward 0 (its value is
+0), so 0 is always an attainable per-step reward. S is 0 until a non-zero reward is
+seen; then Q is identically 0 and every action is equally good: tau = inf (uniform)
+and theta = 0 (nothing changes, so nothing is propagated). S is homogeneous of
+degree 1 in the rewards: multiplying every reward by c > 0 multiplies S, tau,
+epsilon, theta, V_max and every Q by c, so the agent's choices (Boltzmann over
+Q / tau, (Q + bonus) / tau) and the planner's (priority / theta) are unchanged.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from qorl.agents.model_based import ModelBasedAgent
+from qorl.agents.q_learning import QLearningAgent
+from qorl.planning.prioritized_sweeping import PrioritizedSweeping
+from qorl.planning.value_iteration import ValueIteration
+
+PAPER: dict[str, Any] = {
+    "gamma": 0.95,
+    "tau": ("abs", 0.02),
+    "epsilon": ("abs", 0.02),
+    "theta": ("abs", 1e-4),
+    "nu": 0.1,
+    "optimism": None,
+    "alpha": 0.3,
+}
+
+
+def design(**changes: Any) -> dict[str, Any]:
+    d = dict(PAPER)
+    d.update(changes)
+    return d
+
+
+DESIGNS: dict[str, dict[str, Any]] = {
+    "paper": PAPER,
+    # gamma alone
+    "g995": design(gamma=0.995),
+    "gH": design(gamma="horizon"),
+    # scale-free temperature / bonus / theta (no optimism)
+    "S": design(gamma="horizon", tau=("scale", 0.02), epsilon=("scale", 0.02),
+                theta=("scale", 1e-4)),
+    # + optimism
+    "SO": design(gamma="horizon", tau=("scale", 0.02), epsilon=("scale", 0.02),
+                 theta=("scale", 1e-4), optimism="rmax"),
+}
+
+
+def _resolve(spec: tuple[str, float], scale: float) -> float:
+    kind, x = spec
+    return x if kind == "abs" else x * scale
+
+
+class _ScaleMixin:
+    """Tracks R_lo, R_hi (0 included) and rescales tau, epsilon, theta and optimism."""
+
+    d: dict[str, Any]
+    r_lo: float
+    r_hi: float
+
+    def _init_scale(self, d: dict[str, Any]) -> None:
+        self.d = d
+        self.r_lo = 0.0
+        self.r_hi = 0.0
+        self.v_max = 0.0
+        self.rescales = 0
+
+    @property
+    def scale(self) -> float:
+        return self.r_hi - self.r_lo
+
+    def _see_reward(self, r: float) -> None:
+        if self.r_lo <= r <= self.r_hi:
+            return
+        self.r_lo = min(self.r_lo, r)
+        self.r_hi = max(self.r_hi, r)
+        self.rescales += 1
+        self._apply_scale()
+
+    def _temperature(self) -> float:
+        spec = self.d["tau"]
+        if spec[0] == "scale":
+            return spec[1] * self.scale if self.scale > 0 else np.inf
+        return float(spec[1])
+
+    def _apply_scale(self) -> None:
+        raise NotImplementedError
+
+
+def resolve_gamma(d: dict[str, Any], H: int) -> float:
+    g = d["gamma"]
+    if g == "horizon":
+        return 1.0 - 1.0 / H
+    return float(g)
+
+
+class ScaledModelBased(_ScaleMixin, ModelBasedAgent):
+    def __init__(self, n_states: int, n_actions: int, d: dict[str, Any], H: int,
+                 planner: str, exploration: str, seed: Any, potential: Any = None) -> None:
+        gamma = resolve_gamma(d, H)
+        super().__init__(
+            n_states, n_actions, planner=planner, exploration=exploration, gamma=gamma,
+            theta=_resolve(d["theta"], 0.0), tau=1.0,
+            epsilon=_resolve(d["epsilon"], 0.0), nu=d["nu"], potential=potential, seed=seed,
+        )
+        self._init_scale(d)
+        self.explorer.tau = self._temperature()
+
+    def _apply_scale(self) -> None:
+        d, S = self.d, self.scale
+        self.explorer.tau = self._temperature()
+        if self.exploration_name == "directed":
+            self.explorer.epsilon = _resolve(d["epsilon"], S)  # type: ignore[union-attr]
+        self.planner.theta = _resolve(d["theta"], S)
+        if d["optimism"] == "rmax":
+            v_max = max(self.r_hi, 0.0) / (1.0 - self.gamma)
+            if v_max != self.v_max:
+                self.v_max = v_max
+                self._set_untried(v_max)
+
+    def _set_untried(self, v_max: float) -> None:
+        pl = self.planner
+        untried = (self.model.sa_count == 0).reshape(self.n_states, self.n_actions)
+        opt = np.full(self.n_states, v_max)
+        if self.shaping is not None:
+            opt = opt - self.shaping.table  # shaped Q = Q - Phi(s)
+        q = pl._q
+        q[untried] = np.broadcast_to(opt[:, None], q.shape)[untried]
+        pl._v[:] = q.max(axis=1)
+        if isinstance(pl, PrioritizedSweeping):
+            for sa in self.model.observed[: self.model.n_observed]:
+                pl.promote(int(sa) // self.n_actions, int(sa) % self.n_actions)
+        elif isinstance(pl, ValueIteration):
+            pl._converged_version = -1
+
+    def observe(self, state: int, action: int, reward: float, next_state: int,
+                terminated: bool) -> None:
+        self._see_reward(float(reward))
+        super().observe(state, action, reward, next_state, terminated)
+
+
+class ScaledQLearning(_ScaleMixin, QLearningAgent):
+    def __init__(self, n_states: int, n_actions: int, d: dict[str, Any], H: int,
+                 seed: Any) -> None:
+        super().__init__(n_states, n_actions, alpha=d["alpha"], gamma=resolve_gamma(d, H),
+                         tau=1.0, seed=seed)
+        self._init_scale(d)
+        self.explorer.tau = self._temperature()
+        self.counts = np.zeros((n_states, n_actions), dtype=np.int64)
+
+    def _apply_scale(self) -> None:
+        self.explorer.tau = self._temperature()
+        if self.d["optimism"] == "rmax":
+            v_max = max(self.r_hi, 0.0) / (1.0 - self.gamma)
+            if v_max != self.v_max:
+                self.v_max = v_max
+                self._q[self.counts == 0] = v_max
+
+    def observe(self, state: int, action: int, reward: float, next_state: int,
+                terminated: bool) -> None:
+        self._see_reward(float(reward))
+        self.counts[state, action] += 1
+        super().observe(state, action, reward, next_state, terminated)
+
+
+def build(method: str, d: dict[str, Any], n_states: int, n_actions: int, H: int, seed: Any,
+          potential: Any = None) -> Any:
+    if method == "q":
+        return ScaledQLearning(n_states, n_actions, d, H, seed)
+    planner, exploration = {
+        "dyna": ("vi", "boltzmann"),
+        "ps": ("ps", "boltzmann"),
+        "ps+de": ("ps", "directed"),
+        "ps+de+tr": ("ps", "directed"),
+    }[method]
+    return ScaledModelBased(n_states, n_actions, d, H, planner, exploration, seed,
+                            potential=potential if method == "ps+de+tr" else None)
