@@ -65,6 +65,45 @@ DESIGNS: dict[str, dict[str, Any]] = {
 }
 
 
+def parse(name: str) -> dict[str, Any]:
+    """A named design (``DESIGNS``) or tokens joined by '_' applied to the paper's values:
+
+    ``gH`` / ``g0.99`` gamma; ``tS0.02`` / ``tA0.02`` tau (Scale / Absolute);
+    ``eS..`` / ``eA..`` epsilon; ``thS..`` / ``thA..`` theta; ``rmax`` / ``noopt``
+    optimism; ``a0.3`` constant alpha, ``ap0.7`` alpha = 1 / n(s, a)^0.7; ``nu0.1``.
+    A leading named design is the base: ``SO_tS0.05``.
+    """
+    if name in DESIGNS:
+        return dict(DESIGNS[name])
+    tokens = name.split("_")
+    d = dict(DESIGNS[tokens[0]]) if tokens[0] in DESIGNS else dict(PAPER)
+    if tokens[0] in DESIGNS:
+        tokens = tokens[1:]
+    for tok in tokens:
+        if tok == "gH":
+            d["gamma"] = "horizon"
+        elif tok == "rmax":
+            d["optimism"] = "rmax"
+        elif tok == "noopt":
+            d["optimism"] = None
+        elif tok.startswith("th"):
+            d["theta"] = ({"S": "scale", "A": "abs"}[tok[2]], float(tok[3:]))
+        elif tok.startswith("nu"):
+            d["nu"] = float(tok[2:])
+        elif tok.startswith("ap"):
+            d["alpha"] = ("power", float(tok[2:]))
+        elif tok[0] in "te":
+            key = {"t": "tau", "e": "epsilon"}[tok[0]]
+            d[key] = ({"S": "scale", "A": "abs"}[tok[1]], float(tok[2:]))
+        elif tok[0] == "g":
+            d["gamma"] = float(tok[1:])
+        elif tok[0] == "a":
+            d["alpha"] = float(tok[1:])
+        else:
+            raise ValueError(f"unknown design token {tok!r}")
+    return d
+
+
 def _resolve(spec: tuple[str, float], scale: float) -> float:
     kind, x = spec
     return x if kind == "abs" else x * scale
@@ -161,8 +200,11 @@ class ScaledModelBased(_ScaleMixin, ModelBasedAgent):
 class ScaledQLearning(_ScaleMixin, QLearningAgent):
     def __init__(self, n_states: int, n_actions: int, d: dict[str, Any], H: int,
                  seed: Any) -> None:
-        super().__init__(n_states, n_actions, alpha=d["alpha"], gamma=resolve_gamma(d, H),
-                         tau=1.0, seed=seed)
+        alpha = d["alpha"]
+        super().__init__(n_states, n_actions,
+                         alpha=alpha if isinstance(alpha, float) else 1.0,
+                         gamma=resolve_gamma(d, H), tau=1.0, seed=seed)
+        self.alpha_power = None if isinstance(alpha, float) else alpha[1]
         self._init_scale(d)
         self.explorer.tau = self._temperature()
         self.counts = np.zeros((n_states, n_actions), dtype=np.int64)
@@ -179,6 +221,8 @@ class ScaledQLearning(_ScaleMixin, QLearningAgent):
                 terminated: bool) -> None:
         self._see_reward(float(reward))
         self.counts[state, action] += 1
+        if self.alpha_power is not None:
+            self.alpha = float(self.counts[state, action]) ** -self.alpha_power
         super().observe(state, action, reward, next_state, terminated)
 
 

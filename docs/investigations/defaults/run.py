@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from designs import DESIGNS, build
+from designs import build, parse
 from qorl.training import train
 from tasks import BUDGET, HERE, TOY, TrueModel, horizon, make_env, optimum, reached
 from tasks import split_name
@@ -52,7 +52,7 @@ def mc_eval(env: Any, pi: np.ndarray, episodes: int = 100, base: int = 10_000) -
 
 def run_one(task: str, method: str, dname: str, seed: int, interactions: int, every: int,
             env_kwargs: dict[str, Any], design: dict[str, Any] | None = None) -> dict[str, Any]:
-    d = DESIGNS[dname] if design is None else design
+    d = parse(dname) if design is None else design
     base, _ = split_name(task)
     env = make_env(task, **env_kwargs)
     eval_env = make_env(task, **env_kwargs)

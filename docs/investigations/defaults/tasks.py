@@ -120,7 +120,7 @@ def make_env(task: str, cpole_layout: str = "boxes", mcar_bins: tuple[int, int] 
     elif base == "fl4":
         env = gym.make("FrozenLake-v1", map_name="4x4", is_slippery=True)
     elif base == "fl8":
-        env = gym.make("FrozenLake-v1", map_name="8x8", is_slippery=True)
+        env = gym.make("FrozenLake8x8-v1", is_slippery=True)
     elif base == "mcar":
         env = EdgesDiscretizer(
             gym.make("MountainCar-v0"),
