@@ -84,6 +84,8 @@ def parse(name: str) -> dict[str, Any]:
             d["gamma"] = "horizon"
         elif tok == "rmax":
             d["optimism"] = "rmax"
+        elif tok == "r1":
+            d["optimism"] = "r1"
         elif tok == "noopt":
             d["optimism"] = None
         elif tok.startswith("th"):
@@ -145,6 +147,15 @@ class _ScaleMixin:
         raise NotImplementedError
 
 
+def optimistic_value(d: dict[str, Any], r_hi: float, gamma: float) -> float:
+    """Q of an untried pair: R_hi+ / (1 - gamma) (``rmax``) or R_hi+ (``r1``)."""
+    if d["optimism"] == "rmax":
+        return max(r_hi, 0.0) / (1.0 - gamma)
+    if d["optimism"] == "r1":
+        return max(r_hi, 0.0)
+    raise ValueError(d["optimism"])
+
+
 def resolve_gamma(d: dict[str, Any], H: int) -> float:
     g = d["gamma"]
     if g == "horizon":
@@ -170,8 +181,8 @@ class ScaledModelBased(_ScaleMixin, ModelBasedAgent):
         if self.exploration_name == "directed":
             self.explorer.epsilon = _resolve(d["epsilon"], S)  # type: ignore[union-attr]
         self.planner.theta = _resolve(d["theta"], S)
-        if d["optimism"] == "rmax":
-            v_max = max(self.r_hi, 0.0) / (1.0 - self.gamma)
+        if d["optimism"] is not None:
+            v_max = optimistic_value(d, self.r_hi, self.gamma)
             if v_max != self.v_max:
                 self.v_max = v_max
                 self._set_untried(v_max)
@@ -211,8 +222,8 @@ class ScaledQLearning(_ScaleMixin, QLearningAgent):
 
     def _apply_scale(self) -> None:
         self.explorer.tau = self._temperature()
-        if self.d["optimism"] == "rmax":
-            v_max = max(self.r_hi, 0.0) / (1.0 - self.gamma)
+        if self.d["optimism"] is not None:
+            v_max = optimistic_value(self.d, self.r_hi, self.gamma)
             if v_max != self.v_max:
                 self.v_max = v_max
                 self._q[self.counts == 0] = v_max
