@@ -62,6 +62,9 @@ DESIGNS: dict[str, dict[str, Any]] = {
     # + optimism
     "SO": design(gamma="horizon", tau=("scale", 0.02), epsilon=("scale", 0.02),
                  theta=("scale", 1e-4), optimism="rmax"),
+    # the candidate: SO with a larger directed-exploration bonus (ps+de only)
+    "D": design(gamma="horizon", tau=("scale", 0.02), epsilon=("scale", 0.1),
+                theta=("scale", 1e-4), optimism="rmax"),
 }
 
 

@@ -103,7 +103,8 @@ def run_one(task: str, method: str, dname: str, seed: int, interactions: int, ev
     }
     if true is not None:
         j = true.policy_return(pi)
-        res.update(exact=j, j_star=j_star, ok=reached(j, j_star))  # type: ignore[arg-type]
+        res.update(exact=j, j_star=j_star, ok=reached(j, j_star),  # type: ignore[arg-type]
+                   greedy=pi.tolist())
     else:
         res["ok"] = control_ok(base, res["mc"])
     return res
