@@ -89,6 +89,8 @@ def parse(name: str) -> dict[str, Any]:
             d["optimism"] = "rmax"
         elif tok == "r1":
             d["optimism"] = "r1"
+        elif tok == "rbar":
+            d["optimism"] = "rbar"
         elif tok == "noopt":
             d["optimism"] = None
         elif tok.startswith("th"):
@@ -127,18 +129,28 @@ class _ScaleMixin:
         self.r_hi = 0.0
         self.v_max = 0.0
         self.rescales = 0
+        self.r_sum = 0.0
+        self.r_count = 0
 
     @property
     def scale(self) -> float:
         return self.r_hi - self.r_lo
 
     def _see_reward(self, r: float) -> None:
+        self.r_sum += r
+        self.r_count += 1
+        if self.d["optimism"] == "rbar" and changed(self._opt_value(), self.v_max):
+            self._apply_scale()
         if self.r_lo <= r <= self.r_hi:
             return
         self.r_lo = min(self.r_lo, r)
         self.r_hi = max(self.r_hi, r)
         self.rescales += 1
         self._apply_scale()
+
+    def _opt_value(self) -> float:
+        gamma: float = self.gamma  # type: ignore[attr-defined]
+        return optimistic_value(self.d, self.r_hi, gamma, self.r_sum / max(self.r_count, 1))
 
     def _temperature(self) -> float:
         spec = self.d["tau"]
@@ -150,13 +162,24 @@ class _ScaleMixin:
         raise NotImplementedError
 
 
-def optimistic_value(d: dict[str, Any], r_hi: float, gamma: float) -> float:
-    """Q of an untried pair: R_hi+ / (1 - gamma) (``rmax``) or R_hi+ (``r1``)."""
+def optimistic_value(d: dict[str, Any], r_hi: float, gamma: float, r_mean: float = 0.0) -> float:
+    """Q of an untried pair: R_hi+ / (1 - gamma) (``rmax``), R_hi+ (``r1``), or
+    max(R_hi+, r_mean+ / (1 - gamma)) (``rbar``: the best single reward, then the end;
+    or the mean reward seen so far, forever)."""
     if d["optimism"] == "rmax":
         return max(r_hi, 0.0) / (1.0 - gamma)
     if d["optimism"] == "r1":
         return max(r_hi, 0.0)
+    if d["optimism"] == "rbar":
+        return max(r_hi, 0.0, r_mean / (1.0 - gamma))
     raise ValueError(d["optimism"])
+
+
+def changed(new: float, old: float) -> bool:
+    """Re-apply the optimistic value when it moved by more than 10% (or left 0)."""
+    if old == 0.0 or new == 0.0:
+        return new != old
+    return not (old / 1.1 <= new <= old * 1.1)
 
 
 def resolve_gamma(d: dict[str, Any], H: int) -> float:
@@ -185,7 +208,7 @@ class ScaledModelBased(_ScaleMixin, ModelBasedAgent):
             self.explorer.epsilon = _resolve(d["epsilon"], S)  # type: ignore[union-attr]
         self.planner.theta = _resolve(d["theta"], S)
         if d["optimism"] is not None:
-            v_max = optimistic_value(d, self.r_hi, self.gamma)
+            v_max = self._opt_value()
             if v_max != self.v_max:
                 self.v_max = v_max
                 self._set_untried(v_max)
@@ -226,7 +249,7 @@ class ScaledQLearning(_ScaleMixin, QLearningAgent):
     def _apply_scale(self) -> None:
         self.explorer.tau = self._temperature()
         if self.d["optimism"] is not None:
-            v_max = optimistic_value(self.d, self.r_hi, self.gamma)
+            v_max = self._opt_value()
             if v_max != self.v_max:
                 self.v_max = v_max
                 self._q[self.counts == 0] = v_max
