@@ -62,6 +62,9 @@ DESIGNS: dict[str, dict[str, Any]] = {
     # + optimism
     "SO": design(gamma="horizon", tau=("scale", 0.02), epsilon=("scale", 0.02),
                  theta=("scale", 1e-4), optimism="rmax"),
+    # the chosen design: bounded optimism, bonus 0.05 S; Q-learning: no optimism, tau 0.005 S
+    "F": design(gamma="horizon", tau=("scale", 0.02), epsilon=("scale", 0.05),
+                theta=("scale", 1e-4), optimism="rbar", q_optimism=None, q_tau=("scale", 0.005)),
     # the candidate: SO with a larger directed-exploration bonus (ps+de only)
     "D": design(gamma="horizon", tau=("scale", 0.02), epsilon=("scale", 0.1),
                 theta=("scale", 1e-4), optimism="rmax"),
@@ -93,6 +96,8 @@ def parse(name: str) -> dict[str, Any]:
             d["optimism"] = "rbar"
         elif tok == "noopt":
             d["optimism"] = None
+        elif tok.startswith("qt"):
+            d["q_tau"] = ("scale", float(tok[2:]))
         elif tok.startswith("th"):
             d["theta"] = ({"S": "scale", "A": "abs"}[tok[2]], float(tok[3:]))
         elif tok.startswith("nu"):
@@ -266,7 +271,12 @@ class ScaledQLearning(_ScaleMixin, QLearningAgent):
 def build(method: str, d: dict[str, Any], n_states: int, n_actions: int, H: int, seed: Any,
           potential: Any = None) -> Any:
     if method == "q":
-        return ScaledQLearning(n_states, n_actions, d, H, seed)
+        dq = dict(d)
+        if "q_optimism" in d:
+            dq["optimism"] = d["q_optimism"]
+        if "q_tau" in d:
+            dq["tau"] = d["q_tau"]
+        return ScaledQLearning(n_states, n_actions, dq, H, seed)
     planner, exploration = {
         "dyna": ("vi", "boltzmann"),
         "ps": ("ps", "boltzmann"),
