@@ -2,8 +2,9 @@
 
 Usage: python scale.py DESIGN [DESIGN ...] [--file results/runs.jsonl]
 
-Per (task, factor, method): seeds whose final greedy policy is identical to the
-unscaled run's, seeds reaching the target (scaled J*), and the exact returns divided
+Per (task, factor, method): seeds whose final greedy policy has the same exact return
+as the unscaled run's (to 1e-9 |J*|), seeds whose greedy array is identical (it can
+differ where actions tie exactly in one run and to rounding in the other), seeds reaching the target (scaled J*), and the exact returns divided
 by the factor (equal to the unscaled ones when the behaviour is the same).
 """
 
@@ -30,17 +31,20 @@ for (task, method, design, seed), r in by.items():
     ref = by.get((base, method, design, seed))
     if ref is not None:
         groups[(design, base, method, factor)].append((ref, r))
-print("| design | task | method | reward factor | same greedy policy as x1 | reached (x1) | "
-      "reached (scaled) | exact return / factor (x1) |")
-print("|---|---|---|---|---|---|---|---|")
+print("| design | task | method | reward factor | same exact return as x1 | identical greedy "
+      "array | reached (x1) | reached (scaled) | exact return / factor (x1) |")
+print("|---|---|---|---|---|---|---|---|---|")
 for key in sorted(groups):
     design, base, method, factor = key
     pairs = groups[key]
     same = sum(ref["greedy"] == r["greedy"] for ref, r in pairs)
+    same_j = sum(abs(r["exact"] / factor - ref["exact"]) <= 1e-9 * max(1.0, abs(ref["j_star"]))
+                 for ref, r in pairs)
     ok1 = sum(ref["ok"] for ref, _ in pairs)
     ok2 = sum(r["ok"] for _, r in pairs)
     ex = ", ".join(f"{r['exact'] / factor:.3f}" for _, r in pairs)
     ex1 = ", ".join(f"{ref['exact']:.3f}" for ref, _ in pairs)
     n = len(pairs)
-    print(f"| {design} | {base} | {method} | {factor:g} | {same}/{n} | {ok1}/{n} | {ok2}/{n} | "
+    print(f"| {design} | {base} | {method} | {factor:g} | {same_j}/{n} | {same}/{n} | {ok1}/{n} | "
+          f"{ok2}/{n} | "
           f"{ex} ({ex1}) |")
