@@ -3,10 +3,12 @@
 Usage::
 
     .venv/bin/python bench/tasks.py [--out bench/results/tasks] [--tasks taxi,cliff,...]
-        [--methods q,dyna,ps,ps+de] [--seeds 5] [--workers 1] [--quick] [--no-progress]
+        [--methods q,dyna,ps,ps+de] [--seeds 5] [--workers 1] [--settings library|paper]
+        [--quick] [--no-progress]
 
 For every task x method x seed: ``qorl.make_agent(method, env=env)`` with its defaults
-(no per-task settings; the discount follows the env's time limit), trained with
+(no per-task settings; the discount follows the env's time limit), or with
+``--settings paper`` the paper's CupFinder values (``PAPER_SETTINGS``), trained with
 ``qorl.training.train`` (its default planning budget, 2000 value updates per
 interaction) in ten chunks of a tenth of the budget; after each
 chunk the greedy policy is evaluated with ``qorl.evaluate`` on a separate env: 100
@@ -157,6 +159,26 @@ class Settings:
     max_updates_per_step: int = 2000
     gammas: tuple[float, ...] = GAMMA_GRID
     quick: bool = False
+    agent_settings: str = "library"
+    """``"library"``: make_agent's defaults; ``"paper"``: :data:`PAPER_SETTINGS`."""
+
+
+#: ``--settings paper``: the paper experiment's CupFinder values, passed as numbers (as
+#: ``qorl.experiments.config.PAPER_METHODS`` passes them), for the comparison with the
+#: library's defaults.
+PAPER_SETTINGS: dict[str, dict[str, Any]] = {
+    "q": {"gamma": 0.95, "tau": 0.02, "alpha": 0.3, "q_init": 0.0},
+    "dyna": {"gamma": 0.95, "tau": 0.02, "theta": 1e-4, "q_init": 0.0},
+    "ps": {"gamma": 0.95, "tau": 0.02, "theta": 1e-4, "q_init": 0.0},
+    "ps+de": {
+        "gamma": 0.95, "tau": 0.02, "theta": 1e-4, "q_init": 0.0, "epsilon": 0.02, "nu": 0.1,
+    },
+}  # fmt: skip
+
+
+def agent_kwargs(method: str, settings: Settings) -> dict[str, Any]:
+    """The keywords the bench passes to ``make_agent`` besides env and seed."""
+    return dict(PAPER_SETTINGS[method]) if settings.agent_settings == "paper" else {}
 
 
 def make_env(task: Task) -> gym.Env[Any, Any]:
@@ -215,7 +237,8 @@ class Job:
 
 def fingerprint(task: Task, method: str, seed: int, settings: Settings) -> dict[str, Any]:
     env = make_env(task)
-    config = qorl.make_agent(method, env=env).get_config()  # the defaults this code has
+    # the settings this code gives the agent
+    config = qorl.make_agent(method, env=env, **agent_kwargs(method, settings)).get_config()
     env.close()
     return {
         "task": asdict(task) | {"interactions": settings.interactions[task.name]},
@@ -240,7 +263,9 @@ def run_job(job: Job) -> dict[str, Any]:
     task, settings = job.task, job.settings
     env, eval_env = make_env(task), make_env(task)
     n_states, n_actions = check_discrete_env(env)
-    agent = qorl.make_agent(job.method, env=env, seed=job.seed)
+    agent = qorl.make_agent(
+        job.method, env=env, seed=job.seed, **agent_kwargs(job.method, settings)
+    )
     total = settings.interactions[task.name]
     curve = []
     episodes = 0
@@ -396,6 +421,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--quick", action="store_true", help="tiny budgets: a smoke test")
+    parser.add_argument(
+        "--settings",
+        choices=("library", "paper"),
+        default="library",
+        help="the agents' settings: make_agent's defaults, or the paper's CupFinder values",
+    )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     by_name = {t.name: t for t in TASKS}
@@ -415,10 +446,13 @@ def main(argv: list[str] | None = None) -> int:
             max_updates_per_step=50,
             gammas=(0.9, 0.99, 0.999),
             quick=True,
+            agent_settings=args.settings,
         )
         seeds = list(range(min(args.seeds, 2)))
     else:
-        settings = Settings(interactions={t.name: t.interactions for t in TASKS})
+        settings = Settings(
+            interactions={t.name: t.interactions for t in TASKS}, agent_settings=args.settings
+        )
         seeds = list(range(args.seeds))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

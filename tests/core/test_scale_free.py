@@ -181,11 +181,10 @@ def test_a_wrong_string_is_a_one_line_error(keyword: str, value: str, needle: st
 
 def test_the_doc_of_the_design_names_the_constants() -> None:
     doc = (Path(__file__).parents[2] / "docs" / "defaults.md").read_text()
-    for value in (
-        qorl.exploration.TAU_PER_SCALE,
-        qorl.exploration.EPSILON_PER_SCALE,
-        qorl.planning.THETA_PER_SCALE,
+    for shown, value in (
+        ("0.02 S", qorl.exploration.TAU_PER_SCALE),
+        ("0.005 S", qorl.agents.scale_free.Q_LEARNING_TAU_PER_SCALE),
+        ("0.05 S", qorl.exploration.EPSILON_PER_SCALE),
+        ("1e-4 S", qorl.planning.THETA_PER_SCALE),
     ):
-        assert f"{value:g} S" in doc
-    assert math.isclose(qorl.agents.scale_free.Q_LEARNING_TAU_PER_SCALE, 0.005)
-    assert "0.005 S" in doc
+        assert shown in doc and math.isclose(float(shown.split()[0]), value), shown

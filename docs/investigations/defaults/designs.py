@@ -202,6 +202,7 @@ class ScaledModelBased(_ScaleMixin, ModelBasedAgent):
             n_states, n_actions, planner=planner, exploration=exploration, gamma=gamma,
             theta=_resolve(d["theta"], 0.0), tau=1.0,
             epsilon=_resolve(d["epsilon"], 0.0), nu=d["nu"], potential=potential, seed=seed,
+            q_init=0.0,  # the agents' own "auto" optimism came later; this class does its own
         )
         self._init_scale(d)
         self.explorer.tau = self._temperature()

@@ -10,6 +10,7 @@ first checkpoint meeting the target; value updates per interaction (mean).
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 from collections import defaultdict
 from pathlib import Path
@@ -26,7 +27,9 @@ p.add_argument("--methods")
 p.add_argument("--env-kwargs")
 a = p.parse_args()
 
-rows = [json.loads(x) for x in Path(a.file).read_text().splitlines()]
+path = Path(a.file)
+text = gzip.decompress(path.read_bytes()).decode() if path.suffix == ".gz" else path.read_text()
+rows = [json.loads(x) for x in text.splitlines()]
 groups: dict[tuple[str, str, str, str], list[dict]] = defaultdict(list)
 order: list[tuple[str, str, str, str]] = []
 for r in rows:

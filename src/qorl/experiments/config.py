@@ -183,6 +183,13 @@ def paper_method(name: str) -> MethodSpec:
     raise ValueError(f"unknown method {name!r} (known: {known})")
 
 
+def paper_agent_kwargs(name: str) -> dict[str, Any]:
+    """The :func:`qorl.make_agent` keywords of the paper experiment's method ``name``:
+    its :data:`PAPER_METHODS` entry's, with :data:`PAPER_GAMMA` and :data:`PAPER_TAU`
+    (without the potential, which ``ps+de+tr`` needs as well)."""
+    return {"gamma": PAPER_GAMMA, "tau": PAPER_TAU, **paper_method(name).kwargs}
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """A complete, resolved description of one experiment (stored as ``config.json``)."""
