@@ -80,8 +80,14 @@ class Server:
 
 
 def _agent(seed: int, method: str = "ps+de+tr") -> Any:
+    """The paper's robot agent: the paper experiment's settings (the planning work per
+    action, and so the latencies, depend on gamma and theta)."""
+    from qorl.experiments.config import paper_agent_kwargs
+
     potential = potential_table() if method.endswith("+tr") else None
-    return qorl.make_agent(method, 189, 6, seed=seed, potential=potential)
+    return qorl.make_agent(
+        method, 189, 6, seed=seed, potential=potential, **paper_agent_kwargs(method)
+    )
 
 
 def _stats(

@@ -7,6 +7,8 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 from qorl._types import FloatArray
+from qorl.agents.scale_free import RewardScale
+from qorl.exploration import EPSILON_PER_SCALE
 from qorl.exploration.base import Exploration
 from qorl.exploration.boltzmann import BoltzmannExploration
 from qorl.exploration.directed import DirectedExploration
@@ -25,6 +27,17 @@ def make_exploration(
     if name == "directed":
         return DirectedExploration(n_states, n_actions, epsilon=epsilon, nu=nu, tau=tau)
     raise ValueError(f"exploration must be one of {EXPLORATIONS}, got {name!r}")
+
+
+def rescale_explorer(
+    explorer: Exploration, scale: RewardScale, auto: Mapping[str, bool], tau_per_scale: float
+) -> None:
+    """Set the explorer's ``"auto"`` settings (``auto[name]`` True) from the reward scale:
+    tau = tau_per_scale * S (inf while S = 0), epsilon = EPSILON_PER_SCALE * S."""
+    if auto["tau"] and isinstance(explorer, (BoltzmannExploration, DirectedExploration)):
+        explorer.tau = scale.temperature(tau_per_scale)
+    if auto["epsilon"] and isinstance(explorer, DirectedExploration):
+        explorer.epsilon = scale.per_scale(EPSILON_PER_SCALE)
 
 
 def make_shaping(

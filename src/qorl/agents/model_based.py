@@ -28,9 +28,7 @@ from qorl._validation import (
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
 from qorl.agents.scale_free import AUTO, RewardScale, auto_or, is_auto, moved
-from qorl.exploration import DEFAULT_NU, EPSILON_PER_SCALE, TAU_PER_SCALE
-from qorl.exploration.boltzmann import BoltzmannExploration
-from qorl.exploration.directed import DirectedExploration
+from qorl.exploration import DEFAULT_NU, TAU_PER_SCALE
 from qorl.model.tabular import TabularModel
 from qorl.planning import DEFAULT_Q_INIT, THETA_PER_SCALE
 from qorl.planning.prioritized_sweeping import PrioritizedSweeping
@@ -226,14 +224,9 @@ class ModelBasedAgent(Agent):
                 self._set_untried(value)
 
     def _rescale(self) -> None:
-        scale = self.reward_scale
-        explorer = self.explorer
-        if self.auto["tau"] and isinstance(explorer, (BoltzmannExploration, DirectedExploration)):
-            explorer.tau = scale.temperature(TAU_PER_SCALE)
-        if self.auto["epsilon"] and isinstance(explorer, DirectedExploration):
-            explorer.epsilon = scale.per_scale(EPSILON_PER_SCALE)
+        c.rescale_explorer(self.explorer, self.reward_scale, self.auto, TAU_PER_SCALE)
         if self.auto["theta"]:
-            self.planner.theta = scale.per_scale(THETA_PER_SCALE)
+            self.planner.theta = self.reward_scale.per_scale(THETA_PER_SCALE)
 
     def _set_untried(self, value: float) -> None:
         """Q of never-tried pairs: ``value`` (shaped: max(value, Phi(s)) - Phi(s))."""

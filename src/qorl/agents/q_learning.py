@@ -32,9 +32,7 @@ from qorl.agents import DEFAULT_ALPHA
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
 from qorl.agents.scale_free import AUTO, Q_LEARNING_TAU_PER_SCALE, RewardScale, auto_or, is_auto
-from qorl.exploration import DEFAULT_NU, EPSILON_PER_SCALE
-from qorl.exploration.boltzmann import BoltzmannExploration
-from qorl.exploration.directed import DirectedExploration
+from qorl.exploration import DEFAULT_NU
 from qorl.shaping.potential import Potential
 
 
@@ -169,12 +167,7 @@ class QLearningAgent(Agent):
         return 0
 
     def _rescale(self) -> None:
-        scale = self.reward_scale
-        explorer = self.explorer
-        if self.auto["tau"] and isinstance(explorer, (BoltzmannExploration, DirectedExploration)):
-            explorer.tau = scale.temperature(Q_LEARNING_TAU_PER_SCALE)
-        if self.auto["epsilon"] and isinstance(explorer, DirectedExploration):
-            explorer.epsilon = scale.per_scale(EPSILON_PER_SCALE)
+        c.rescale_explorer(self.explorer, self.reward_scale, self.auto, Q_LEARNING_TAU_PER_SCALE)
 
     @property
     def q(self) -> FloatArray:
