@@ -7,7 +7,8 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 from qorl._types import FloatArray
-from qorl.agents.scale_free import RewardScale
+from qorl._validation import check_real, check_tau
+from qorl.agents.scale_free import RewardScale, auto_or
 from qorl.exploration import EPSILON_PER_SCALE
 from qorl.exploration.base import Exploration
 from qorl.exploration.boltzmann import BoltzmannExploration
@@ -27,6 +28,29 @@ def make_exploration(
     if name == "directed":
         return DirectedExploration(n_states, n_actions, epsilon=epsilon, nu=nu, tau=tau)
     raise ValueError(f"exploration must be one of {EXPLORATIONS}, got {name!r}")
+
+
+def make_auto_exploration(
+    name: str, n_states: int, n_actions: int, *, tau: object, epsilon: object, nu: float
+) -> tuple[Exploration, dict[str, bool]]:
+    """The exploration strategy ``name`` with ``tau`` and ``epsilon`` each a number or
+    ``"auto"``, and which of them follow the reward scale (``{"tau": ..., "epsilon":
+    ...}``; epsilon only for directed exploration). An ``"auto"`` tau starts at inf
+    (uniform) and an ``"auto"`` epsilon at 0, as for a reward scale of 0."""
+    fixed_tau = auto_or("tau", tau, check_tau)
+    fixed_epsilon = auto_or(
+        "epsilon", epsilon, lambda v: check_real("epsilon", v, low=0.0, finite=True)
+    )
+    explorer = make_exploration(
+        name,
+        n_states,
+        n_actions,
+        tau=float("inf") if fixed_tau is None else fixed_tau,
+        epsilon=0.0 if fixed_epsilon is None else fixed_epsilon,
+        nu=nu,
+    )
+    auto = {"tau": fixed_tau is None, "epsilon": fixed_epsilon is None and name == "directed"}
+    return explorer, auto
 
 
 def rescale_explorer(

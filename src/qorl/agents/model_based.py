@@ -21,8 +21,6 @@ from qorl._validation import (
     check_index,
     check_positive_int,
     check_q_init,
-    check_real,
-    check_tau,
     check_theta,
 )
 from qorl.agents import _common as c
@@ -118,21 +116,15 @@ class ModelBasedAgent(Agent):
         self.n_actions = check_positive_int("n_actions", n_actions)
         if planner not in PLANNERS:
             raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
-        fixed_tau = auto_or("tau", tau, check_tau)
-        fixed_epsilon = auto_or(
-            "epsilon", epsilon, lambda v: check_real("epsilon", v, low=0.0, finite=True)
+        self.explorer, auto = c.make_auto_exploration(
+            exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
         )
         fixed_theta = auto_or("theta", theta, check_theta)
         optimism = is_auto(q_init)
         if isinstance(q_init, str) and not optimism:
             raise ValueError(f"q_init must be a number, an array or 'auto', got {q_init!r}")
         #: Which settings follow the reward scale (``"auto"``).
-        self.auto: dict[str, bool] = {
-            "tau": fixed_tau is None,
-            "epsilon": fixed_epsilon is None and exploration == "directed",
-            "theta": fixed_theta is None,
-            "q_init": optimism,
-        }
+        self.auto: dict[str, bool] = {**auto, "theta": fixed_theta is None, "q_init": optimism}
         self.planner_name = planner
         self.exploration_name = exploration
         self.model = TabularModel(self.n_states, self.n_actions)
@@ -141,14 +133,6 @@ class ModelBasedAgent(Agent):
             self.model, gamma, 0.0 if fixed_theta is None else fixed_theta, initial
         )
         self.gamma = self.planner.gamma
-        self.explorer = c.make_exploration(
-            exploration,
-            self.n_states,
-            self.n_actions,
-            tau=float("inf") if fixed_tau is None else fixed_tau,
-            epsilon=0.0 if fixed_epsilon is None else fixed_epsilon,
-            nu=nu,
-        )
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
         self._steps = 0

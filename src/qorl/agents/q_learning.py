@@ -26,12 +26,11 @@ from qorl._validation import (
     check_positive_int,
     check_q_init,
     check_real,
-    check_tau,
 )
 from qorl.agents import DEFAULT_ALPHA
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
-from qorl.agents.scale_free import AUTO, Q_LEARNING_TAU_PER_SCALE, RewardScale, auto_or, is_auto
+from qorl.agents.scale_free import AUTO, Q_LEARNING_TAU_PER_SCALE, RewardScale, is_auto
 from qorl.exploration import DEFAULT_NU
 from qorl.shaping.potential import Potential
 
@@ -94,25 +93,13 @@ class QLearningAgent(Agent):
         self.n_actions = check_positive_int("n_actions", n_actions)
         self.alpha = check_real("alpha", alpha, low=0.0, high=1.0, low_open=True)
         self.gamma = check_gamma(gamma)
-        fixed_tau = auto_or("tau", tau, check_tau)
-        fixed_epsilon = auto_or(
-            "epsilon", epsilon, lambda v: check_real("epsilon", v, low=0.0, finite=True)
-        )
         if isinstance(q_init, str) and not is_auto(q_init):
             raise ValueError(f"q_init must be a number, an array or 'auto', got {q_init!r}")
-        #: Which settings follow the reward scale (``"auto"``).
-        self.auto: dict[str, bool] = {
-            "tau": fixed_tau is None,
-            "epsilon": fixed_epsilon is None and exploration == "directed",
-        }
         self.exploration_name = exploration
-        self.explorer = c.make_exploration(
-            exploration,
-            self.n_states,
-            self.n_actions,
-            tau=float("inf") if fixed_tau is None else fixed_tau,
-            epsilon=0.0 if fixed_epsilon is None else fixed_epsilon,
-            nu=nu,
+        #: Which settings follow the reward scale (``"auto"``).
+        self.auto: dict[str, bool]
+        self.explorer, self.auto = c.make_auto_exploration(
+            exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
         )
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
