@@ -282,6 +282,43 @@ def test_resume_with_another_seed_is_refused(
     assert len(rows(log)) == 20
 
 
+def _checkpoint_config(log: Path) -> dict[str, Any]:
+    import qorl
+
+    latest = max((log / "checkpoints").glob("step-*"), key=lambda p: int(p.name[5:]))
+    return qorl.load_agent(latest / "agent.npz").get_config()
+
+
+def test_the_agent_settings_are_logged_and_kept_on_resume(
+    tmp_path: Path, scripted_robot: Callable[..., ScriptedRobot], capsys: Any
+) -> None:
+    robot = scripted_robot()
+    paper, library = tmp_path / "paper", tmp_path / "library"
+    _finish(robot, paper, 10, capsys, "--settings", "paper")
+    _finish(robot, library, 10, capsys)
+    assert _checkpoint_config(paper)["tau"] == 0.02 and _checkpoint_config(paper)["gamma"] == 0.95
+    assert _checkpoint_config(library)["tau"] == "auto"
+    done = in_process(
+        learn_cmd(robot.address, paper, 20, "--resume", "--settings", "library"), capsys
+    )
+    assert_clear_error(done, "--settings library differs from the logged run's paper")
+    assert len(rows(paper)) == 10
+    # a run logged before the option existed had the paper's values: resumed with them,
+    # also when it must rebuild the agent from the log alone
+    db = sqlite3.connect(paper / "experience.sqlite")
+    db.execute("DELETE FROM meta WHERE key = 'settings'")
+    db.commit()
+    db.close()
+    shutil.rmtree(paper / "checkpoints")
+    db = sqlite3.connect(paper / "experience.sqlite")
+    db.execute("DELETE FROM checkpoints")
+    db.commit()
+    db.close()
+    err = _finish(robot, paper, 20, capsys, "--resume")
+    assert "resuming ps+de from a fresh agent + 10 logged interactions" in err
+    assert _checkpoint_config(paper)["tau"] == 0.02 and len(rows(paper)) == 20
+
+
 def test_the_command_prints_one_line_for_a_log_fault(
     tmp_path: Path, scripted_robot: Callable[..., ScriptedRobot], capsys: Any
 ) -> None:

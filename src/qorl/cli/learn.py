@@ -52,6 +52,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         default=4000,
         help="stop when the log holds this many interactions (default %(default)s)",
     )
+    p.add_argument(
+        "--settings",
+        default=None,
+        choices=("library", "paper"),
+        help="the agent's settings: the library's scale-free defaults (docs/defaults.md) or "
+        "the paper experiment's CupFinder values, which do better on CupFinder (default "
+        "library; on --resume: the logged ones)",
+    )
     p.add_argument("--log", required=True, type=Path, metavar="DIR", help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --log")
     p.add_argument(
@@ -120,10 +128,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
-def _make_agent(method: str, n_states: int, n_actions: int, seed: int) -> Any:
+def _make_agent(method: str, n_states: int, n_actions: int, seed: int, settings: str) -> Any:
     from qorl.agents.registry import make_agent
 
     kwargs: dict[str, Any] = {"seed": seed}
+    if settings == "paper":
+        from qorl.experiments.config import paper_agent_kwargs
+
+        kwargs.update(paper_agent_kwargs(method))
     if method.endswith("+tr"):
         if n_states != 189:
             raise CliError(
@@ -294,6 +306,14 @@ def _learn(args: argparse.Namespace) -> int:
         method = args.method or meta.get("method", "ps+de+tr")
         if args.resume and method != meta.get("method", method):
             raise CliError(f"--method {method} differs from the logged run's {meta['method']}")
+        # runs logged before the option existed had the paper's values as their defaults
+        logged_settings = meta.get("settings", "paper") if meta else None
+        settings = args.settings or logged_settings or "library"
+        if args.resume and logged_settings is not None and settings != logged_settings:
+            raise CliError(
+                f"--settings {settings} differs from the logged run's {logged_settings} "
+                "(a resumed run keeps its settings; leave --settings out)"
+            )
         if args.resume and args.seed is not None and args.seed != meta.get("seed", args.seed):
             raise CliError(
                 f"--seed {args.seed} differs from the logged run's seed {meta['seed']} "
@@ -323,6 +343,7 @@ def _learn(args: argparse.Namespace) -> int:
             log.set_meta(
                 {
                     "method": method,
+                    "settings": settings,
                     "seed": seed,
                     "n_observations": robot.n_observations,
                     "n_actions": robot.n_actions,
@@ -337,7 +358,7 @@ def _learn(args: argparse.Namespace) -> int:
 
         agent, replayed, ckpt = resume_agent(
             log,
-            lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
+            lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed, settings),
             load_agent,
             say=say,
         )
@@ -358,7 +379,7 @@ def _learn(args: argparse.Namespace) -> int:
                 f"checkpoint {None if ckpt is None else ckpt.step}, replayed {replayed}",
             )
         warm_up(
-            lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed),
+            lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed, settings),
             robot.n_observations,
             robot.n_actions,
         )
