@@ -221,7 +221,8 @@ class ScaledModelBased(_ScaleMixin, ModelBasedAgent):
 
     def _set_untried(self, v_max: float) -> None:
         pl = self.planner
-        untried = (self.model.sa_count == 0).reshape(self.n_states, self.n_actions)
+        view = self.model.view()
+        untried = (view.sa_count == 0).reshape(self.n_states, self.n_actions)
         opt = np.full(self.n_states, v_max)
         if self.shaping is not None:
             opt = opt - self.shaping.table  # shaped Q = Q - Phi(s)
@@ -229,7 +230,7 @@ class ScaledModelBased(_ScaleMixin, ModelBasedAgent):
         q[untried] = np.broadcast_to(opt[:, None], q.shape)[untried]
         pl._v[:] = q.max(axis=1)
         if isinstance(pl, PrioritizedSweeping):
-            for sa in self.model.observed[: self.model.n_observed]:
+            for sa in view.observed[: view.n_observed]:
                 pl.promote(int(sa) // self.n_actions, int(sa) % self.n_actions)
         elif isinstance(pl, ValueIteration):
             pl._converged_version = -1

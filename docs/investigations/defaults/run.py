@@ -98,7 +98,7 @@ def run_one(task: str, method: str, dname: str, seed: int, interactions: int, ev
         if episodes else None,
         "mc": mc_eval(eval_env, pi), "first_reached": first_reached, "curve": curve,
         "wall_s": wall, "scale": getattr(agent, "scale", None),
-        "pairs_tried": int((np.asarray(agent.model.sa_count) > 0).sum())
+        "pairs_tried": int((np.asarray(agent.model.view().sa_count) > 0).sum())
         if hasattr(agent, "model") else int((agent.counts > 0).sum()),
     }
     if true is not None:
