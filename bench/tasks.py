@@ -8,7 +8,7 @@ Usage::
 
 For every task x method x seed: ``qorl.make_agent(method, env=env)`` with its defaults
 (no per-task settings; the discount follows the env's time limit), or with
-``--settings paper`` the paper's CupFinder values (``PAPER_SETTINGS``), trained with
+``--settings paper`` the paper's CupFinder values (``paper_agent_kwargs``), trained with
 ``qorl.training.train`` (its default planning budget, 2000 value updates per
 interaction) in ten chunks of a tenth of the budget; after each
 chunk the greedy policy is evaluated with ``qorl.evaluate`` on a separate env: 100
@@ -87,6 +87,7 @@ from qorl.evaluation import (  # noqa: E402
     finite_horizon_optimum,
     has_model,
 )
+from qorl.experiments.config import paper_agent_kwargs  # noqa: E402
 from qorl.training import check_discrete_env, train  # noqa: E402
 
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de")
@@ -160,25 +161,14 @@ class Settings:
     gammas: tuple[float, ...] = GAMMA_GRID
     quick: bool = False
     agent_settings: str = "library"
-    """``"library"``: make_agent's defaults; ``"paper"``: :data:`PAPER_SETTINGS`."""
-
-
-#: ``--settings paper``: the paper experiment's CupFinder values, passed as numbers (as
-#: ``qorl.experiments.config.PAPER_METHODS`` passes them), for the comparison with the
-#: library's defaults.
-PAPER_SETTINGS: dict[str, dict[str, Any]] = {
-    "q": {"gamma": 0.95, "tau": 0.02, "alpha": 0.3, "q_init": 0.0},
-    "dyna": {"gamma": 0.95, "tau": 0.02, "theta": 1e-4, "q_init": 0.0},
-    "ps": {"gamma": 0.95, "tau": 0.02, "theta": 1e-4, "q_init": 0.0},
-    "ps+de": {
-        "gamma": 0.95, "tau": 0.02, "theta": 1e-4, "q_init": 0.0, "epsilon": 0.02, "nu": 0.1,
-    },
-}  # fmt: skip
+    """``"library"``: make_agent's defaults; ``"paper"``: the paper experiment's values."""
 
 
 def agent_kwargs(method: str, settings: Settings) -> dict[str, Any]:
-    """The keywords the bench passes to ``make_agent`` besides env and seed."""
-    return dict(PAPER_SETTINGS[method]) if settings.agent_settings == "paper" else {}
+    """The keywords the bench passes to ``make_agent`` besides env and seed: none, or
+    with ``--settings paper`` the paper experiment's values, passed as numbers
+    (``qorl.experiments.config.paper_agent_kwargs``)."""
+    return paper_agent_kwargs(method) if settings.agent_settings == "paper" else {}
 
 
 def make_env(task: Task) -> gym.Env[Any, Any]:

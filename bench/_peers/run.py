@@ -333,21 +333,11 @@ def _qorl_agent(
         potential = potential_table()
     n_s, n_a = int(env.observation_space.n), int(env.action_space.n)
     if method.name.startswith("paper:"):
-        from qorl.experiments.config import ExperimentConfig, paper_method
+        from qorl.experiments.config import paper_agent_kwargs, paper_method
 
-        spec = paper_method(method.base)
-        config = ExperimentConfig()
-        agent = qorl.make_agent(
-            method.base,
-            n_s,
-            n_a,
-            seed=seed,
-            gamma=config.gamma,
-            tau=config.tau,
-            potential=potential,
-            **spec.kwargs,
-        )
-        return agent, {"max_updates_per_step": spec.planning_budget}
+        kwargs = paper_agent_kwargs(method.base)
+        agent = qorl.make_agent(method.base, n_s, n_a, seed=seed, potential=potential, **kwargs)
+        return agent, {"max_updates_per_step": paper_method(method.base).planning_budget}
     extra = {} if potential is None else {"potential": potential}
     if "env" in inspect.signature(qorl.make_agent).parameters:
         agent = qorl.make_agent(method.base, env=env, seed=seed, **extra)

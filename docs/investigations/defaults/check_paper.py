@@ -3,6 +3,7 @@ paper's values bit for bit (same Q after training, same updates), for every meth
 (When the investigation ran, those values were make_agent's defaults.)"""
 import numpy as np
 import qorl
+from qorl.experiments.config import paper_agent_kwargs
 from qorl.training import train
 from designs import DESIGNS, build
 from tasks import make_env
@@ -11,12 +12,7 @@ for task in ("fl4", "taxi"):
     for m in ("q", "dyna", "ps", "ps+de"):
         env = make_env(task)
         n_s, n_a = env.observation_space.n, env.action_space.n
-        paper = {"gamma": 0.95, "tau": 0.02, "q_init": 0.0}
-        if m != "q":
-            paper["theta"] = 1e-4
-        if m == "ps+de":
-            paper.update(epsilon=0.02, nu=0.1)
-        a1 = qorl.make_agent(m, n_s, n_a, seed=3, **paper)
+        a1 = qorl.make_agent(m, n_s, n_a, seed=3, **paper_agent_kwargs(m))
         a2 = build(m, DESIGNS["paper"], n_s, n_a, 100, 3)
         b = 0 if m == "q" else 2000
         train(a1, make_env(task), interactions=3000, max_updates_per_step=b, seed=7)

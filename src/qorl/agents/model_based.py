@@ -25,7 +25,7 @@ from qorl._validation import (
 )
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
-from qorl.agents.scale_free import AUTO, RewardScale, auto_or, is_auto, moved
+from qorl.agents.scale_free import AUTO, RewardScale, auto_or, is_auto_q_init, moved
 from qorl.exploration import DEFAULT_NU, TAU_PER_SCALE
 from qorl.model.tabular import TabularModel
 from qorl.planning import DEFAULT_Q_INIT, THETA_PER_SCALE
@@ -120,9 +120,7 @@ class ModelBasedAgent(Agent):
             exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
         )
         fixed_theta = auto_or("theta", theta, check_theta)
-        optimism = is_auto(q_init)
-        if isinstance(q_init, str) and not optimism:
-            raise ValueError(f"q_init must be a number, an array or 'auto', got {q_init!r}")
+        optimism = is_auto_q_init(q_init)
         #: Which settings follow the reward scale (``"auto"``).
         self.auto: dict[str, bool] = {**auto, "theta": fixed_theta is None, "q_init": optimism}
         self.planner_name = planner

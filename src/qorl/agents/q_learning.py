@@ -30,7 +30,7 @@ from qorl._validation import (
 from qorl.agents import DEFAULT_ALPHA
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
-from qorl.agents.scale_free import AUTO, Q_LEARNING_TAU_PER_SCALE, RewardScale, is_auto
+from qorl.agents.scale_free import AUTO, Q_LEARNING_TAU_PER_SCALE, RewardScale, is_auto_q_init
 from qorl.exploration import DEFAULT_NU
 from qorl.shaping.potential import Potential
 
@@ -93,8 +93,7 @@ class QLearningAgent(Agent):
         self.n_actions = check_positive_int("n_actions", n_actions)
         self.alpha = check_real("alpha", alpha, low=0.0, high=1.0, low_open=True)
         self.gamma = check_gamma(gamma)
-        if isinstance(q_init, str) and not is_auto(q_init):
-            raise ValueError(f"q_init must be a number, an array or 'auto', got {q_init!r}")
+        auto_init = is_auto_q_init(q_init)  # Q-learning's "auto" is 0: no optimism
         self.exploration_name = exploration
         #: Which settings follow the reward scale (``"auto"``).
         self.auto: dict[str, bool]
@@ -106,7 +105,7 @@ class QLearningAgent(Agent):
         #: The rewards' range, which the ``"auto"`` settings follow.
         self.reward_scale = RewardScale()
         self._q: FloatArray = check_q_init(
-            0.0 if is_auto(q_init) else q_init, self.n_states, self.n_actions
+            0.0 if auto_init else q_init, self.n_states, self.n_actions
         )
         self._q_view = read_only(self._q)
         self._updates = 0

@@ -66,6 +66,14 @@ def auto_or(name: str, value: object, check: Callable[[object], float]) -> float
     return check(value)
 
 
+def is_auto_q_init(q_init: object) -> bool:
+    """True for ``q_init="auto"``; ValueError for any other string (numbers and arrays
+    are checked where the table is built)."""
+    if isinstance(q_init, str) and not is_auto(q_init):
+        raise ValueError(f"q_init must be a number, an array or 'auto', got {q_init!r}")
+    return is_auto(q_init)
+
+
 class RewardScale:
     """The range and mean of the rewards seen: R_lo, R_hi (0 included), S, r_mean.
 

@@ -73,6 +73,23 @@ def training_criterion(
     return int(inter[first])
 
 
+def _passing(
+    interactions: Sequence[int] | np.ndarray,
+    mean_actions: Sequence[float] | np.ndarray,
+    success_rate: Sequence[float] | np.ndarray,
+    threshold: float,
+    min_success: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The evaluations' interactions and whether each has ``success_rate >= min_success``
+    and ``mean_actions <= threshold``."""
+    inter = np.asarray(interactions, dtype=np.int64)
+    mean = np.asarray(mean_actions, dtype=np.float64)
+    success = np.asarray(success_rate, dtype=np.float64)
+    if not (inter.shape == mean.shape == success.shape):
+        raise ValueError("interactions, mean_actions and success_rate must have the same length")
+    return inter, (success >= min_success) & (mean <= threshold)
+
+
 def heldout_criterion(
     interactions: Sequence[int] | np.ndarray,
     mean_actions: Sequence[float] | np.ndarray,
@@ -82,13 +99,9 @@ def heldout_criterion(
 ) -> int | None:
     """Interactions of the first evaluation with ``success_rate >= min_success`` and
     ``mean_actions <= threshold``; None if none."""
-    inter = np.asarray(interactions, dtype=np.int64)
-    mean = np.asarray(mean_actions, dtype=np.float64)
-    success = np.asarray(success_rate, dtype=np.float64)
-    if not (inter.shape == mean.shape == success.shape):
-        raise ValueError("interactions, mean_actions and success_rate must have the same length")
-    ok = np.nonzero((success >= min_success) & (mean <= threshold))[0]
-    return int(inter[ok[0]]) if ok.size else None
+    inter, ok = _passing(interactions, mean_actions, success_rate, threshold, min_success)
+    first = np.nonzero(ok)[0]
+    return int(inter[first[0]]) if first.size else None
 
 
 def lasting_criterion(
@@ -101,12 +114,7 @@ def lasting_criterion(
     """Interactions of the first evaluation from which *every* later evaluation has
     ``success_rate >= min_success`` and ``mean_actions <= threshold``; None if the last
     one fails (or there is none)."""
-    inter = np.asarray(interactions, dtype=np.int64)
-    mean = np.asarray(mean_actions, dtype=np.float64)
-    success = np.asarray(success_rate, dtype=np.float64)
-    if not (inter.shape == mean.shape == success.shape):
-        raise ValueError("interactions, mean_actions and success_rate must have the same length")
-    ok = (success >= min_success) & (mean <= threshold)
+    inter, ok = _passing(interactions, mean_actions, success_rate, threshold, min_success)
     if not ok.size or not ok[-1]:
         return None
     failing = np.nonzero(~ok)[0]
