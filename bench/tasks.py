@@ -31,6 +31,9 @@ lake4          FrozenLake-v1 slippery (100)     20,000         exact >= optimal 
 lake8          FrozenLake8x8-v1 slippery (200)  100,000        exact >= optimal - 5%
 mountaincar    MountainCar-v0, 20 x 20 bins     50,000         all 100 reach the goal, mean >= -150
 cartpole       CartPole-v1, 162 boxes           50,000         mean return >= 475
+mountaincar40  MountainCar-v0, 40 x 40 bins     50,000         as mountaincar
+cartpole432    CartPole-v1, 432 boxes           50,000         as cartpole
+cartpole2304   CartPole-v1, 2304 boxes          50,000         as cartpole
 =============  ===============================  =============  ===========================
 
 "Optimal" on the toy-text tasks, from ``P`` (``qorl.evaluation.best_stationary_return``):
@@ -41,12 +44,19 @@ non-stationary H-step return (``finite_horizon_optimum``) is reported beside it 
 upper bound. "Within 5%" is ``return >= optimal - 0.05 * |optimal|`` (for negative
 returns too).
 
-Discretizations, chosen once and the same for every method: MountainCar, Gymnasium's
-``DiscretizeObservation`` with 20 equal bins per dimension (400 states; a velocity cell
-of 0.007 against at most 0.0035 of change per step, a position cell of 0.09 against a
-top speed of 0.07, so an action crosses a cell boundary within a few steps, and 50,000
-interactions give about 40 per state-action pair); CartPole, the 162 boxes of Michie &
-Chambers (1968), ``qorl.envs.discretize.CARTPOLE_BOXES``.
+Discretizations. The first two were chosen once, before any run, the same for every
+method: MountainCar, Gymnasium's ``DiscretizeObservation`` with 20 equal bins per
+dimension (400 states; a velocity cell of 0.007 against at most 0.0035 of change per
+step, a position cell of 0.09 against a top speed of 0.07, so an action crosses a cell
+boundary within a few steps, and 50,000 interactions give about 40 per state-action
+pair); CartPole, the 162 boxes of Michie & Chambers (1968),
+``qorl.envs.discretize.CARTPOLE_BOXES``. Every method missed both targets on them
+(docs/benchmarks.md), so the last three tasks were added afterwards with the finer cuts
+that the defaults' investigation (docs/investigations/defaults) had measured: 40 x 40
+equal bins, :data:`CARTPOLE_432` (the 162 boxes with the pole angle also cut at +-3
+degrees and its velocity at 0 and +-15 degrees/s) and :data:`CARTPOLE_2304` (finer
+again). They are a second attempt, made after the first results and after a 5-seed check
+of PS+DE on each: every row is reported.
 
 Seeds: the agent gets seed ``s``, the training env is reset with seed ``s``, evaluation
 episode k after every chunk with seed ``10_000 * (s + 1) + k`` (the same start states
@@ -91,6 +101,26 @@ from qorl.experiments.config import paper_agent_kwargs  # noqa: E402
 from qorl.training import check_discrete_env, train  # noqa: E402
 
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de")
+
+_DEG = np.pi / 180.0
+#: CartPole's 3 x 3 x 8 x 6 = 432 boxes: Michie & Chambers' cuts (x +-0.8 m, x_dot
+#: +-0.5 m/s), the pole angle at 0, +-1, +-3 and +-6 degrees, its angular velocity at 0,
+#: +-15 and +-50 degrees/s (the investigation's "mid" layout).
+CARTPOLE_432: tuple[tuple[float, ...], ...] = (
+    (-0.8, 0.8),
+    (-0.5, 0.5),
+    tuple(d * _DEG for d in (-6.0, -3.0, -1.0, 0.0, 1.0, 3.0, 6.0)),
+    tuple(d * _DEG for d in (-50.0, -15.0, 0.0, 15.0, 50.0)),
+)
+#: CartPole's 6 x 6 x 8 x 8 = 2304 boxes: the cart also cut at 0 and +-1.6 m, its
+#: velocity at 0 and +-1 m/s, the pole as in :data:`CARTPOLE_432` and its angular
+#: velocity also at +-100 degrees/s (the investigation's "fine" layout).
+CARTPOLE_2304: tuple[tuple[float, ...], ...] = (
+    (-1.6, -0.8, 0.0, 0.8, 1.6),
+    (-1.0, -0.5, 0.0, 0.5, 1.0),
+    CARTPOLE_432[2],
+    tuple(d * _DEG for d in (-100.0, -50.0, -15.0, 0.0, 15.0, 50.0, 100.0)),
+)
 
 
 @dataclass(frozen=True)
@@ -146,6 +176,33 @@ TASKS: tuple[Task, ...] = (
         "cartpole",
         bins=[list(e) for e in CARTPOLE_BOXES],
         label="CartPole-v1, 162 boxes (50k)",
+    ),
+    Task(
+        "mountaincar40",
+        "MountainCar-v0",
+        {},
+        50_000,
+        "mountaincar",
+        bins=40,
+        label="MountainCar-v0, 40x40 bins (50k)",
+    ),
+    Task(
+        "cartpole432",
+        "CartPole-v1",
+        {},
+        50_000,
+        "cartpole",
+        bins=[list(e) for e in CARTPOLE_432],
+        label="CartPole-v1, 432 boxes (50k)",
+    ),
+    Task(
+        "cartpole2304",
+        "CartPole-v1",
+        {},
+        50_000,
+        "cartpole",
+        bins=[list(e) for e in CARTPOLE_2304],
+        label="CartPole-v1, 2304 boxes (50k)",
     ),
 )
 

@@ -146,7 +146,16 @@ def test_the_runs_use_the_paper_parameters() -> None:
     model_based = {"q_init": 0.0, "theta": 1e-4}
     directed = {**model_based, "epsilon": 0.02, "nu": 0.1}
     expected = {
-        "q": (0, {"alpha": 0.3, "q_init": 0.0}, False),
+        "q": (
+            0,
+            {
+                "alpha": 0.3,
+                "alpha_schedule": "constant",
+                "exploration": "boltzmann",
+                "q_init": 0.0,
+            },
+            False,
+        ),
         "dyna": (2000, model_based, False),
         "ps": (2000, model_based, False),
         "ps+de": (2000, directed, False),

@@ -13,7 +13,7 @@ import pytest
 import qorl
 from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
-from qorl.agents.q_learning import QLearningAgent
+from qorl.agents.q_learning import QLearningAgent, unbiased_step
 from qorl.agents.registry import DEFAULT_TAU, METHODS, make_agent
 from qorl.evaluation import evaluate
 from qorl.planning.prioritized_sweeping import PrioritizedSweeping
@@ -93,7 +93,7 @@ def test_agent_contract(method: str) -> None:
 
 
 def test_q_learning_update_by_hand() -> None:
-    agent = QLearningAgent(3, 2, alpha=0.5, gamma=0.9, seed=0)
+    agent = QLearningAgent(3, 2, alpha=0.5, alpha_schedule="constant", gamma=0.9, q_init=0.0)
     agent.observe(1, 0, 2.0, 2, True)  # terminal: Q = 0 + 0.5 (2 - 0) = 1
     assert agent.q[1, 0] == pytest.approx(1.0)
     agent.observe(0, 1, 1.0, 1, False)  # Q = 0 + 0.5 (1 + 0.9 * 1 - 0) = 0.95
@@ -101,6 +101,27 @@ def test_q_learning_update_by_hand() -> None:
     agent.observe(0, 1, 0.0, 1, False)  # Q = 0.95 + 0.5 (0 + 0.9 - 0.95) = 0.925
     assert agent.q[0, 1] == pytest.approx(0.925)
     assert agent.updates == 3 and agent.plan(max_updates=100) == 0
+
+
+def test_the_unbiased_step_replaces_the_initial_value_and_tends_to_alpha() -> None:
+    # alpha_n = alpha / (1 - (1 - alpha)^n): 1, 1 / (1 + (1 - alpha)), ... -> alpha
+    assert unbiased_step(0.5, 1) == 1.0 and unbiased_step(1.0, 7) == 1.0
+    assert unbiased_step(0.5, 2) == pytest.approx(0.5 / 0.75)
+    assert unbiased_step(0.3, 500) == pytest.approx(0.3, abs=1e-15)
+    agent = QLearningAgent(3, 2, alpha=0.5, gamma=0.9, q_init=7.0, exploration="boltzmann")
+    agent.observe(1, 0, 2.0, 2, True)  # the first update: Q = its target, 2
+    assert agent.q[1, 0] == pytest.approx(2.0)
+    agent.observe(1, 0, 4.0, 2, True)  # step 2/3: Q = 2 + 2/3 (4 - 2)
+    assert agent.q[1, 0] == pytest.approx(2.0 + 4.0 / 3.0)
+    # after n updates Q is the weighted mean of the targets, weights (1 - alpha)^(n - k)
+    for _ in range(3):
+        agent.observe(1, 0, 0.0, 2, True)
+    weights = 0.5 ** np.arange(4, -1, -1)
+    targets = np.array([2.0, 4.0, 0.0, 0.0, 0.0])
+    assert agent.q[1, 0] == pytest.approx(weights @ targets / weights.sum())
+    assert agent.q[0, 0] == 7.0  # never updated: still its initial value
+    with pytest.raises(ValueError, match="alpha_schedule"):
+        QLearningAgent(3, 2, alpha_schedule="decaying")
 
 
 def test_model_based_agent_applies_shaping_to_the_model() -> None:

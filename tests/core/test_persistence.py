@@ -1,6 +1,7 @@
 """The persistence contract: declared on Agent, the only thing save/load use; the file
 records the qorl version; files of format version 1 written before that (committed
-fixtures, made by ``data/write_agent_files_v1.py`` with qorl 0.1.0) load and continue
+fixtures, made by ``data/write_old_agent_files.py`` with qorl 0.1.0), and Q-learning
+files of qorl 0.2.0 (before its optimism and unbiased step), load and continue
 exactly; damaged, foreign and incomplete files give one line naming the file."""
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from qorl._version import __version__
 from qorl.agents.agent_file import UNKNOWN_VERSION, read_agent_file
 from qorl.agents.base import Agent
 from qorl.agents.persistence import agent_file_info, load_agent
+from qorl.agents.q_learning import QLearningAgent
 from qorl.agents.registry import METHODS, make_agent
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -28,7 +30,7 @@ V1_FILES = sorted(DATA.glob("agent_v1_*.qorl"))
 
 
 def _continue(agent: Agent, expected: dict[str, Any]) -> list[int]:
-    """The 40 steps of data/write_agent_files_v1.py after the save, on ``agent``."""
+    """The 40 steps of data/write_old_agent_files.py after the save, on ``agent``."""
     rng = np.random.default_rng(2)
     state, actions = int(expected["start_state"]), []
     for _ in range(40):
@@ -53,8 +55,24 @@ def test_a_version_1_file_of_qorl_0_1_0_loads_and_continues_exactly(path: Path) 
     info = agent_file_info(path)
     assert info.format_version == 1 and info.qorl_version == UNKNOWN_VERSION == "unknown"
     agent = load_agent(path)
-    # an old file held every setting as a number; the initial Q was always explicit
-    assert agent.get_config() == {**header["config"], "q_init": 0.0}
+    # an old file held every setting as a number; the initial Q was always explicit;
+    # its Q-learning had a constant step
+    constant = {"alpha_schedule": "constant"} if info.agent_class == "QLearningAgent" else {}
+    assert agent.get_config() == {**header["config"], "q_init": 0.0, **constant}
+    expected = json.loads(path.with_suffix(".json").read_text())
+    assert _continue(agent, expected) == expected["actions"]
+    np.testing.assert_array_equal(agent.q, np.array(expected["q"]))
+    assert (agent.steps, agent.updates) == (expected["steps"], expected["updates"])
+
+
+def test_a_q_learning_file_of_qorl_0_2_0_keeps_its_constant_step_and_no_optimism() -> None:
+    path = DATA / "agent_0.2.0_q.qorl"
+    info = agent_file_info(path)
+    assert info.qorl_version == "0.2.0" and "alpha_schedule" not in info.config
+    agent = load_agent(path)
+    assert isinstance(agent, QLearningAgent)
+    assert agent.get_config() == {**info.config, "alpha_schedule": "constant"}
+    assert agent.get_config()["tau"] == "auto" and not agent.auto["q_init"]
     expected = json.loads(path.with_suffix(".json").read_text())
     assert _continue(agent, expected) == expected["actions"]
     np.testing.assert_array_equal(agent.q, np.array(expected["q"]))

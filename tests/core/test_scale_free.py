@@ -87,10 +87,20 @@ def test_untried_pairs_are_worth_the_best_reward_or_the_mean_forever() -> None:
     assert agent.q[3, 0] == pytest.approx(1.0)
     # nothing else changed: Q(1, 0) = -1 + 0.9 * 1
     assert agent.q[1, 0] == pytest.approx(-0.1)
-    # Q-learning is not optimistic
-    q = qorl.make_agent("q", n_states=4, n_actions=2, seed=0)
+    # Q-learning: the same value for the pairs it has never updated; its first update of
+    # a pair replaces the optimistic value (the unbiased step is 1)
+    q = qorl.make_agent("q", n_states=4, n_actions=2, seed=0, gamma=0.9)
     q.observe(0, 0, 1.0, 1, False)
-    assert q.q[3, 1] == 0.0
+    assert q.q[3, 1] == q.q[1, 0] == pytest.approx(10.0)
+    assert q.q[0, 0] == pytest.approx(1.0 + 0.9 * 10.0)
+    q.observe(1, 0, -1.0, 2, False)  # mean 0: untried pairs at 1, (1, 0) = -1 + 0.9 * 1
+    assert q.q[3, 1] == q.q[2, 0] == pytest.approx(1.0)
+    assert q.q[1, 0] == pytest.approx(-0.1)
+    assert q.q[0, 0] == pytest.approx(10.0)  # updated: not reset
+    # with the paper's constant step and Q = 0 it is not optimistic
+    paper = qorl.make_agent("q", n_states=4, n_actions=2, alpha_schedule="constant", q_init=0.0)
+    paper.observe(0, 0, 1.0, 1, False)
+    assert paper.q[3, 1] == 0.0
 
 
 def test_optimism_is_re_applied_only_when_it_moves_by_more_than_ten_percent() -> None:
@@ -106,6 +116,20 @@ def test_optimism_is_re_applied_only_when_it_moves_by_more_than_ten_percent() ->
     agent.observe(1, 0, 0.9, 2, False)  # mean 0.983 -> 1.967: within 10%, kept
     agent.plan()
     assert agent.q[4, 0] == pytest.approx(2.05)
+
+
+def test_q_learning_re_applies_its_optimism_at_every_change() -> None:
+    q = qorl.make_agent("q", n_states=5, n_actions=2, seed=0, gamma=0.5)
+    q.observe(0, 0, 1.0, 1, False)  # value max(1, 1 / 0.5) = 2
+    assert q.q[4, 0] == pytest.approx(2.0)
+    q.observe(1, 0, 0.9, 2, False)  # mean 0.95 -> 1.9: within 10%, re-applied all the same
+    assert q.q[4, 0] == pytest.approx(1.9)
+    assert q.q[0, 0] == pytest.approx(1.0 + 0.5 * 2.0)  # updated pairs keep their value
+    # a shaped Q-learner: untried pairs at max(v, Phi(s)) - Phi(s), as the model-based
+    phi = np.array([0.0, 5.0, 0.5, 0.0, 0.0])
+    shaped = QLearningAgent(5, 2, gamma=0.5, potential=phi, seed=0)
+    shaped.observe(0, 0, 1.0, 3, False)  # v = 2
+    np.testing.assert_allclose(shaped.q[1:, 1], [0.0, 1.5, 2.0, 2.0])
 
 
 def test_with_a_potential_an_untried_pair_is_worth_at_least_phi() -> None:

@@ -185,6 +185,11 @@ def test_config_validation_names_the_field() -> None:
         ExperimentConfig(tau=0.0)
     with pytest.raises(ValueError, match="unknown method"):
         select_methods(["q", "sarsa"])
-    assert PAPER_METHODS[0].kwargs == {"alpha": 0.3, "q_init": 0.0}
+    assert PAPER_METHODS[0].kwargs == {
+        "alpha": 0.3,
+        "alpha_schedule": "constant",
+        "exploration": "boltzmann",
+        "q_init": 0.0,
+    }
     assert paper_method("ps+de+tr").transformed_reward
     assert paper_method("dyna").planning_budget == 2000

@@ -108,7 +108,17 @@ def test_paper_methods_spell_out_every_parameter() -> None:
         assert kwargs["q_init"] == 0.0 and not np.asarray(agent.q).any()
         assert agent.gamma == 0.95 and agent.explorer.tau == 0.02
         if spec.name == "q":
-            assert kwargs == {"alpha": 0.3, "q_init": 0.0} and agent.alpha == 0.3
+            assert kwargs == {
+                "alpha": 0.3,
+                "alpha_schedule": "constant",
+                "exploration": "boltzmann",
+                "q_init": 0.0,
+            }
+            assert (agent.alpha, agent.alpha_schedule, agent.exploration_name) == (
+                0.3,
+                "constant",
+                "boltzmann",
+            )
         else:
             assert kwargs["theta"] == 1e-4 and agent.planner.theta == 1e-4
         if spec.name.startswith("ps+de"):

@@ -248,6 +248,8 @@ def test_sweep_grid_seeds_resume_and_bad_grid(tmp_path: Path) -> None:
         assert config["tau"] == float(point.split("_")[0].split("=")[1])
         assert config["methods"][0]["agent_kwargs"] == {
             "alpha": float(point.split("=")[-1]),
+            "alpha_schedule": "constant",
+            "exploration": "boltzmann",
             "q_init": 0.0,
         }
         summary = json.loads((out / point / "summary.json").read_text())

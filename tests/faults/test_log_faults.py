@@ -6,6 +6,7 @@ and what was committed is never lost.
 
 from __future__ import annotations
 
+import json
 import os
 import resource
 import shutil
@@ -305,18 +306,49 @@ def test_the_agent_settings_are_logged_and_kept_on_resume(
     assert len(rows(paper)) == 10
     # a run logged before the option existed had the paper's values: resumed with them,
     # also when it must rebuild the agent from the log alone
-    db = sqlite3.connect(paper / "experience.sqlite")
-    db.execute("DELETE FROM meta WHERE key = 'settings'")
-    db.commit()
-    db.close()
-    shutil.rmtree(paper / "checkpoints")
-    db = sqlite3.connect(paper / "experience.sqlite")
-    db.execute("DELETE FROM checkpoints")
-    db.commit()
-    db.close()
+    _forget(paper, "settings", "agent_config")
     err = _finish(robot, paper, 20, capsys, "--resume")
     assert "resuming ps+de from a fresh agent + 10 logged interactions" in err
     assert _checkpoint_config(paper)["tau"] == 0.02 and len(rows(paper)) == 20
+
+
+def _forget(log: Path, *keys: str) -> None:
+    """Make ``log`` look older: drop these meta keys and every checkpoint."""
+    db = sqlite3.connect(log / "experience.sqlite")
+    db.executemany("DELETE FROM meta WHERE key = ?", [(k,) for k in keys])
+    db.execute("DELETE FROM checkpoints")
+    db.commit()
+    db.close()
+    shutil.rmtree(log / "checkpoints")
+
+
+def test_a_run_keeps_its_agent_settings_and_old_q_learning_runs_resume_as_they_ran(
+    tmp_path: Path, scripted_robot: Callable[..., ScriptedRobot], capsys: Any
+) -> None:
+    robot = scripted_robot()
+    log = tmp_path / "q"
+    _finish(robot, log, 10, capsys, "--method", "q")
+    config = _checkpoint_config(log)
+    assert (config["alpha_schedule"], config["exploration"]) == ("unbiased", "directed")
+    db = sqlite3.connect(log / "experience.sqlite")
+    (logged,) = db.execute("SELECT value FROM meta WHERE key = 'agent_config'").fetchone()
+    db.close()
+    assert json.loads(logged) == config  # the agent's settings in full
+    # rebuilt from the log alone, from the settings it records
+    _forget(log)
+    _finish(robot, log, 15, capsys, "--resume", "--method", "q")
+    assert _checkpoint_config(log) == config
+    # a Q-learning run logged by qorl 0.2.0 records no agent settings: its library
+    # defaults then were a constant step, Boltzmann exploration and Q = 0
+    _forget(log, "agent_config")
+    err = _finish(robot, log, 20, capsys, "--resume", "--method", "q")
+    assert "resuming q from a fresh agent + 15 logged interactions" in err
+    old = _checkpoint_config(log)
+    assert (old["alpha_schedule"], old["exploration"], old["q_init"]) == (
+        "constant",
+        "boltzmann",
+        0.0,
+    )
 
 
 def test_the_command_prints_one_line_for_a_log_fault(

@@ -25,7 +25,14 @@ from qorl._validation import (
 )
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
-from qorl.agents.scale_free import AUTO, RewardScale, auto_or, is_auto_q_init, moved
+from qorl.agents.scale_free import (
+    AUTO,
+    Optimism,
+    RewardScale,
+    auto_or,
+    is_auto_q_init,
+    untried_values,
+)
 from qorl.exploration import DEFAULT_NU, TAU_PER_SCALE
 from qorl.model.tabular import TabularModel
 from qorl.planning import DEFAULT_Q_INIT, THETA_PER_SCALE
@@ -136,7 +143,7 @@ class ModelBasedAgent(Agent):
         self._steps = 0
         #: The rewards' range and mean, which the ``"auto"`` settings follow.
         self.reward_scale = RewardScale()
-        self._optimism = 0.0  # the optimistic value applied last
+        self._optimism = Optimism()
         if optimism and self.shaping is not None:
             self._set_untried(0.0)
 
@@ -200,9 +207,8 @@ class ModelBasedAgent(Agent):
         if grew:
             self._rescale()
         if self.auto["q_init"]:
-            value = self.reward_scale.optimistic_value(self.gamma)
-            if value != self._optimism and (grew or moved(value, self._optimism)):
-                self._optimism = value
+            value = self._optimism.update(self.reward_scale, self.gamma, grew)
+            if value is not None:
                 self._set_untried(value)
 
     def _rescale(self) -> None:
@@ -212,11 +218,8 @@ class ModelBasedAgent(Agent):
 
     def _set_untried(self, value: float) -> None:
         """Q of never-tried pairs: ``value`` (shaped: max(value, Phi(s)) - Phi(s))."""
-        if self.shaping is None:
-            self.planner.set_unobserved_q(value)
-        else:
-            assert self.shaping.table is not None
-            self.planner.set_unobserved_q(np.maximum(value - self.shaping.table, 0.0))
+        table = None if self.shaping is None else self.shaping.table
+        self.planner.set_unobserved_q(untried_values(value, table))
 
     @property
     def q(self) -> FloatArray:
@@ -254,7 +257,7 @@ class ModelBasedAgent(Agent):
             assert self.shaping.table is not None
             state["potential"] = self.shaping.table.copy()
         if any(self.auto.values()):
-            state["reward_scale"] = np.append(self.reward_scale.state(), self._optimism)
+            state["reward_scale"] = np.append(self.reward_scale.state(), self._optimism.value)
         return state
 
     def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
@@ -279,7 +282,7 @@ class ModelBasedAgent(Agent):
         self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
         self.model, self.planner = model, planner
         self._steps = int(counters[0])
-        self.reward_scale, self._optimism = scale, optimism
+        self.reward_scale, self._optimism = scale, Optimism(optimism)
         if any(self.auto.values()):
             self._rescale()
 

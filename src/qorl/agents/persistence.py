@@ -67,6 +67,19 @@ def _generator(rng_state: dict[str, Any]) -> np.random.Generator:
     return np.random.Generator(bit_gen)
 
 
+def _config_of(file: AgentFile) -> dict[str, Any]:
+    """The saved config, with what older files left out set to what they ran with: no
+    ``q_init`` (qorl 0.1.0): every value was a number, Q started at 0; a Q-learning
+    agent without ``alpha_schedule`` (qorl 0.1.0, 0.2.0): a constant step, and its
+    ``q_init="auto"`` meant 0."""
+    config = {"q_init": 0.0, **file.config}
+    if file.agent_class == "QLearningAgent" and "alpha_schedule" not in config:
+        config["alpha_schedule"] = "constant"
+        if config["q_init"] == "auto":
+            config["q_init"] = 0.0
+    return config
+
+
 def load_agent(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Agent:
     """Load an agent saved by ``agent.save(path)``.
 
@@ -87,8 +100,7 @@ def load_agent(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Agent:
         _check_env(file, env)
     try:
         potential = file.arrays.get("potential")
-        # files written before the scale-free settings held every value as a number
-        config = {"q_init": 0.0, **file.config}
+        config = _config_of(file)
         agent = cls(file.n_states, file.n_actions, potential=potential, seed=0, **config)
         agent.load_state_dict(file.arrays)
         agent.rng = _generator(file.rng_state)

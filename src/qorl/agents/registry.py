@@ -2,13 +2,16 @@
 
 | method       | agent                                                    |
 |--------------|----------------------------------------------------------|
-| ``q``        | Q-learning (learning rate alpha), Boltzmann              |
+| ``q``        | Q-learning (learning rate alpha), directed exploration   |
 | ``dyna``     | model + value iteration, Boltzmann                       |
 | ``ps``       | model + Prioritized Sweeping (threshold theta), Boltzmann|
 | ``ps+de``    | PS + directed exploration (epsilon, nu)                  |
 | ``ps+de+tr`` | PS+DE + transformed reward (needs ``potential``)         |
 
-All share gamma and one Boltzmann temperature ``tau``. The library's defaults are
+All share gamma and one Boltzmann temperature ``tau``. The paper's Q-learning used
+Boltzmann exploration and a constant step (``exploration="boltzmann",
+alpha_schedule="constant"``); the library's ``q`` explores as PS+DE does and uses
+the unbiased constant step (docs/defaults.md measures both). The library's defaults are
 scale-free (``"auto"``, :mod:`qorl.agents.scale_free`): tau, epsilon, theta and the
 optimism about untried actions follow the range of the rewards seen, and gamma
 follows the env's time limit H (1 - 1/H; :data:`qorl._validation.DEFAULT_GAMMA`,
@@ -61,7 +64,7 @@ _ALIASES: dict[str, str] = {
 #: The keyword arguments of :func:`make_agent` itself (every method).
 _KEYWORDS = ("n_states", "n_actions", "env", "seed", "gamma", "tau", "potential")
 #: Overrides passed on to the agent, per kind of method.
-_Q_OVERRIDES = ("alpha", "exploration", "epsilon", "nu", "q_init")
+_Q_OVERRIDES = ("alpha", "alpha_schedule", "exploration", "epsilon", "nu", "q_init")
 _MB_OVERRIDES = ("theta", "planner", "exploration", "epsilon", "nu", "q_init")
 
 
@@ -124,7 +127,8 @@ def make_agent(
     The defaults are scale-free and need no tuning for a task's reward unit or
     horizon (docs/defaults.md); every setting can also be given as a number (the
     paper experiment's: ``gamma=0.95, tau=0.02, theta=1e-4, epsilon=0.02, nu=0.1,
-    q_init=0``, and ``alpha=0.3`` for ``q``).
+    q_init=0``, and ``alpha=0.3, alpha_schedule="constant", exploration="boltzmann"``
+    for ``q``).
 
     Keyword arguments
     -----------------
@@ -148,6 +152,9 @@ def make_agent(
     alpha:
         Q-learning's learning rate (``q`` only; default
         :data:`qorl.agents.DEFAULT_ALPHA`, 0.3).
+    alpha_schedule:
+        Q-learning's step (``q`` only): ``"unbiased"`` (default), alpha / (1 - (1 -
+        alpha)^n) at a pair's n-th update, or ``"constant"`` (the paper's).
     theta:
         Planner threshold >= 0 (``dyna``, ``ps*``), or ``"auto"`` (default): 1e-4
         times the reward range.
@@ -159,11 +166,11 @@ def make_agent(
         :data:`~qorl.exploration.DEFAULT_NU`, 0.1).
     q_init:
         Initial Q (number, per-state or full array), or ``"auto"`` (default):
-        model-based methods are optimistic about untried actions in units of the
-        rewards seen; ``q`` starts at 0.
+        optimism about untried actions in units of the rewards seen (every method).
     planner, exploration:
         Build a variant: ``planner`` ``"ps"`` or ``"vi"`` (``dyna``, ``ps*``),
-        ``exploration`` ``"boltzmann"`` or ``"directed"``.
+        ``exploration`` ``"boltzmann"`` or ``"directed"`` (the default of ``q``,
+        ``ps+de`` and ``ps+de+tr``).
 
     Every default lives once, in its layer; this function passes on only what is
     given. Unknown names or keywords raise ValueError (listing the accepted ones).

@@ -17,12 +17,14 @@ reward scale it has seen so far:
   (:data:`qorl.planning.THETA_PER_SCALE`). Before the first non-zero reward S = 0:
   Q is identically 0, every action is as good as any other, so tau = inf (uniform
   choice) and theta = 0.
-* Optimism (model-based agents, ``q_init="auto"``): every never-tried pair has
+* Optimism (``q_init="auto"``, every agent): every never-tried pair has
   Q = max(R_hi, r_mean / (1 - gamma)) with r_mean the mean reward seen so far (0
   included in the max): an untried action is assumed to be worth the best single
   reward seen, or the average reward forever, whichever is larger. With a potential
   Phi the value is shifted by -Phi(s), as the transformed values are. It is
-  re-applied when the range changes or the value moves by more than 10%.
+  re-applied when the range changes or the value moves by more than 10%
+  (:class:`Optimism`). Q-learning's default step size (``alpha_schedule="unbiased"``)
+  replaces that value at a pair's first update, as the model-based agents' model does.
 
 Multiplying every reward by c > 0 multiplies S, tau, epsilon, theta, the optimistic
 value and every Q by c, so every choice the agent makes (Boltzmann over Q / tau,
@@ -146,6 +148,37 @@ class RewardScale:
             float(arr[2]),
             int(arr[3]),
         )
+
+
+class Optimism:
+    """The optimistic value last applied to the untried pairs, and when to re-apply it.
+
+    ``exact=False`` (the model-based agents, for which re-applying re-queues every
+    observed pair): when the reward range grew or the value :func:`moved` by more than
+    the tolerance. ``exact=True`` (Q-learning, for which it is one assignment): at
+    every change.
+    """
+
+    def __init__(self, value: float = 0.0, *, exact: bool = False) -> None:
+        #: The value applied last (0 before the first).
+        self.value = value
+        self.exact = exact
+
+    def update(self, scale: RewardScale, gamma: float, grew: bool) -> float | None:
+        """The value to apply now (after a reward was seen; ``grew``: the range grew),
+        or None if the one applied last still holds."""
+        value = scale.optimistic_value(gamma)
+        if value != self.value and (self.exact or grew or moved(value, self.value)):
+            self.value = value
+            return value
+        return None
+
+
+def untried_values(value: float, potential: np.ndarray | None) -> float | np.ndarray:
+    """Q of an untried pair for the optimistic ``value``: ``value``, or with a potential
+    (values learned on the transformed reward) max(value - Phi(s), 0) per state, so that
+    its untransformed value is the larger of ``value`` and Phi(s)."""
+    return value if potential is None else np.maximum(value - potential, 0.0)
 
 
 def moved(new: float, old: float) -> bool:

@@ -128,14 +128,35 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
-def _make_agent(method: str, n_states: int, n_actions: int, seed: int, settings: str) -> Any:
-    from qorl.agents.registry import make_agent
+#: What ``--settings library`` gave Q-learning before its optimism and unbiased step
+#: (qorl 0.2.0): the settings of a logged run that does not record its agent's config.
+_Q_LIBRARY_0_2_0: dict[str, Any] = {
+    "exploration": "boltzmann",
+    "alpha_schedule": "constant",
+    "q_init": 0.0,
+}
 
-    kwargs: dict[str, Any] = {"seed": seed}
+
+def _agent_settings(method: str, settings: str, meta: dict[str, Any]) -> dict[str, Any]:
+    """The agent keywords of a run: the ones its log records (``agent_config``), or for
+    a new run (or one logged before the config was recorded) those of ``settings``."""
+    if "agent_config" in meta:
+        return dict(meta["agent_config"])
     if settings == "paper":
         from qorl.experiments.config import paper_agent_kwargs
 
-        kwargs.update(paper_agent_kwargs(method))
+        return paper_agent_kwargs(method)
+    if meta and method == "q":
+        return dict(_Q_LIBRARY_0_2_0)
+    return {}
+
+
+def _make_agent(
+    method: str, n_states: int, n_actions: int, seed: int, settings: dict[str, Any]
+) -> Any:
+    from qorl.agents.registry import make_agent
+
+    kwargs: dict[str, Any] = {"seed": seed, **settings}
     if method.endswith("+tr"):
         if n_states != 189:
             raise CliError(
@@ -339,11 +360,18 @@ def _learn(args: argparse.Namespace) -> int:
                 f"and {meta['n_actions']}"
             )
         seed = int(meta.get("seed", 0 if args.seed is None else args.seed))
+        agent_settings = _agent_settings(method, settings, meta)
         if not meta:
+            # the agent's settings in full, so that a resume rebuilds the same agent
+            # whatever the library's defaults are then
+            agent_settings = _make_agent(
+                method, robot.n_observations, robot.n_actions, seed, agent_settings
+            ).get_config()
             log.set_meta(
                 {
                     "method": method,
                     "settings": settings,
+                    "agent_config": agent_settings,
                     "seed": seed,
                     "n_observations": robot.n_observations,
                     "n_actions": robot.n_actions,
@@ -358,7 +386,9 @@ def _learn(args: argparse.Namespace) -> int:
 
         agent, replayed, ckpt = resume_agent(
             log,
-            lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed, settings),
+            lambda: _make_agent(
+                method, robot.n_observations, robot.n_actions, seed, agent_settings
+            ),
             load_agent,
             say=say,
         )
@@ -379,7 +409,9 @@ def _learn(args: argparse.Namespace) -> int:
                 f"checkpoint {None if ckpt is None else ckpt.step}, replayed {replayed}",
             )
         warm_up(
-            lambda: _make_agent(method, robot.n_observations, robot.n_actions, seed, settings),
+            lambda: _make_agent(
+                method, robot.n_observations, robot.n_actions, seed, agent_settings
+            ),
             robot.n_observations,
             robot.n_actions,
         )

@@ -144,14 +144,25 @@ class MethodSpec:
 
 #: The five methods with the paper's parameters (SPEC section 5), every one written
 #: out (none is left to :func:`qorl.make_agent`'s defaults): Q-learning with
-#: alpha = 0.3 (the best in [0.1, 0.8]); Dyna = value iteration on the ML model with
-#: at most 2000 backups per real step and theta = 1e-4; PS with at most 2000 backups
+#: Boltzmann exploration and a constant alpha = 0.3 (the best in [0.1, 0.8]); Dyna =
+#: value iteration on the ML model with at most 2000 backups per real step and
+#: theta = 1e-4; PS with at most 2000 backups
 #: per step and theta = 1e-4; PS+DE adds directed exploration (epsilon = 0.02,
 #: nu = 0.1); PS+DE+TR adds the transformed reward with the CupFinder potential. All
 #: start from Q = 0 (q_init); gamma = 0.95 and tau = 0.02 are the experiment's
 #: (:data:`PAPER_GAMMA`, :data:`PAPER_TAU`).
 PAPER_METHODS: tuple[MethodSpec, ...] = (
-    MethodSpec("q", "Q-learning", 0, (("alpha", 0.3), ("q_init", 0.0))),
+    MethodSpec(
+        "q",
+        "Q-learning",
+        0,
+        (
+            ("alpha", 0.3),
+            ("alpha_schedule", "constant"),
+            ("exploration", "boltzmann"),
+            ("q_init", 0.0),
+        ),
+    ),
     MethodSpec("dyna", "Dyna", 2000, (("q_init", 0.0), ("theta", 1e-4))),
     MethodSpec("ps", "PS", 2000, (("q_init", 0.0), ("theta", 1e-4))),
     MethodSpec(

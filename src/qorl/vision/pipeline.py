@@ -87,7 +87,7 @@ def detect_target(
     # pixels whose whole CORE_SIZE x CORE_SIZE neighbourhood is target-coloured
     core = cv2.erode(mask, _CORE, borderType=cv2.BORDER_CONSTANT, borderValue=0)
     has_core = np.zeros(n, dtype=np.bool_)
-    has_core[labels[core > 0]] = True
+    has_core[np.asarray(labels, dtype=np.intp)[core > 0]] = True
     best = -1
     best_area = 0
     for k in range(1, n):

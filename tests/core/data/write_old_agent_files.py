@@ -1,9 +1,14 @@
-"""Write the format-version-1 agent files in this folder and what they must do next.
+"""Write the agent files of older qorl versions in this folder and what they must do next.
 
 Run with the code of qorl 0.1.0 before the qorl version was recorded in agent files
-(commit 8c3c8fe), e.g. from a checkout of it:
+(commit 8c3c8fe), e.g. from a checkout of it, for ``agent_v1_*``:
 
-    PYTHONPATH=<checkout>/src python tests/core/data/write_agent_files_v1.py
+    PYTHONPATH=<checkout>/src python tests/core/data/write_old_agent_files.py
+
+and with the code of qorl 0.2.0 (commit 3c26ad7) for ``agent_0.2.0_q`` (Q-learning
+before its optimism and unbiased step):
+
+    PYTHONPATH=<checkout>/src python tests/core/data/write_old_agent_files.py 0.2.0
 
 For each method it trains a small agent on a fixed random stream of experiences,
 saves it as ``agent_v1_<method>.qorl``, then runs 40 more steps and writes the
@@ -46,13 +51,14 @@ def run(agent: qorl.Agent, steps: list[tuple[float, int, bool]], state: int) -> 
     return actions, state
 
 
-def main() -> None:
-    for method in ("q", "dyna", "ps+de+tr"):
+def main(prefix: str = "agent_v1") -> None:
+    methods = ("q",) if prefix != "agent_v1" else ("q", "dyna", "ps+de+tr")
+    for method in methods:
         potential = np.array(PHI) if method == "ps+de+tr" else None
         agent = qorl.make_agent(method, N_STATES, N_ACTIONS, seed=5, potential=potential)
         _, state = run(agent, stream(1, 60), 0)
         name = method.replace("+", "_")
-        agent.save(HERE / f"agent_v1_{name}.qorl")
+        agent.save(HERE / f"{prefix}_{name}.qorl")
         actions, _ = run(agent, stream(2, 40), state)
         expected = {
             "method": method,
@@ -62,8 +68,10 @@ def main() -> None:
             "steps": agent.steps,
             "updates": agent.updates,
         }
-        (HERE / f"agent_v1_{name}.json").write_text(json.dumps(expected, indent=1) + "\n")
+        (HERE / f"{prefix}_{name}.json").write_text(json.dumps(expected, indent=1) + "\n")
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main("agent_v1" if len(sys.argv) < 2 else f"agent_{sys.argv[1]}")
