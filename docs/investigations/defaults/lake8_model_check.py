@@ -11,23 +11,12 @@ of that model's greedy policy on the true model is printed beside the agent's ow
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-from typing import Any
-
 import numpy as np
+from _bench import B
 
 import qorl
 from qorl.evaluation import exact_return
 from qorl.training import Callback, Transition, train
-
-ROOT = Path(__file__).resolve().parents[3]
-_spec = importlib.util.spec_from_file_location("bench_tasks", ROOT / "bench" / "tasks.py")
-assert _spec is not None and _spec.loader is not None
-B: Any = importlib.util.module_from_spec(_spec)
-sys.modules["bench_tasks"] = B  # dataclasses look their module up
-_spec.loader.exec_module(B)
 
 
 class Counts(Callback):

@@ -23,26 +23,18 @@ from __future__ import annotations
 
 import argparse
 import gzip
-import importlib.util
 import json
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _bench import B
 
 import qorl
 from qorl._validation import check_experience
 from qorl.agents.q_learning import QLearningAgent
 from qorl.training import train
-
-ROOT = Path(__file__).resolve().parents[3]
-_spec = importlib.util.spec_from_file_location("bench_tasks", ROOT / "bench" / "tasks.py")
-assert _spec is not None and _spec.loader is not None
-B: Any = importlib.util.module_from_spec(_spec)
-sys.modules["bench_tasks"] = B  # dataclasses look their module up
-_spec.loader.exec_module(B)
 
 VARIANTS: list[dict[str, Any]] = [
     {"exploration": "boltzmann", "step": "const"},  # qorl 0.2.0

@@ -27,6 +27,7 @@ from qorl.agents import _common as c
 from qorl.agents.base import Agent
 from qorl.agents.scale_free import (
     AUTO,
+    FollowsRewardScale,
     Optimism,
     RewardScale,
     auto_or,
@@ -44,7 +45,7 @@ from qorl.shaping.potential import Potential
 PLANNERS = ("vi", "ps")
 
 
-class ModelBasedAgent(Agent):
+class ModelBasedAgent(FollowsRewardScale, Agent):
     """A learned :class:`~qorl.model.tabular.TabularModel` plus a planner and an explorer.
 
     Order of operations (Algorithm 1, and where this implementation differs)
@@ -201,16 +202,6 @@ class ModelBasedAgent(Agent):
         return self.planner.plan(max_updates=max_updates, deadline=deadline)
 
     # ------------------------------------------------------- scale-free settings
-    def _see_reward(self, reward: float) -> None:
-        """Follow the reward scale: rescale tau, epsilon, theta; raise the optimism."""
-        grew = self.reward_scale.see(reward)
-        if grew:
-            self._rescale()
-        if self.auto["q_init"]:
-            value = self._optimism.update(self.reward_scale, self.gamma, grew)
-            if value is not None:
-                self._set_untried(value)
-
     def _rescale(self) -> None:
         c.rescale_explorer(self.explorer, self.reward_scale, self.auto, TAU_PER_SCALE)
         if self.auto["theta"]:

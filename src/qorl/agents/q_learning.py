@@ -40,6 +40,7 @@ from qorl.agents.base import Agent
 from qorl.agents.scale_free import (
     AUTO,
     Q_LEARNING_TAU_PER_SCALE,
+    FollowsRewardScale,
     Optimism,
     RewardScale,
     is_auto_q_init,
@@ -53,7 +54,7 @@ from qorl.shaping.potential import Potential
 ALPHA_SCHEDULES: tuple[str, ...] = ("unbiased", "constant")
 
 
-class QLearningAgent(Agent):
+class QLearningAgent(FollowsRewardScale, Agent):
     """Tabular Q-learning with directed (or Boltzmann) exploration.
 
     Parameters
@@ -201,16 +202,6 @@ class QLearningAgent(Agent):
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
         check_budget(max_updates, deadline)
         return 0
-
-    def _see_reward(self, reward: float) -> None:
-        """Follow the reward scale: rescale tau and epsilon; raise the optimism."""
-        grew = self.reward_scale.see(reward)
-        if grew:
-            self._rescale()
-        if self.auto["q_init"]:
-            value = self._optimism.update(self.reward_scale, self.gamma, grew)
-            if value is not None:
-                self._set_untried(value)
 
     def _rescale(self) -> None:
         c.rescale_explorer(self.explorer, self.reward_scale, self.auto, Q_LEARNING_TAU_PER_SCALE)

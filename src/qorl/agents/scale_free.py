@@ -174,6 +174,34 @@ class Optimism:
         return None
 
 
+class FollowsRewardScale:
+    """What both agents do with each reward they see (a mixin): account for it in the
+    reward scale; if the range grew, :meth:`_rescale` the "auto" settings; with
+    ``q_init="auto"``, re-apply the optimistic value when :class:`Optimism` says so."""
+
+    reward_scale: RewardScale
+    auto: dict[str, bool]
+    gamma: float
+    _optimism: Optimism
+
+    def _rescale(self) -> None:
+        """Set the "auto" settings from :attr:`reward_scale`."""
+        raise NotImplementedError
+
+    def _set_untried(self, value: float) -> None:
+        """Give the untried pairs the optimistic ``value``."""
+        raise NotImplementedError
+
+    def _see_reward(self, reward: float) -> None:
+        grew = self.reward_scale.see(reward)
+        if grew:
+            self._rescale()
+        if self.auto["q_init"]:
+            value = self._optimism.update(self.reward_scale, self.gamma, grew)
+            if value is not None:
+                self._set_untried(value)
+
+
 def untried_values(value: float, potential: np.ndarray | None) -> float | np.ndarray:
     """Q of an untried pair for the optimistic ``value``: ``value``, or with a potential
     (values learned on the transformed reward) max(value - Phi(s), 0) per state, so that
