@@ -16,9 +16,11 @@ episodes (Monte-Carlo) and, on the toy-text tasks, its exact expected return fro
 env's true model ``env.unwrapped.P`` over the task's time limit. Each run's record
 (the evaluation curve, interactions, value updates, episodes) is written as JSON under
 ``OUT/runs/<task>/<method>/seed_<s>.json`` when the run finishes; a rerun skips the
-runs whose file holds the same settings (resume). At the end ``OUT/table.md`` and
-``OUT/summary.json`` give "reached the target in k/5 seeds", judged on the policy at
-the end of the budget.
+runs whose file holds the same settings and the same qorl code
+(``qorl.experiments.config.code_fingerprint``: a change to the agents, model,
+planners, exploration, shaping, envs or training loop reruns every run). At the end
+``OUT/table.md`` and ``OUT/summary.json`` give "reached the target in k/5 seeds",
+judged on the policy at the end of the budget.
 
 Tasks and targets
 -----------------
@@ -97,7 +99,7 @@ from qorl.evaluation import (  # noqa: E402
     finite_horizon_optimum,
     has_model,
 )
-from qorl.experiments.config import paper_agent_kwargs  # noqa: E402
+from qorl.experiments.config import code_fingerprint, paper_agent_kwargs  # noqa: E402
 from qorl.training import check_discrete_env, train  # noqa: E402
 
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de")
@@ -295,6 +297,7 @@ def fingerprint(task: Task, method: str, seed: int, settings: Settings) -> dict[
         "chunks": settings.chunks,
         "eval_episodes": settings.eval_episodes,
         "max_updates_per_step": settings.max_updates_per_step,
+        "qorl_code": code_fingerprint(),
     }
 
 
