@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import socket
 import sqlite3
 from pathlib import Path
+
+from qorl.realtime.sim_process import free_loopback_address
 
 
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
+    return int(free_loopback_address().rsplit(":", 1)[1])
 
 
 def logged_interactions(log: Path) -> int:

@@ -31,8 +31,6 @@ import argparse
 import os
 import platform
 import resource
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -41,42 +39,26 @@ from typing import Any
 import numpy as np
 
 import qorl
-from _loopback import free_port
 from qorl.envs.cupfinder.observation import potential_table
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, StepMetrics, resume_agent
+from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
 from qorl.realtime.zmq_robot import RemoteRobot
 
 
-class Server:
-    def __init__(self, time_scale: float, seed: int) -> None:
-        self.address = f"tcp://127.0.0.1:{free_port()}"
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "qorl",
-                "robot",
-                "serve-sim",
-                "--bind",
-                self.address,
-                "--action-time",
-                "0.4",
-                "--time-scale",
-                str(time_scale),
-                "--seed",
-                str(seed),
-                "--quiet",
-            ],
-        )
+class Server(SimRobotProcess):
+    """The simulated CupFinder robot in its own process (the real robot's situation)."""
 
-    def stop(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+    def __init__(self, time_scale: float, seed: int) -> None:
+        super().__init__(
+            free_loopback_address(),
+            action_time=0.4,
+            time_scale=time_scale,
+            seed=seed,
+            quiet=True,
+            stderr="inherit",
+        )
+        self.start()
 
 
 def _agent(seed: int, method: str = "ps+de+tr") -> Any:

@@ -8,11 +8,8 @@ server and process they start.
 from __future__ import annotations
 
 import json
-import os
 import shlex
 import shutil
-import signal
-import socket
 import sqlite3
 import subprocess
 import sys
@@ -27,6 +24,7 @@ import zmq
 
 from qorl.realtime.protocol import Act, Hello, decode_request, encode
 from qorl.realtime.robot import EnvRobot
+from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
 
 PYTHON = sys.executable
 
@@ -37,10 +35,7 @@ Intercept = Callable[[dict[str, Any]], list[bytes] | None]
 
 
 def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
+    return int(free_loopback_address().rsplit(":", 1)[1])
 
 
 def wait_for(predicate: Callable[[], bool], timeout: float, what: str) -> None:
@@ -154,62 +149,27 @@ class ScriptedRobot:
         self.sock.close()
 
 
-class ServeSim:
-    """``qorl robot serve-sim`` as a child process on a free loopback port."""
+class ServeSim(SimRobotProcess):
+    """``qorl robot serve-sim`` as a child process on a free loopback port, tracing
+    every request into ``tmp`` and writing its stderr beside the trace."""
 
     def __init__(self, tmp: Path, *, env: str = "FrozenLake-v1", time_scale: float = 100.0) -> None:
-        self.address = f"tcp://127.0.0.1:{free_port()}"
-        self.trace = tmp / f"trace-{self.address.rsplit(':', 1)[1]}.jsonl"
+        address = free_loopback_address()
+        trace = tmp / f"trace-{address.rsplit(':', 1)[1]}.jsonl"
+        super().__init__(
+            address,
+            env=env,
+            time_scale=time_scale,
+            seed=0,
+            trace=trace,
+            stderr=trace.with_suffix(".stderr"),
+        )
         self.env = env
         self.time_scale = time_scale
-        self.proc: subprocess.Popen[str] | None = None
 
     def start(self) -> ServeSim:
-        self.stderr = self.trace.with_suffix(".stderr")
-        with open(self.stderr, "w", encoding="utf-8") as err:  # a file: a pipe could fill up
-            self.proc = subprocess.Popen(
-                [
-                    PYTHON,
-                    "-m",
-                    "qorl",
-                    "robot",
-                    "serve-sim",
-                    "--bind",
-                    self.address,
-                    "--env",
-                    self.env,
-                    "--time-scale",
-                    str(self.time_scale),
-                    "--seed",
-                    "0",
-                    "--trace",
-                    str(self.trace),
-                ],  # fmt: skip
-                stdout=subprocess.DEVNULL,
-                stderr=err,
-            )
+        super().start()
         return self
-
-    def alive(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
-
-    def kill(self) -> None:
-        if self.alive():
-            assert self.proc is not None
-            os.kill(self.proc.pid, signal.SIGKILL)
-            self.proc.wait(timeout=10)
-
-    def stop(self) -> str:
-        """Stop it (SIGTERM; idempotent) and return its stderr."""
-        if self.proc is None:
-            return ""
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.kill()
-        return self.stderr.read_text(encoding="utf-8", errors="replace")
 
     def traced(self) -> list[dict[str, Any]]:
         if not self.trace.exists():

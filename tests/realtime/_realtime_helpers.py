@@ -5,10 +5,6 @@ Every server started here binds 127.0.0.1 only; the fixtures in conftest.py stop
 
 from __future__ import annotations
 
-import os
-import signal
-import socket
-import subprocess
 import sys
 import threading
 import time
@@ -20,16 +16,14 @@ import gymnasium
 import zmq
 
 from qorl.realtime.experience_log import Experience
+from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
 from qorl.realtime.sim_server import SimServer
 
 PYTHON = sys.executable
 
 
 def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
+    return int(free_loopback_address().rsplit(":", 1)[1])
 
 
 def frozen_lake() -> Any:
@@ -87,55 +81,20 @@ class FakeRobot:
         self.sock.close()
 
 
-class ServerProcess:
-    """``qorl robot serve-sim`` as a child process (CupFinder, time-scaled)."""
+class ServerProcess(SimRobotProcess):
+    """``qorl robot serve-sim`` as a child process (CupFinder, time-scaled, quiet)."""
 
     def __init__(self, port: int, trace: Path, *, time_scale: float = 40.0, seed: int = 0) -> None:
-        self.port = port
-        self.address = f"tcp://127.0.0.1:{port}"
-        self.trace = trace
-        self.time_scale = time_scale
-        self.seed = seed
-        self.proc: subprocess.Popen[bytes] | None = None
-
-    def start(self) -> None:
-        self.proc = subprocess.Popen(
-            [
-                PYTHON,
-                "-m",
-                "qorl",
-                "robot",
-                "serve-sim",
-                "--bind",
-                self.address,
-                "--action-time",
-                "0.4",
-                "--time-scale",
-                str(self.time_scale),
-                "--seed",
-                str(self.seed),
-                "--trace",
-                str(self.trace),
-                "--quiet",
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
+        super().__init__(
+            f"tcp://127.0.0.1:{port}",
+            action_time=0.4,
+            time_scale=time_scale,
+            seed=seed,
+            trace=trace,
+            quiet=True,
+            stderr=trace.with_suffix(".stderr"),
         )
-
-    def kill(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            os.kill(self.proc.pid, signal.SIGKILL)
-            self.proc.wait(timeout=10)
-
-    def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.kill()
-        if self.proc is not None and self.proc.stderr is not None:
-            self.proc.stderr.close()
+        self.port = port
 
 
 def learn_cmd(address: str, log: Path, interactions: int, *extra: str) -> list[str]:
