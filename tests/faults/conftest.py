@@ -8,36 +8,21 @@ from typing import Any
 
 import pytest
 
+from _started import stopped_at_the_end
+
 from ._faults import ScriptedRobot, ServeSim
 
 
 @pytest.fixture
 def scripted_robot() -> Iterator[Callable[..., ScriptedRobot]]:
-    started: list[ScriptedRobot] = []
-
-    def start(behaviour: Any = None, **kw: Any) -> ScriptedRobot:
-        robot = ScriptedRobot(behaviour, **kw)
-        started.append(robot)
-        return robot
-
-    try:
+    with stopped_at_the_end(ScriptedRobot) as start:
         yield start
-    finally:
-        for robot in started:
-            robot.stop()
 
 
 @pytest.fixture
 def serve_sim(tmp_path: Path) -> Iterator[Callable[..., ServeSim]]:
-    started: list[ServeSim] = []
+    def make(**kw: Any) -> ServeSim:
+        return ServeSim(tmp_path, **kw).start()
 
-    def start(**kw: Any) -> ServeSim:
-        server = ServeSim(tmp_path, **kw)
-        started.append(server)
-        return server.start()
-
-    try:
+    with stopped_at_the_end(make) as start:
         yield start
-    finally:
-        for server in started:
-            server.stop()

@@ -8,53 +8,36 @@ from typing import Any
 
 import pytest
 
+from _started import stopped_at_the_end
+
 from ._realtime_helpers import FakeRobot, ServerProcess, ThreadServer, free_port, frozen_lake
 
 
 @pytest.fixture
 def thread_server() -> Iterator[Callable[..., ThreadServer]]:
-    started: list[ThreadServer] = []
+    def make(env: Any = None, **kw: Any) -> ThreadServer:
+        return ThreadServer(frozen_lake() if env is None else env, **kw)
 
-    def start(env: Any = None, **kw: Any) -> ThreadServer:
-        srv = ThreadServer(frozen_lake() if env is None else env, **kw)
-        started.append(srv)
-        return srv
-
-    try:
+    with stopped_at_the_end(make) as start:
         yield start
-    finally:
-        for srv in started:
-            srv.stop()
 
 
 @pytest.fixture
 def fake_robot() -> Iterator[Callable[[Callable[[bytes], list[bytes]]], FakeRobot]]:
-    started: list[FakeRobot] = []
-
-    def start(reply: Callable[[bytes], list[bytes]]) -> FakeRobot:
-        robot = FakeRobot(reply)
-        started.append(robot)
-        return robot
-
-    try:
+    with stopped_at_the_end(FakeRobot) as start:
         yield start
-    finally:
-        for robot in started:
-            robot.stop()
 
 
 @pytest.fixture
 def server_process(tmp_path: Path) -> Iterator[Callable[..., ServerProcess]]:
-    started: list[ServerProcess] = []
+    made = 0
 
-    def start(**kw: Any) -> ServerProcess:
-        srv = ServerProcess(free_port(), tmp_path / f"trace-{len(started)}.jsonl", **kw)
+    def make(**kw: Any) -> ServerProcess:
+        nonlocal made
+        made += 1
+        srv = ServerProcess(free_port(), tmp_path / f"trace-{made - 1}.jsonl", **kw)
         srv.start()
-        started.append(srv)
         return srv
 
-    try:
+    with stopped_at_the_end(make) as start:
         yield start
-    finally:
-        for srv in started:
-            srv.stop()
