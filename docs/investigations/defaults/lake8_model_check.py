@@ -4,18 +4,23 @@ For each of ``bench/tasks.py``'s five seeds: PS+DE with ``make_agent`` defaults 
 trained exactly as the bench trains it (100k interactions in ten chunks); a callback
 counts every transition; the maximum-likelihood model of those counts is solved by
 value iteration to 1e-12 (never-tried pairs at 1, above any value); the exact return
-of that model's greedy policy on the true model is printed beside the agent's own::
+of that model's greedy policy on the true model is printed beside the agent's own; and,
+for PS and PS+DE, the states often visited by the optimal policy (expected visits per
+episode > 0.05) where the agent's greedy action differs from the optimal one, with the
+samples of both actions there::
 
     .venv/bin/python docs/investigations/defaults/lake8_model_check.py
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from _bench import B
 
 import qorl
-from qorl.evaluation import exact_return
+from qorl.evaluation import discounted_optimal_policy, exact_return, model_arrays
 from qorl.training import Callback, Transition, train
 
 
@@ -47,11 +52,23 @@ def solve(c: Counts, gamma: float) -> np.ndarray:
     return q
 
 
+def occupancy(env: Any, policy: np.ndarray, horizon: int) -> np.ndarray:
+    """Expected visits per episode of each state under ``policy`` (true model)."""
+    _, cont, _, mu = model_arrays(env)
+    step = cont[np.arange(mu.shape[0]), policy]
+    d, visits = mu.copy(), np.zeros_like(mu)
+    for _ in range(horizon):
+        visits += d
+        d = d @ step
+    return visits
+
+
 def main() -> None:
     task = {t.name: t for t in B.TASKS}["lake8"]
-    for seed in range(5):
+    runs = [("ps+de", seed) for seed in range(5)] + [("ps", 0), ("ps", 3)]
+    for method, seed in runs:
         env, eval_env = B.make_env(task), B.make_env(task)
-        agent = qorl.make_agent("ps+de", env=env, seed=seed)
+        agent = qorl.make_agent(method, env=env, seed=seed)
         counts = Counts(env.observation_space.n, env.action_space.n)
         done = 0
         for chunk in range(10):
@@ -64,9 +81,21 @@ def main() -> None:
         model = exact_return(eval_env, np.eye(4)[q.argmax(axis=1)], horizon=horizon)
         visited = (counts.next.sum(axis=2) + counts.terminal).sum(axis=1) > 0
         differ = int((agent.greedy_policy() != q.argmax(axis=1))[visited].sum())
+        optimal = discounted_optimal_policy(eval_env, agent.gamma)
+        visits = occupancy(eval_env, optimal, horizon)
+        n = counts.next.sum(axis=2) + counts.terminal
+        greedy = agent.greedy_policy()
+        wrong = [
+            f"state {s} ({visits[s]:.1f} visits/episode; samples: greedy {n[s, greedy[s]]:.0f},"
+            f" optimal {n[s, optimal[s]]:.0f})"
+            for s in np.flatnonzero((greedy != optimal) & (visits > 0.05))
+        ]
+        busiest = np.argsort(-visits)[:10]
         print(
-            f"seed {seed}: agent {own:.4f}, its model's optimum {model:.4f}, "
-            f"states where they differ {differ}"
+            f"{method} seed {seed}: agent {own:.4f}, its model's optimum {model:.4f}, "
+            f"states where they differ {differ}; fewest samples of the optimal action in "
+            f"the 10 busiest states {min(n[s, optimal[s]] for s in busiest):.0f}; greedy "
+            f"not optimal in: {', '.join(wrong) or 'none'}"
         )
 
 
