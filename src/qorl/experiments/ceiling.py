@@ -157,6 +157,34 @@ class LayoutPool:
     params: FloatArray
 
 
+def _batch(
+    pi: np.ndarray,
+    pool: LayoutPool,
+    layouts: np.ndarray,
+    rng: np.random.Generator,
+    max_steps: int,
+    memory: int,
+    baseline: np.ndarray,
+    beta: float,
+    grad: np.ndarray,
+) -> tuple[int, int]:
+    """:func:`policy_gradient_batch` on ``pool``'s layouts."""
+    return policy_gradient_batch(
+        pi,
+        pool.starts,
+        pool.obstacles,
+        pool.targets,
+        pool.params,
+        layouts,
+        rng,
+        max_steps,
+        memory,
+        baseline,
+        beta,
+        grad,
+    )
+
+
 def layout_pool(seeds: list[int], env_kwargs: dict[str, Any]) -> LayoutPool:
     """The layouts of ``reset(seed=s)`` for each seed (the env's own sampler)."""
     from qorl.envs.cupfinder import CupFinderEnv
@@ -220,19 +248,8 @@ def measure(
     layouts = np.tile(np.arange(n, dtype=np.int64), repeats)
     grad = np.zeros_like(pi)
     base = np.zeros(pi.shape[0])
-    total, ok = policy_gradient_batch(
-        pi,
-        pool.starts,
-        pool.obstacles,
-        pool.targets,
-        pool.params,
-        layouts,
-        np.random.default_rng(seed),
-        max_steps,
-        memory,
-        base,
-        0.0,
-        grad,
+    total, ok = _batch(
+        pi, pool, layouts, np.random.default_rng(seed), max_steps, memory, base, 0.0, grad
     )
     return total / layouts.size, ok / layouts.size
 
@@ -298,20 +315,7 @@ def search(
         _softmax_rows(theta, pi)
         grad[:] = 0.0
         layouts = rng.integers(pool_size, size=batch).astype(np.int64)
-        total, ok = policy_gradient_batch(
-            pi,
-            pool.starts,
-            pool.obstacles,
-            pool.targets,
-            pool.params,
-            layouts,
-            rng,
-            max_steps,
-            memory,
-            baseline,
-            0.01,
-            grad,
-        )
+        total, ok = _batch(pi, pool, layouts, rng, max_steps, memory, baseline, 0.01, grad)
         episodes += batch
         iteration += 1
         g = grad / batch
