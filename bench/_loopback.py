@@ -1,16 +1,14 @@
-"""What the real-time benches share: a free loopback port, the log's interaction count."""
+"""What the real-time benches share: a free loopback port (``free_port``), the log's
+interaction count."""
 
 from __future__ import annotations
 
 import sqlite3
 from pathlib import Path
 
-from qorl.realtime.sim_process import free_loopback_address
+from qorl.realtime.sim_process import free_loopback_port
 
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    return int(free_loopback_address().rsplit(":", 1)[1])
+free_port = free_loopback_port
 
 
 def logged_interactions(log: Path) -> int:

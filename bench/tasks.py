@@ -77,6 +77,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # small dense solves; threads only contend
 
 import argparse  # noqa: E402
+import functools  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
@@ -284,6 +285,12 @@ class Job:
         return Path(self.out) / "runs" / self.task.name / self.method / f"seed_{self.seed}.json"
 
 
+@functools.cache
+def _qorl_code() -> str:
+    """qorl's simulation code's hash (read once: it cannot change during a run)."""
+    return code_fingerprint()
+
+
 def fingerprint(task: Task, method: str, seed: int, settings: Settings) -> dict[str, Any]:
     env = make_env(task)
     # the settings this code gives the agent
@@ -297,7 +304,7 @@ def fingerprint(task: Task, method: str, seed: int, settings: Settings) -> dict[
         "chunks": settings.chunks,
         "eval_episodes": settings.eval_episodes,
         "max_updates_per_step": settings.max_updates_per_step,
-        "qorl_code": code_fingerprint(),
+        "qorl_code": _qorl_code(),
     }
 
 

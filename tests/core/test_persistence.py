@@ -47,6 +47,14 @@ def test_there_are_v1_fixtures() -> None:
     assert {p.stem for p in V1_FILES} == {"agent_v1_q", "agent_v1_dyna", "agent_v1_ps_de_tr"}
 
 
+def _assert_continues_as_recorded(agent: Agent, path: Path) -> None:
+    """The loaded ``agent`` does what the old code recorded beside ``path`` (.json)."""
+    expected = json.loads(path.with_suffix(".json").read_text())
+    assert _continue(agent, expected) == expected["actions"]
+    np.testing.assert_array_equal(agent.q, np.array(expected["q"]))
+    assert (agent.steps, agent.updates) == (expected["steps"], expected["updates"])
+
+
 @pytest.mark.parametrize("path", V1_FILES, ids=[p.stem for p in V1_FILES])
 def test_a_version_1_file_of_qorl_0_1_0_loads_and_continues_exactly(path: Path) -> None:
     with zipfile.ZipFile(path) as z:
@@ -59,10 +67,7 @@ def test_a_version_1_file_of_qorl_0_1_0_loads_and_continues_exactly(path: Path) 
     # its Q-learning had a constant step
     constant = {"alpha_schedule": "constant"} if info.agent_class == "QLearningAgent" else {}
     assert agent.get_config() == {**header["config"], "q_init": 0.0, **constant}
-    expected = json.loads(path.with_suffix(".json").read_text())
-    assert _continue(agent, expected) == expected["actions"]
-    np.testing.assert_array_equal(agent.q, np.array(expected["q"]))
-    assert (agent.steps, agent.updates) == (expected["steps"], expected["updates"])
+    _assert_continues_as_recorded(agent, path)
 
 
 def test_a_q_learning_file_of_qorl_0_2_0_keeps_its_constant_step_and_no_optimism() -> None:
@@ -73,10 +78,7 @@ def test_a_q_learning_file_of_qorl_0_2_0_keeps_its_constant_step_and_no_optimism
     assert isinstance(agent, QLearningAgent)
     assert agent.get_config() == {**info.config, "alpha_schedule": "constant"}
     assert agent.get_config()["tau"] == "auto" and not agent.auto["q_init"]
-    expected = json.loads(path.with_suffix(".json").read_text())
-    assert _continue(agent, expected) == expected["actions"]
-    np.testing.assert_array_equal(agent.q, np.array(expected["q"]))
-    assert (agent.steps, agent.updates) == (expected["steps"], expected["updates"])
+    _assert_continues_as_recorded(agent, path)
 
 
 def _rewrite(source: Path, target: Path, drop: str | None = None, header_drop: str = "") -> Path:

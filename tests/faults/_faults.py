@@ -24,7 +24,7 @@ import zmq
 
 from qorl.realtime.protocol import Act, Hello, decode_request, encode
 from qorl.realtime.robot import EnvRobot
-from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
+from qorl.realtime.sim_process import SimRobotProcess, free_loopback_port
 
 PYTHON = sys.executable
 
@@ -34,8 +34,7 @@ Behaviour = Callable[[dict[str, Any], dict[str, Any]], list[bytes]]
 Intercept = Callable[[dict[str, Any]], list[bytes] | None]
 
 
-def free_port() -> int:
-    return int(free_loopback_address().rsplit(":", 1)[1])
+free_port = free_loopback_port
 
 
 def wait_for(predicate: Callable[[], bool], timeout: float, what: str) -> None:
@@ -154,22 +153,16 @@ class ServeSim(SimRobotProcess):
     every request into ``tmp`` and writing its stderr beside the trace."""
 
     def __init__(self, tmp: Path, *, env: str = "FrozenLake-v1", time_scale: float = 100.0) -> None:
-        address = free_loopback_address()
-        trace = tmp / f"trace-{address.rsplit(':', 1)[1]}.jsonl"
+        port = free_loopback_port()
+        trace = tmp / f"trace-{port}.jsonl"
         super().__init__(
-            address,
+            f"tcp://127.0.0.1:{port}",
             env=env,
             time_scale=time_scale,
             seed=0,
             trace=trace,
             stderr=trace.with_suffix(".stderr"),
         )
-        self.env = env
-        self.time_scale = time_scale
-
-    def start(self) -> ServeSim:
-        super().start()
-        return self
 
     def traced(self) -> list[dict[str, Any]]:
         if not self.trace.exists():

@@ -16,14 +16,13 @@ import gymnasium
 import zmq
 
 from qorl.realtime.experience_log import Experience
-from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
+from qorl.realtime.sim_process import SimRobotProcess, free_loopback_port
 from qorl.realtime.sim_server import SimServer
 
 PYTHON = sys.executable
 
 
-def free_port() -> int:
-    return int(free_loopback_address().rsplit(":", 1)[1])
+free_port = free_loopback_port
 
 
 def frozen_lake() -> Any:

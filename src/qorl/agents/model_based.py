@@ -32,6 +32,8 @@ from qorl.agents.scale_free import (
     RewardScale,
     auto_or,
     is_auto_q_init,
+    load_scale_state,
+    scale_state,
     untried_values,
 )
 from qorl.exploration import DEFAULT_NU, TAU_PER_SCALE
@@ -248,7 +250,7 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
             assert self.shaping.table is not None
             state["potential"] = self.shaping.table.copy()
         if any(self.auto.values()):
-            state["reward_scale"] = np.append(self.reward_scale.state(), self._optimism.value)
+            state["reward_scale"] = scale_state(self.reward_scale, self._optimism)
         return state
 
     def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
@@ -259,21 +261,14 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         counters = np.asarray(state["counters"])
         if counters.shape != (1,) or counters[0] < 0:
             raise ValueError(f"agent counters must be one step count >= 0, got {counters!r}")
-        scale = RewardScale()
-        optimism = 0.0
-        if "reward_scale" in state:
-            saved = np.asarray(state["reward_scale"], dtype=np.float64)
-            if saved.shape != (5,) or not np.isfinite(saved[4]):
-                raise ValueError(f"reward_scale must be 5 finite numbers, got {saved!r}")
-            scale.load(saved[:4])
-            optimism = float(saved[4])
+        scale, optimism = load_scale_state(state.get("reward_scale"))
         model = TabularModel.from_state_dict(self.n_states, self.n_actions, c.part("model.", state))
         planner = self._make_planner(model, self.planner.gamma, self.planner.theta)
         planner.load_state_dict(c.part("planner.", state))
         self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
         self.model, self.planner = model, planner
         self._steps = int(counters[0])
-        self.reward_scale, self._optimism = scale, Optimism(optimism)
+        self.reward_scale, self._optimism = scale, optimism
         if any(self.auto.values()):
             self._rescale()
 

@@ -67,17 +67,21 @@ def _generator(rng_state: dict[str, Any]) -> np.random.Generator:
     return np.random.Generator(bit_gen)
 
 
-def _config_of(file: AgentFile) -> dict[str, Any]:
-    """The saved config, with what older files left out set to what they ran with: no
-    ``q_init`` (qorl 0.1.0): every value was a number, Q started at 0; a Q-learning
-    agent without ``alpha_schedule`` (qorl 0.1.0, 0.2.0): a constant step, and its
-    ``q_init="auto"`` meant 0."""
+def _upgraded(file: AgentFile) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The saved config and arrays, with what older files left out set to what they ran
+    with: no ``q_init`` (qorl 0.1.0): every value was a number, Q started at 0; a
+    Q-learning agent without ``alpha_schedule`` (qorl 0.1.0, 0.2.0): a constant step,
+    its ``q_init="auto"`` meant 0, and its reward scale held no optimistic value."""
     config = {"q_init": 0.0, **file.config}
+    arrays = dict(file.arrays)
     if file.agent_class == "QLearningAgent" and "alpha_schedule" not in config:
         config["alpha_schedule"] = "constant"
         if config["q_init"] == "auto":
             config["q_init"] = 0.0
-    return config
+        scale = arrays.get("reward_scale")
+        if scale is not None and np.shape(scale) == (4,):
+            arrays["reward_scale"] = np.append(scale, 0.0)
+    return config, arrays
 
 
 def load_agent(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Agent:
@@ -100,9 +104,9 @@ def load_agent(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Agent:
         _check_env(file, env)
     try:
         potential = file.arrays.get("potential")
-        config = _config_of(file)
+        config, arrays = _upgraded(file)
         agent = cls(file.n_states, file.n_actions, potential=potential, seed=0, **config)
-        agent.load_state_dict(file.arrays)
+        agent.load_state_dict(arrays)
         agent.rng = _generator(file.rng_state)
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
         detail = " ".join(str(exc).split())

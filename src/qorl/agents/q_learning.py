@@ -44,6 +44,8 @@ from qorl.agents.scale_free import (
     Optimism,
     RewardScale,
     is_auto_q_init,
+    load_scale_state,
+    scale_state,
     untried_values,
 )
 from qorl.exploration import DEFAULT_NU
@@ -252,7 +254,7 @@ class QLearningAgent(FollowsRewardScale, Agent):
         if self._counts_pairs:
             state["pair_updates"] = self._pair_updates.copy()
         if any(self.auto.values()):
-            state["reward_scale"] = np.append(self.reward_scale.state(), self._optimism.value)
+            state["reward_scale"] = scale_state(self.reward_scale, self._optimism)
         return state
 
     def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
@@ -272,22 +274,13 @@ class QLearningAgent(FollowsRewardScale, Agent):
             pairs = np.asarray(state["pair_updates"])
             if pairs.shape != self._q.shape or (pairs < 0).any():
                 raise ValueError("Q-learning's pair_updates have the wrong shape or are < 0")
-        scale = RewardScale()
-        optimism = 0.0
-        if "reward_scale" in state:
-            saved = np.asarray(state["reward_scale"], dtype=np.float64)
-            if saved.shape == (4,):  # written by qorl 0.2.0, before Q-learning's optimism
-                saved = np.append(saved, 0.0)
-            if saved.shape != (5,) or not np.isfinite(saved[4]):
-                raise ValueError(f"reward_scale must be 5 finite numbers, got {saved!r}")
-            scale.load(saved[:4])
-            optimism = float(saved[4])
+        scale, optimism = load_scale_state(state.get("reward_scale"), exact=True)
         self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
         self._q[:] = q
         self._pair_updates[:] = pairs
         self._untried = int((pairs == 0).sum())
         self._updates, self._steps = int(counters[0]), int(counters[1])
-        self.reward_scale, self._optimism = scale, Optimism(optimism, exact=True)
+        self.reward_scale, self._optimism = scale, optimism
         if any(self.auto.values()):
             self._rescale()
 

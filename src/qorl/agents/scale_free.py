@@ -202,6 +202,26 @@ class FollowsRewardScale:
                 self._set_untried(value)
 
 
+def scale_state(scale: RewardScale, optimism: Optimism) -> np.ndarray:
+    """What an agent saves of its scale: [R_lo, R_hi, sum, count, optimistic value]."""
+    return np.append(scale.state(), optimism.value)
+
+
+def load_scale_state(
+    saved: np.ndarray | None, *, exact: bool = False
+) -> tuple[RewardScale, Optimism]:
+    """The reward scale and optimism of :func:`scale_state` output (None: fresh ones);
+    ValueError if it is not a valid one."""
+    scale = RewardScale()
+    if saved is None:
+        return scale, Optimism(exact=exact)
+    arr = np.asarray(saved, dtype=np.float64)
+    if arr.shape != (5,) or not np.isfinite(arr[4]):
+        raise ValueError(f"reward_scale must be 5 finite numbers, got {arr!r}")
+    scale.load(arr[:4])
+    return scale, Optimism(float(arr[4]), exact=exact)
+
+
 def untried_values(value: float, potential: np.ndarray | None) -> float | np.ndarray:
     """Q of an untried pair for the optimistic ``value``: ``value``, or with a potential
     (values learned on the transformed reward) max(value - Phi(s), 0) per state, so that

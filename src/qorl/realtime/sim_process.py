@@ -19,15 +19,20 @@ import subprocess
 import sys
 from pathlib import Path
 from types import TracebackType
-from typing import Literal
+from typing import Literal, Self
 
 
-def free_loopback_address() -> str:
-    """``tcp://127.0.0.1:PORT`` for a TCP port that nothing listens on right now."""
+def free_loopback_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         port: int = s.getsockname()[1]
-    return f"tcp://127.0.0.1:{port}"
+    return port
+
+
+def free_loopback_address() -> str:
+    """``tcp://127.0.0.1:PORT`` for a :func:`free_loopback_port`."""
+    return f"tcp://127.0.0.1:{free_loopback_port()}"
 
 
 class SimRobotProcess:
@@ -77,7 +82,7 @@ class SimRobotProcess:
             self.command.append("--quiet")
         self.proc: subprocess.Popen[bytes] | None = None
 
-    def start(self) -> SimRobotProcess:
+    def start(self) -> Self:
         """Start the child (it binds and serves on its own; clients retry until it does)."""
         if self.stderr is None or self.stderr == "inherit":
             target = subprocess.DEVNULL if self.stderr is None else None
@@ -110,7 +115,7 @@ class SimRobotProcess:
             return ""
         return self.stderr.read_text(encoding="utf-8", errors="replace")
 
-    def __enter__(self) -> SimRobotProcess:
+    def __enter__(self) -> Self:
         return self.start()
 
     def __exit__(
