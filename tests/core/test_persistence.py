@@ -81,6 +81,37 @@ def test_a_q_learning_file_of_qorl_0_2_0_keeps_its_constant_step_and_no_optimism
     _assert_continues_as_recorded(agent, path)
 
 
+@pytest.mark.parametrize("method", ["q", "ps_de"])
+def test_a_file_of_qorl_0_3_0_keeps_the_bonus_factor_it_ran_with(method: str) -> None:
+    path = DATA / f"agent_0.3.0_{method}.qorl"
+    info = agent_file_info(path)
+    assert info.qorl_version == "0.3.0" and info.config["epsilon"] == "auto"
+    assert "epsilon_per_scale" not in info.config
+    agent = load_agent(path)
+    assert agent.get_config() == {**info.config, "epsilon_per_scale": 0.05}
+    _assert_continues_as_recorded(agent, path)
+
+
+def test_the_0_3_0_model_based_file_would_continue_otherwise_with_todays_factor(
+    tmp_path: Path,
+) -> None:
+    """The check above can fail: read with today's default factor, the file's agent
+    acts differently in the 40 recorded steps."""
+    path = DATA / "agent_0.3.0_ps_de.qorl"
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    header = json.loads(str(arrays["header"][()]))
+    header["config"]["epsilon_per_scale"] = qorl.exploration.EPSILON_PER_SCALE
+    arrays["header"] = np.array(json.dumps(header))
+    target = tmp_path / "todays_factor.qorl"
+    with open(target, "wb") as f:
+        np.savez(f, **arrays)
+    agent = load_agent(target)
+    assert agent.get_config()["epsilon_per_scale"] == 0.04
+    expected = json.loads(path.with_suffix(".json").read_text())
+    assert _continue(agent, expected) != expected["actions"]
+
+
 def _rewrite(source: Path, target: Path, drop: str | None = None, header_drop: str = "") -> Path:
     """A copy of ``source`` without the array ``drop`` or the header field ``header_drop``."""
     with np.load(source, allow_pickle=False) as data:

@@ -28,12 +28,21 @@ from qorl.shaping.wrapper import PotentialShapingWrapper
 from qorl.training import train
 
 OVERRIDES = {
-    "q": {"alpha": 0.5, "exploration": "directed", "epsilon": 0.1, "nu": 0.5, "q_init": 1.0},
+    "q": {
+        "alpha": 0.5,
+        "alpha_schedule": "constant",
+        "exploration": "directed",
+        "epsilon": 0.1,
+        "epsilon_per_scale": 0.1,
+        "nu": 0.5,
+        "q_init": 1.0,
+    },
     "ps": {
         "theta": 0.01,
         "planner": "vi",
         "exploration": "directed",
         "epsilon": 0.1,
+        "epsilon_per_scale": 0.1,
         "nu": 0.5,
         "q_init": 1.0,
     },
@@ -127,6 +136,7 @@ def test_the_old_keywords_still_work() -> None:
         "epsilon": "auto",
         "nu": DEFAULT_NU,
         "q_init": "auto",
+        "epsilon_per_scale": qorl.exploration.EPSILON_PER_SCALE,
     }
 
 
@@ -186,5 +196,6 @@ def test_make_agent_builds_with_the_layer_defaults() -> None:
         "epsilon": "auto",
         "nu": DEFAULT_NU,
         "q_init": "auto",
+        "epsilon_per_scale": qorl.exploration.EPSILON_PER_SCALE,
     }
     assert not de.q.any() and DEFAULT_Q_INIT == 0.0

@@ -208,7 +208,43 @@ def test_the_doc_of_the_design_names_the_constants() -> None:
     for shown, value in (
         ("0.02 S", qorl.exploration.TAU_PER_SCALE),
         ("0.005 S", qorl.agents.scale_free.Q_LEARNING_TAU_PER_SCALE),
-        ("0.05 S", qorl.exploration.EPSILON_PER_SCALE),
+        ("0.04 S", qorl.exploration.EPSILON_PER_SCALE),
+        ("0.05 S", qorl.agents.scale_free.Q_LEARNING_EPSILON_PER_SCALE),
         ("1e-4 S", qorl.planning.THETA_PER_SCALE),
     ):
         assert shown in doc and math.isclose(float(shown.split()[0]), value), shown
+
+
+@pytest.mark.parametrize("method", ["q", "ps+de"])
+def test_the_bonus_factor_is_a_setting_saved_with_the_agent(method: str, tmp_path: Path) -> None:
+    default = (
+        qorl.agents.scale_free.Q_LEARNING_EPSILON_PER_SCALE
+        if method == "q"
+        else qorl.exploration.EPSILON_PER_SCALE
+    )
+    for factor in (None, 0.3):
+        extra = {} if factor is None else {"epsilon_per_scale": factor}
+        agent = qorl.make_agent(method, n_states=3, n_actions=2, seed=0, **extra)
+        agent.observe(0, 0, -2.0, 1, False)
+        agent.observe(1, 0, 3.0, 2, True)  # S = 5
+        used = default if factor is None else factor
+        assert agent.explorer.get_config()["epsilon"] == pytest.approx(used * 5.0)
+        assert agent.get_config()["epsilon_per_scale"] == used
+        agent.save(tmp_path / "a.qorl")
+        loaded = qorl.load_agent(tmp_path / "a.qorl")
+        assert loaded.get_config() == agent.get_config()
+        assert loaded.explorer.get_config() == agent.explorer.get_config()
+
+
+def test_the_bonus_factor_is_left_out_where_it_does_nothing() -> None:
+    assert "epsilon_per_scale" not in qorl.make_agent("ps", 3, 2).get_config()
+    assert "epsilon_per_scale" not in qorl.make_agent("ps+de", 3, 2, epsilon=0.1).get_config()
+    boltzmann = qorl.make_agent("q", 3, 2, exploration="boltzmann")
+    assert "epsilon_per_scale" not in boltzmann.get_config()
+
+
+@pytest.mark.parametrize("value", [-0.1, float("nan"), float("inf"), "auto"])
+def test_a_bad_bonus_factor_is_a_one_line_error(value: object) -> None:
+    with pytest.raises(ValueError, match="epsilon_per_scale") as err:
+        qorl.make_agent("ps+de", 3, 2, epsilon_per_scale=value)
+    assert "\n" not in str(err.value)

@@ -20,6 +20,8 @@ from typing import Any
 
 import pytest
 
+import qorl.exploration
+
 from ._faults import (
     PYTHON,
     ScriptedRobot,
@@ -349,6 +351,29 @@ def test_a_run_keeps_its_agent_settings_and_old_q_learning_runs_resume_as_they_r
         "boltzmann",
         0.0,
     )
+
+
+def test_runs_logged_before_the_bonus_factor_was_recorded_resume_with_0_05(
+    tmp_path: Path, scripted_robot: Callable[..., ScriptedRobot], capsys: Any
+) -> None:
+    robot = scripted_robot()
+    log = tmp_path / "psde"
+    _finish(robot, log, 10, capsys)
+    config = _checkpoint_config(log)
+    assert config["epsilon_per_scale"] == qorl.exploration.EPSILON_PER_SCALE == 0.04
+    # qorl 0.3.0 logged the agent's settings without the factor (0.05 S then)
+    db = sqlite3.connect(log / "experience.sqlite")
+    del config["epsilon_per_scale"]
+    db.execute("UPDATE meta SET value = ? WHERE key = 'agent_config'", (json.dumps(config),))
+    db.commit()
+    db.close()
+    _forget(log)
+    _finish(robot, log, 15, capsys, "--resume")
+    assert _checkpoint_config(log) == {**config, "epsilon_per_scale": 0.05}
+    # qorl 0.2.0 logged no settings at all
+    _forget(log, "agent_config")
+    _finish(robot, log, 20, capsys, "--resume")
+    assert _checkpoint_config(log) == {**config, "epsilon_per_scale": 0.05}
 
 
 def test_the_command_prints_one_line_for_a_log_fault(

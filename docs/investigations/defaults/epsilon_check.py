@@ -2,7 +2,7 @@
 
 ``bench/tasks.py`` judges seeds 0-4; this check trains PS+DE with ``make_agent``
 defaults on seeds 5-9 of five of its tasks, once with
-``qorl.exploration.EPSILON_PER_SCALE`` = 0.02 and once with 0.05 (the default), and
+``epsilon_per_scale`` = 0.02 and once with 0.05 (qorl 0.3.0's default), and
 prints how many seeds reach the bench's target with the final greedy policy::
 
     .venv/bin/python docs/investigations/defaults/epsilon_check.py 0.02
@@ -19,7 +19,6 @@ from typing import Any
 from _bench import B
 
 import qorl
-import qorl.agents._common as common
 from qorl.training import train
 
 TASKS = ("lake8", "mountaincar40", "cartpole2304", "lake4", "taxi")
@@ -28,10 +27,9 @@ BY_NAME = {t.name: t for t in B.TASKS}
 
 def run(job: tuple[str, int, float]) -> tuple[str, int, dict[str, Any], float]:
     name, seed, factor = job
-    common.EPSILON_PER_SCALE = factor  # what the agents' "auto" epsilon is scaled by
     task = BY_NAME[name]
     env, eval_env = B.make_env(task), B.make_env(task)
-    agent = qorl.make_agent("ps+de", env=env, seed=seed)
+    agent = qorl.make_agent("ps+de", env=env, seed=seed, epsilon_per_scale=factor)
     done = 0
     for chunk in range(10):
         size = task.interactions * (chunk + 1) // 10 - done

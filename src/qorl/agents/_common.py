@@ -9,7 +9,6 @@ import numpy as np
 from qorl._types import FloatArray
 from qorl._validation import check_real, check_tau
 from qorl.agents.scale_free import RewardScale, auto_or
-from qorl.exploration import EPSILON_PER_SCALE
 from qorl.exploration.base import Exploration
 from qorl.exploration.boltzmann import BoltzmannExploration
 from qorl.exploration.directed import DirectedExploration
@@ -53,15 +52,24 @@ def make_auto_exploration(
     return explorer, auto
 
 
+def check_epsilon_per_scale(value: object) -> float:
+    """The factor of an ``"auto"`` epsilon: a finite number >= 0."""
+    return check_real("epsilon_per_scale", value, low=0.0, finite=True)
+
+
 def rescale_explorer(
-    explorer: Exploration, scale: RewardScale, auto: Mapping[str, bool], tau_per_scale: float
+    explorer: Exploration,
+    scale: RewardScale,
+    auto: Mapping[str, bool],
+    tau_per_scale: float,
+    epsilon_per_scale: float,
 ) -> None:
     """Set the explorer's ``"auto"`` settings (``auto[name]`` True) from the reward scale:
-    tau = tau_per_scale * S (inf while S = 0), epsilon = EPSILON_PER_SCALE * S."""
+    tau = tau_per_scale * S (inf while S = 0), epsilon = epsilon_per_scale * S."""
     if auto["tau"] and isinstance(explorer, (BoltzmannExploration, DirectedExploration)):
         explorer.tau = scale.temperature(tau_per_scale)
     if auto["epsilon"] and isinstance(explorer, DirectedExploration):
-        explorer.epsilon = scale.per_scale(EPSILON_PER_SCALE)
+        explorer.epsilon = scale.per_scale(epsilon_per_scale)
 
 
 def make_shaping(

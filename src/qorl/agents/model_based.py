@@ -36,7 +36,7 @@ from qorl.agents.scale_free import (
     scale_state,
     untried_values,
 )
-from qorl.exploration import DEFAULT_NU, TAU_PER_SCALE
+from qorl.exploration import DEFAULT_NU, EPSILON_PER_SCALE, TAU_PER_SCALE
 from qorl.model.tabular import TabularModel
 from qorl.planning import DEFAULT_Q_INIT, THETA_PER_SCALE
 from qorl.planning.prioritized_sweeping import PrioritizedSweeping
@@ -86,7 +86,10 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         experiment: 0.02.
     epsilon:
         Directed exploration's bonus scale >= 0, or ``"auto"`` (default):
-        :data:`qorl.exploration.EPSILON_PER_SCALE` times S. The paper: 0.02.
+        ``epsilon_per_scale`` times S. The paper: 0.02.
+    epsilon_per_scale:
+        The factor of an ``"auto"`` epsilon, >= 0 (default
+        :data:`qorl.exploration.EPSILON_PER_SCALE`, 0.04); unused otherwise.
     nu:
         Directed exploration's stand-in for n = 0 (default
         :data:`qorl.exploration.DEFAULT_NU`, the paper's 0.1).
@@ -117,6 +120,7 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         theta: float | str = AUTO,
         tau: float | str = AUTO,
         epsilon: float | str = AUTO,
+        epsilon_per_scale: float = EPSILON_PER_SCALE,
         nu: float = DEFAULT_NU,
         potential: Potential | None = None,
         q_init: float | npt.ArrayLike | str = AUTO,
@@ -124,6 +128,7 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
     ) -> None:
         self.n_states = check_positive_int("n_states", n_states)
         self.n_actions = check_positive_int("n_actions", n_actions)
+        self.epsilon_per_scale = c.check_epsilon_per_scale(epsilon_per_scale)
         if planner not in PLANNERS:
             raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
         self.explorer, auto = c.make_auto_exploration(
@@ -205,7 +210,9 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
 
     # ------------------------------------------------------- scale-free settings
     def _rescale(self) -> None:
-        c.rescale_explorer(self.explorer, self.reward_scale, self.auto, TAU_PER_SCALE)
+        c.rescale_explorer(
+            self.explorer, self.reward_scale, self.auto, TAU_PER_SCALE, self.epsilon_per_scale
+        )
         if self.auto["theta"]:
             self.planner.theta = self.reward_scale.per_scale(THETA_PER_SCALE)
 
@@ -237,6 +244,8 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
             "q_init": 0.0,  # the Q table itself is in the state
         }
         config.update({name: AUTO for name, auto in self.auto.items() if auto and name in config})
+        if self.auto["epsilon"]:
+            config["epsilon_per_scale"] = self.epsilon_per_scale
         return config
 
     def state_dict(self) -> dict[str, np.ndarray]:

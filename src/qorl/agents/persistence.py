@@ -12,6 +12,7 @@ original.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,8 @@ from qorl.agents.agent_file import AgentFile, read_agent_file
 from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
+from qorl.agents.scale_free import is_auto
+from qorl.exploration import EPSILON_PER_SCALE_0_3_0
 
 _BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
 
@@ -67,12 +70,27 @@ def _generator(rng_state: dict[str, Any]) -> np.random.Generator:
     return np.random.Generator(bit_gen)
 
 
+def with_recorded_epsilon_factor(config: Mapping[str, Any]) -> dict[str, Any]:
+    """An agent config with the bonus factor its ``"auto"`` epsilon ran with.
+
+    Configs written before the factor was recorded (qorl 0.2.0, 0.3.0: saved agent
+    files and ``qorl learn`` logs) had one factor for every agent,
+    :data:`~qorl.exploration.EPSILON_PER_SCALE_0_3_0`; a config that records its
+    factor, or has a numeric epsilon, is returned unchanged (as a new dict).
+    """
+    upgraded = dict(config)
+    if is_auto(upgraded.get("epsilon")) and "epsilon_per_scale" not in upgraded:
+        upgraded["epsilon_per_scale"] = EPSILON_PER_SCALE_0_3_0
+    return upgraded
+
+
 def _upgraded(file: AgentFile) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """The saved config and arrays, with what older files left out set to what they ran
     with: no ``q_init`` (qorl 0.1.0): every value was a number, Q started at 0; a
     Q-learning agent without ``alpha_schedule`` (qorl 0.1.0, 0.2.0): a constant step,
-    its ``q_init="auto"`` meant 0, and its reward scale held no optimistic value."""
-    config = {"q_init": 0.0, **file.config}
+    its ``q_init="auto"`` meant 0, and its reward scale held no optimistic value; an
+    ``"auto"`` epsilon without its factor (0.2.0, 0.3.0): 0.05 S."""
+    config = with_recorded_epsilon_factor({"q_init": 0.0, **file.config})
     arrays = dict(file.arrays)
     if file.agent_class == "QLearningAgent" and "alpha_schedule" not in config:
         config["alpha_schedule"] = "constant"

@@ -39,6 +39,7 @@ from qorl.agents import _common as c
 from qorl.agents.base import Agent
 from qorl.agents.scale_free import (
     AUTO,
+    Q_LEARNING_EPSILON_PER_SCALE,
     Q_LEARNING_TAU_PER_SCALE,
     FollowsRewardScale,
     Optimism,
@@ -84,7 +85,11 @@ class QLearningAgent(FollowsRewardScale, Agent):
         the paper's PS+DE) or ``"boltzmann"`` (the paper's Q-learning).
     epsilon:
         Directed exploration's bonus scale >= 0, or ``"auto"`` (default):
-        :data:`qorl.exploration.EPSILON_PER_SCALE` times S; unused by Boltzmann.
+        ``epsilon_per_scale`` times S; unused by Boltzmann.
+    epsilon_per_scale:
+        The factor of an ``"auto"`` epsilon, >= 0 (default
+        :data:`qorl.agents.scale_free.Q_LEARNING_EPSILON_PER_SCALE`, 0.05); unused
+        otherwise.
     nu:
         Directed exploration's stand-in for n = 0 (default
         :data:`qorl.exploration.DEFAULT_NU`, the paper's 0.1).
@@ -114,6 +119,7 @@ class QLearningAgent(FollowsRewardScale, Agent):
         tau: float | str = AUTO,
         exploration: str = "directed",
         epsilon: float | str = AUTO,
+        epsilon_per_scale: float = Q_LEARNING_EPSILON_PER_SCALE,
         nu: float = DEFAULT_NU,
         potential: Potential | None = None,
         q_init: float | npt.ArrayLike | str = AUTO,
@@ -121,6 +127,7 @@ class QLearningAgent(FollowsRewardScale, Agent):
     ) -> None:
         self.n_states = check_positive_int("n_states", n_states)
         self.n_actions = check_positive_int("n_actions", n_actions)
+        self.epsilon_per_scale = c.check_epsilon_per_scale(epsilon_per_scale)
         self.alpha = check_real("alpha", alpha, low=0.0, high=1.0, low_open=True)
         if alpha_schedule not in ALPHA_SCHEDULES:
             raise ValueError(
@@ -206,7 +213,13 @@ class QLearningAgent(FollowsRewardScale, Agent):
         return 0
 
     def _rescale(self) -> None:
-        c.rescale_explorer(self.explorer, self.reward_scale, self.auto, Q_LEARNING_TAU_PER_SCALE)
+        c.rescale_explorer(
+            self.explorer,
+            self.reward_scale,
+            self.auto,
+            Q_LEARNING_TAU_PER_SCALE,
+            self.epsilon_per_scale,
+        )
 
     def _set_untried(self, value: float) -> None:
         """Q of the pairs never updated: ``value`` (shaped: max(value, Phi(s)) - Phi(s))."""
@@ -240,6 +253,8 @@ class QLearningAgent(FollowsRewardScale, Agent):
             "q_init": 0.0,  # the Q table itself is in the state
         }
         config.update({name: AUTO for name, auto in self.auto.items() if auto and name in config})
+        if self.auto["epsilon"]:
+            config["epsilon_per_scale"] = self.epsilon_per_scale
         return config
 
     def state_dict(self) -> dict[str, np.ndarray]:

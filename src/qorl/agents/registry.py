@@ -64,8 +64,24 @@ _ALIASES: dict[str, str] = {
 #: The keyword arguments of :func:`make_agent` itself (every method).
 _KEYWORDS = ("n_states", "n_actions", "env", "seed", "gamma", "tau", "potential")
 #: Overrides passed on to the agent, per kind of method.
-_Q_OVERRIDES = ("alpha", "alpha_schedule", "exploration", "epsilon", "nu", "q_init")
-_MB_OVERRIDES = ("theta", "planner", "exploration", "epsilon", "nu", "q_init")
+_Q_OVERRIDES = (
+    "alpha",
+    "alpha_schedule",
+    "exploration",
+    "epsilon",
+    "epsilon_per_scale",
+    "nu",
+    "q_init",
+)
+_MB_OVERRIDES = (
+    "theta",
+    "planner",
+    "exploration",
+    "epsilon",
+    "epsilon_per_scale",
+    "nu",
+    "q_init",
+)
 
 
 def canonical_method(method: str) -> str:
@@ -159,8 +175,11 @@ def make_agent(
         Planner threshold >= 0 (``dyna``, ``ps*``), or ``"auto"`` (default): 1e-4
         times the reward range.
     epsilon:
-        Directed exploration's bonus scale >= 0, or ``"auto"`` (default): 0.05 times
-        the reward range.
+        Directed exploration's bonus scale >= 0, or ``"auto"`` (default):
+        ``epsilon_per_scale`` times the reward range.
+    epsilon_per_scale:
+        The factor of an ``"auto"`` epsilon, >= 0 (default 0.04 for the model-based
+        methods, :data:`~qorl.exploration.EPSILON_PER_SCALE`; 0.05 for ``q``).
     nu:
         Directed exploration's stand-in for n = 0 (default
         :data:`~qorl.exploration.DEFAULT_NU`, 0.1).

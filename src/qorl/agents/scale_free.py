@@ -49,6 +49,10 @@ AUTO: Literal["auto"] = "auto"
 #: fast as its updates, so its differences between actions stay small for long.
 Q_LEARNING_TAU_PER_SCALE: float = 0.005
 
+#: Q-learning's directed-exploration bonus per unit of reward scale: 0.05, the factor
+#: its defaults were chosen with (docs/investigations/defaults/q_followup.py).
+Q_LEARNING_EPSILON_PER_SCALE: float = 0.05
+
 #: The optimistic value is re-applied when it leaves [v / 1.1, 1.1 v] of the value
 #: applied last (re-applying re-queues every observed pair).
 OPTIMISM_TOLERANCE: float = 1.1

@@ -139,16 +139,21 @@ _Q_LIBRARY_0_2_0: dict[str, Any] = {
 
 def _agent_settings(method: str, settings: str, meta: dict[str, Any]) -> dict[str, Any]:
     """The agent keywords of a run: the ones its log records (``agent_config``), or for
-    a new run (or one logged before the config was recorded) those of ``settings``."""
+    a new run (or one logged before the config was recorded) those of ``settings``.
+    A logged run's ``"auto"`` epsilon keeps the factor it ran with."""
+    from qorl.agents.persistence import with_recorded_epsilon_factor
+
     if "agent_config" in meta:
-        return dict(meta["agent_config"])
+        return with_recorded_epsilon_factor(meta["agent_config"])
     if settings == "paper":
         from qorl.experiments.config import paper_agent_kwargs
 
         return paper_agent_kwargs(method)
-    if meta and method == "q":
-        return dict(_Q_LIBRARY_0_2_0)
-    return {}
+    if not meta:
+        return {}
+    # logged by qorl 0.2.0: that version's library defaults
+    old = dict(_Q_LIBRARY_0_2_0) if method == "q" else {"epsilon": "auto"}
+    return with_recorded_epsilon_factor(old)
 
 
 def _make_agent(

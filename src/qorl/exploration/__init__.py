@@ -15,10 +15,17 @@ agents' scale-free ``"auto"`` settings use (``*_PER_SCALE``, see
 #: the paper's absolute value in docs/defaults.md.
 TAU_PER_SCALE: float = 0.02
 
-#: Directed exploration's bonus of the agents' ``epsilon="auto"``: epsilon = 0.05 S
-#: (the paper's absolute 0.02 was chosen for CupFinder; 0.05 S reached the most of
-#: the tasks of docs/defaults.md among 0.02 S, 0.05 S and 0.1 S).
-EPSILON_PER_SCALE: float = 0.05
+#: Directed exploration's bonus of the model-based agents' ``epsilon="auto"``:
+#: epsilon = 0.04 S (the paper's absolute 0.02 was chosen for CupFinder). qorl 0.2.0
+#: and 0.3.0 used 0.05 S (best of 0.02, 0.05 and 0.1 S on the tasks of
+#: docs/defaults.md); 0.04 S reached more of FrozenLake 8x8, MountainCar and CartPole
+#: on 20 held-out seeds (docs/investigations/defaults/epsilon_sweep.py). An agent's
+#: ``epsilon_per_scale`` overrides it and is saved with the agent.
+EPSILON_PER_SCALE: float = 0.04
+
+#: The factor qorl 0.2.0 and 0.3.0 used for every agent's ``epsilon="auto"`` (files and
+#: logs of those versions record no factor and are read with this one).
+EPSILON_PER_SCALE_0_3_0: float = 0.05
 
 #: Boltzmann temperature of a strategy built on its own, and the paper experiment's
 #: (the paper gives none). 0.02 comes

@@ -10,6 +10,11 @@ before its optimism and unbiased step):
 
     PYTHONPATH=<checkout>/src python tests/core/data/write_old_agent_files.py 0.2.0
 
+and with the code of qorl 0.3.0 (commit 112b7ef) for ``agent_0.3.0_*`` (directed
+exploration's ``"auto"`` bonus before its factor was recorded: 0.05 S for every agent):
+
+    PYTHONPATH=<checkout>/src python tests/core/data/write_old_agent_files.py 0.3.0
+
 For each method it trains a small agent on a fixed random stream of experiences,
 saves it as ``agent_v1_<method>.qorl``, then runs 40 more steps and writes the
 actions it chose, its Q table and its counters to ``agent_v1_<method>.json``.
@@ -52,7 +57,9 @@ def run(agent: qorl.Agent, steps: list[tuple[float, int, bool]], state: int) -> 
 
 
 def main(prefix: str = "agent_v1") -> None:
-    methods = ("q",) if prefix != "agent_v1" else ("q", "dyna", "ps+de+tr")
+    methods = {"agent_v1": ("q", "dyna", "ps+de+tr"), "agent_0.3.0": ("q", "ps+de")}.get(
+        prefix, ("q",)
+    )
     for method in methods:
         potential = np.array(PHI) if method == "ps+de+tr" else None
         agent = qorl.make_agent(method, N_STATES, N_ACTIONS, seed=5, potential=potential)
