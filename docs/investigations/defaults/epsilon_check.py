@@ -14,35 +14,12 @@ from __future__ import annotations
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
 
 from _bench import B
-
-import qorl
-from qorl.training import train
+from epsilon_sweep import run
 
 TASKS = ("lake8", "mountaincar40", "cartpole2304", "lake4", "taxi")
 BY_NAME = {t.name: t for t in B.TASKS}
-
-
-def run(job: tuple[str, int, float]) -> tuple[str, int, dict[str, Any], float]:
-    name, seed, factor = job
-    task = BY_NAME[name]
-    env, eval_env = B.make_env(task), B.make_env(task)
-    agent = qorl.make_agent("ps+de", env=env, seed=seed, epsilon_per_scale=factor)
-    done = 0
-    for chunk in range(10):
-        size = task.interactions * (chunk + 1) // 10 - done
-        train(agent, env, interactions=size, seed=seed)
-        done += size
-    summary = qorl.evaluate(agent, eval_env, episodes=100, seed=10_000 * (seed + 1))
-    point = {
-        "mean_return": summary.mean_return,
-        "exact_return": summary.exact_return,
-        "terminated": sum(e.terminated for e in summary.episodes),
-        "eval_episodes": len(summary.episodes),
-    }
-    return name, seed, point, factor
 
 
 def main() -> None:
@@ -52,7 +29,8 @@ def main() -> None:
     results: dict[str, list[tuple[bool, float]]] = {}
     jobs = [(n, s, factor) for n in TASKS for s in range(5, 10)]
     with ProcessPoolExecutor(2) as pool:
-        for name, _, point, _ in pool.map(run, jobs):
+        for point in pool.map(run, jobs):
+            name = point["task"]
             best = optima[name]
             ok = B.reached(BY_NAME[name], point, best, "exact" if best else "mc")
             score = point["exact_return"] if best else point["mean_return"]
