@@ -99,7 +99,10 @@ class Agent(abc.ABC):
     def greedy_action(self, state: int) -> int: ...
 
     def greedy_policy(self) -> IntArray:
-        """argmax_a Q(s, a) for every state (ties to the lowest index): a new array."""
+        """argmax_a Q(s, a) for every state (ties to the lowest index): a new array.
+
+        With optimism about untried pairs (``q_init="auto"``) an untried action keeps
+        its optimistic value and can be the greedy one."""
         return np.argmax(self.q, axis=1).astype(np.int64)
 
     @abc.abstractmethod
