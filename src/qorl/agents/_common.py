@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
 from qorl._types import FloatArray
 from qorl._validation import check_real, check_tau
-from qorl.agents.scale_free import RewardScale, auto_or
+from qorl.agents.scale_free import AUTO, RewardScale, auto_or
 from qorl.exploration.base import Exploration
 from qorl.exploration.boltzmann import BoltzmannExploration
 from qorl.exploration.directed import DirectedExploration
@@ -70,6 +71,17 @@ def rescale_explorer(
         explorer.tau = scale.temperature(tau_per_scale)
     if auto["epsilon"] and isinstance(explorer, DirectedExploration):
         explorer.epsilon = scale.per_scale(epsilon_per_scale)
+
+
+def mark_auto(
+    config: dict[str, Any], auto: Mapping[str, bool], epsilon_per_scale: float
+) -> dict[str, Any]:
+    """An agent's ``config`` with ``"auto"`` for each setting that follows the reward
+    scale (``auto[name]`` True), and with an ``"auto"`` epsilon, its factor."""
+    config.update({name: AUTO for name, on in auto.items() if on and name in config})
+    if auto["epsilon"]:
+        config["epsilon_per_scale"] = epsilon_per_scale
+    return config
 
 
 def make_shaping(

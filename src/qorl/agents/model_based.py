@@ -243,10 +243,7 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
             **self.explorer.get_config(),
             "q_init": 0.0,  # the Q table itself is in the state
         }
-        config.update({name: AUTO for name, auto in self.auto.items() if auto and name in config})
-        if self.auto["epsilon"]:
-            config["epsilon_per_scale"] = self.epsilon_per_scale
-        return config
+        return c.mark_auto(config, self.auto, self.epsilon_per_scale)
 
     def state_dict(self) -> dict[str, np.ndarray]:
         state: dict[str, np.ndarray] = {

@@ -25,9 +25,12 @@ from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
 from qorl.agents.scale_free import is_auto
-from qorl.exploration import EPSILON_PER_SCALE_0_3_0
 
 _BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
+
+#: The factor qorl 0.2.0 and 0.3.0 used for every agent's ``epsilon="auto"`` (files and
+#: logs of those versions record no factor and are read with this one).
+EPSILON_PER_SCALE_0_3_0: float = 0.05
 
 #: The agent classes an agent file may name.
 AGENT_CLASSES: dict[str, type[QLearningAgent] | type[ModelBasedAgent]] = {
@@ -75,7 +78,7 @@ def with_recorded_epsilon_factor(config: Mapping[str, Any]) -> dict[str, Any]:
 
     Configs written before the factor was recorded (qorl 0.2.0, 0.3.0: saved agent
     files and ``qorl learn`` logs) had one factor for every agent,
-    :data:`~qorl.exploration.EPSILON_PER_SCALE_0_3_0`; a config that records its
+    :data:`EPSILON_PER_SCALE_0_3_0`; a config that records its
     factor, or has a numeric epsilon, is returned unchanged (as a new dict).
     """
     upgraded = dict(config)

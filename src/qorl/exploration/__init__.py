@@ -23,10 +23,6 @@ TAU_PER_SCALE: float = 0.02
 #: ``epsilon_per_scale`` overrides it and is saved with the agent.
 EPSILON_PER_SCALE: float = 0.04
 
-#: The factor qorl 0.2.0 and 0.3.0 used for every agent's ``epsilon="auto"`` (files and
-#: logs of those versions record no factor and are read with this one).
-EPSILON_PER_SCALE_0_3_0: float = 0.05
-
 #: Boltzmann temperature of a strategy built on its own, and the paper experiment's
 #: (the paper gives none). 0.02 comes
 #: from a sweep on CupFinder, ``qorl sweep --grid tau=0.01,0.02,0.03,0.05,0.1
