@@ -585,6 +585,21 @@ class ExperienceLog:
             arr[:, 4].astype(bool),
         )
 
+    def step_times(self, from_step: int = 0) -> Iterator[tuple[int, float, float]]:
+        """``(step, t_sent, t_observed)`` of completed interactions from ``from_step``, in
+        order: the learner's wall clock (``time.time()``) when the intent and the
+        outcome were committed."""
+        try:
+            cur = self._db.execute(
+                "SELECT step, t_sent, COALESCE(t_observed, t_sent) FROM steps "
+                "WHERE step >= ? AND r IS NOT NULL ORDER BY step",
+                (int(from_step),),
+            )
+            for step, t_sent, t_observed in cur:
+                yield int(step), float(t_sent), float(t_observed)
+        except sqlite3.Error as exc:
+            raise ExperienceLogError(f"experience log {str(self.path)!r}: {_cause(exc)}") from None
+
     # ------------------------------------------------------------------ checkpoints
     @_guarded
     def save_checkpoint(self, agent: Any, step: int, *, acted: bool) -> Checkpoint:
