@@ -125,6 +125,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="DIR",
         help="also write TensorBoard scalars into DIR (needs qorl[tensorboard])",
     )
+    p.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="127.0.0.1:8765",
+        default=None,
+        metavar="HOST:PORT",
+        help="serve a live Foxglove view of the run (WebSocket; default address "
+        "127.0.0.1:8765 when given without one; needs qorl[viz])",
+    )
+    p.add_argument(
+        "--mcap",
+        default=None,
+        metavar="FILE",
+        help="record the live view's channels into this MCAP file (needs qorl[viz])",
+    )
     p.set_defaults(func=run)
 
 
@@ -298,6 +313,15 @@ def _learn(args: argparse.Namespace) -> int:
         from qorl.tensorboard import RealTimeTensorBoard
 
         tensorboard_available()
+    sinks: Any = None
+    if args.foxglove is not None or args.mcap is not None:
+        from qorl.realtime.foxglove_sinks import MissingVizError
+        from qorl.realtime.live_view import LiveView, Publisher, close_view, open_sinks
+
+        try:
+            sinks = open_sinks(args.foxglove, args.mcap)
+        except MissingVizError as exc:
+            raise CliError(str(exc)) from None
     config = RealTimeConfig(
         interactions=args.interactions,
         plan_slice=args.plan_slice,
@@ -305,9 +329,14 @@ def _learn(args: argparse.Namespace) -> int:
         max_backups_per_action=args.max_backups,
     )
     exists = (args.log / "experience.sqlite").exists()
-    if args.resume and not exists:
-        raise CliError(f"--resume: {str(args.log)!r} holds no experience log to resume")
-    log = ExperienceLog(args.log, synchronous=args.sync)
+    try:
+        if args.resume and not exists:
+            raise CliError(f"--resume: {str(args.log)!r} holds no experience log to resume")
+        log = ExperienceLog(args.log, synchronous=args.sync)
+    except BaseException:
+        if sinks is not None:
+            sinks.close(discard=True)
+        raise
 
     def say(text: str) -> None:
         print(f"[learn] {text}", file=sys.stderr, flush=True)
@@ -315,6 +344,7 @@ def _learn(args: argparse.Namespace) -> int:
     robot: RemoteRobot | None = None
     display: _Display | None = None
     board: Any = None
+    view: Any = None
     try:
         meta = log.meta()
         if "method" not in meta:
@@ -425,6 +455,12 @@ def _learn(args: argparse.Namespace) -> int:
         if args.tensorboard is not None:
             board = RealTimeTensorBoard(args.tensorboard)
             on_step = lambda m: (display(m), board(m))  # noqa: E731
+        if sinks is not None:
+            view = LiveView(Publisher(sinks, say=say), agent, log)
+            view.start({**log.meta(), "run": log.run_id()})
+            if sinks.port is not None:
+                say(f"Foxglove view on ws://{sinks.host}:{sinks.port}")
+            shown, on_step = on_step, lambda m: (shown(m), view(m))  # noqa: E731
         with open_metrics(args.log, say=say) as metrics:
             learner = RealTimeLearner(
                 robot, agent, log, config, on_step=on_step, metrics_file=metrics, say=say
@@ -441,8 +477,13 @@ def _learn(args: argparse.Namespace) -> int:
         display.close()
         display = None
         print(summary.describe(), file=sys.stderr)
+        if sinks is not None:
+            view_line, sinks = close_view(view, sinks), None
+            say(f"Foxglove view: {view_line}")
         return 0
     finally:
+        if sinks is not None:
+            close_view(view, sinks)
         if display is not None:
             display.close()
         if board is not None:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -120,6 +121,7 @@ class FoxgloveSinks:
         self.live: _ChannelSet | None = None
         self.record: _ChannelSet | None = None
         self.server: Any = None
+        self.host: str | None = None
         self._writer: Any = None
         self._run: bytes | None = None
         self._lock = threading.Lock()
@@ -142,6 +144,7 @@ class FoxgloveSinks:
                     raise ValueError(f"cannot write {str(self.path)!r}: {exc}") from None
             if server is not None:
                 host, port = server
+                self.host = host
                 self.live = _ChannelSet(foxglove)
                 try:
                     self.server = foxglove.start_server(
@@ -235,8 +238,6 @@ class FoxgloveSinks:
 
 
 def _now() -> int:
-    import time
-
     return time.time_ns()
 
 
@@ -299,7 +300,9 @@ def scene_update(foxglove: Any, scene: Mapping[str, Any], log_time: int) -> Any:
             disc(float(cup[0]), float(cup[1]), float(cup[2]), 0.1, Color(r=0.9, g=0.1, b=0.1, a=1))
         )
     entities = [
-        SceneEntity(timestamp=stamp, frame_id="arena", id="arena", cubes=[floor], cylinders=obstacles),
+        SceneEntity(
+            timestamp=stamp, frame_id="arena", id="arena", cubes=[floor], cylinders=obstacles
+        ),
         SceneEntity(
             timestamp=stamp,
             frame_id="arena",
