@@ -1,7 +1,7 @@
-"""A minimal client of the Foxglove WebSocket protocol for the tests: it reads the server's ``serverInfo`` and
-``advertise`` messages, subscribes to channels and decodes the binary message-data
-frames (opcode 1: u32 subscription id, u64 log time in ns, payload; little-endian).
-Loopback only.
+"""A minimal client of the Foxglove WebSocket protocol for the tests: it reads the
+server's ``serverInfo`` and ``advertise`` messages, subscribes to channels and decodes
+the binary message-data frames (opcode 1: u32 subscription id, u64 log time in ns,
+payload; little-endian). Loopback only.
 
 The protocol's subprotocol was ``foxglove.websocket.v1``; foxglove-sdk's server (from
 its 0.x releases with the SDK name) accepts the same protocol under the name
@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import struct
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,14 +35,16 @@ class FoxgloveClient:
 
     def __init__(self, port: int, *, timeout: float = 60.0, max_queue: int | None = 1024) -> None:
         end = time.monotonic() + timeout
+        self._stack = ExitStack()
         while True:
             try:
-                self.ws: ClientConnection = connect(
+                connecting = connect(
                     f"ws://127.0.0.1:{port}",
                     subprotocols=list(SUBPROTOCOLS),  # type: ignore[arg-type]
                     open_timeout=5,
                     max_queue=max_queue,
                 )
+                self.ws: ClientConnection = self._stack.enter_context(connecting)
                 break
             except (OSError, TimeoutError):
                 if time.monotonic() > end:
@@ -100,4 +103,4 @@ class FoxgloveClient:
         return out
 
     def close(self) -> None:
-        self.ws.close()
+        self._stack.close()

@@ -1,0 +1,216 @@
+"""The live Foxglove view: `qorl robot serve-sim` and `qorl learn --foxglove` as separate
+processes, a real WebSocket client speaking the Foxglove protocol, each step's message
+checked against the experience log; a client that never reads; the bounded queue."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import threading
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from _started import stopped_at_the_end
+from qorl.realtime.channels import SCHEMAS, TOPICS, step_message
+from qorl.realtime.experience_log import ExperienceLog
+from qorl.realtime.live_view import Publisher
+
+from ._realtime_helpers import ServerProcess, free_port, learn_cmd
+
+pytest.importorskip("foxglove", reason="needs foxglove-sdk: pip install 'qorl[viz]' (in dev)")
+pytest.importorskip("websockets", reason="needs a WebSocket client: websockets (in dev)")
+mcap_reader = pytest.importorskip("mcap.reader", reason="needs mcap: pip install 'qorl[viz]'")
+
+from ._foxglove_client import FoxgloveClient, Received  # noqa: E402
+
+
+class LearnerProcess:
+    """``qorl learn`` as a child process; ``stop`` ends it (SIGKILL after 10 s)."""
+
+    def __init__(self, cmd: list[str]) -> None:
+        self.proc = subprocess.Popen(
+            cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
+        self.stderr = ""
+
+    def wait(self, timeout: float) -> int:
+        _, self.stderr = self.proc.communicate(timeout=timeout)
+        return self.proc.returncode
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self.proc.stderr is not None:
+            self.proc.stderr.close()
+
+
+@pytest.fixture
+def learner() -> Iterator[Callable[[list[str]], LearnerProcess]]:
+    with stopped_at_the_end(LearnerProcess) as start:
+        yield start
+
+
+def _live_cmd(address: str, log: Path, n: int, port: int, *extra: str) -> list[str]:
+    # the first act compiles the simulator's kernels: allow it time on a busy machine
+    return learn_cmd(
+        address, log, n, "--method", "ps+de", "--foxglove", f"127.0.0.1:{port}",
+        "--timeout", "10", "--reset-timeout", "60", *extra,
+    )  # fmt: skip
+
+
+def _by_topic(received: list[Received]) -> dict[str, list[dict[str, Any]]]:
+    out: dict[str, list[dict[str, Any]]] = {}
+    for r in received:
+        out.setdefault(r.topic, []).append(r.body)
+    return out
+
+
+def test_each_step_on_the_live_view_matches_the_log(
+    tmp_path: Path,
+    server_process: Callable[..., ServerProcess],
+    learner: Callable[[list[str]], LearnerProcess],
+) -> None:
+    robot = server_process()
+    port, n = free_port(), 60
+    recording = tmp_path / "live.mcap"
+    proc = learner(_live_cmd(robot.address, tmp_path / "run", n, port, "--mcap", str(recording)))
+    client = FoxgloveClient(port)
+    try:
+        client.wait_for_channels(set(TOPICS))
+        # every channel is advertised with its schema
+        for channel in client.channels.values():
+            if channel["topic"] in SCHEMAS:
+                assert channel["encoding"] == "json"
+                assert channel["schemaEncoding"] == "jsonschema"
+                assert channel["schemaName"] == SCHEMAS[channel["topic"]]["title"]
+                assert json.loads(channel["schema"]) == SCHEMAS[channel["topic"]]
+        client.subscribe_all()
+        received = client.read_all(timeout=180)
+    finally:
+        client.close()
+    assert proc.wait(60) == 0, proc.stderr
+    assert "Foxglove view: " in proc.stderr and "0 dropped" in proc.stderr
+    log = ExperienceLog(tmp_path / "run")
+    rows = list(log.experiences())
+    meta = log.meta()
+    log.close()
+    assert len(rows) == n
+    got = _by_topic(received)
+
+    # each step's message is the log's row for that step (the client connected before
+    # the first step, so it saw every one)
+    assert got["/qorl/step"] == [step_message(e) for e in rows]
+    timing = got["/qorl/timing"]
+    assert [t["step"] for t in timing] == list(range(n))
+    assert all(t["backups"] >= 0 and 0 <= t["idle_used"] <= 1.0 + 1e-9 for t in timing)
+    assert any(t["latency_ms"] is not None and t["latency_ms"] > 0 for t in timing)
+    assert timing[-1]["updates"] == sum(t["updates_since_last"] for t in timing)
+    # the decision of step k was made in the row's state, with the row's action
+    decisions = got["/qorl/decision"]
+    assert [d["step"] for d in decisions] == list(range(1, n))
+    for d in decisions:
+        row = rows[d["step"]]
+        assert (d["s"], d["a"]) == (row.s, row.a)
+        assert len(d["q"]) == len(d["probabilities"]) == len(d["bonus"]) == 6
+        assert abs(sum(d["probabilities"]) - 1.0) < 1e-9
+        assert all(b >= 0 for b in d["bonus"])
+        assert d["q"][d["greedy"]] == max(d["q"])
+    # episodes: length and return of the log's own episodes
+    for e in got.get("/qorl/episode", []):
+        steps = [r for r in rows if r.episode == e["episode"]]
+        assert e["length"] == len(steps) and e["return"] == pytest.approx(sum(r.r for r in steps))
+    # the run's settings, once
+    (run,) = got["/qorl/run"]
+    assert run["run"] == meta["run"] and run["method"] == "ps+de"
+    assert run["settings"]["agent_config"] == meta["agent_config"]
+
+    # --mcap recorded the same channels while learning
+    with open(recording, "rb") as fh:
+        reader = mcap_reader.make_reader(fh)
+        recorded: dict[str, list[dict[str, Any]]] = {}
+        for _schema, channel, message in reader.iter_messages(log_time_order=False):
+            recorded.setdefault(channel.topic, []).append(json.loads(message.data))
+    assert recorded["/qorl/step"] == got["/qorl/step"]
+    assert recorded["/qorl/decision"] == decisions
+    assert recorded["/qorl/run"] == got["/qorl/run"]
+    assert not list(tmp_path.glob(".live.mcap.*"))
+
+
+def test_a_client_that_never_reads_does_not_hold_up_learning(
+    tmp_path: Path,
+    server_process: Callable[..., ServerProcess],
+    learner: Callable[[list[str]], LearnerProcess],
+) -> None:
+    robot = server_process(time_scale=200.0)
+    port, n = free_port(), 400
+    proc = learner(_live_cmd(robot.address, tmp_path / "run", n, port))
+    # max_queue=1: the client stops reading its socket once one frame waits unread
+    client = FoxgloveClient(port, max_queue=1)
+    try:
+        client.wait_for_channels(set(TOPICS))
+        client.subscribe_all()
+        assert proc.wait(240) == 0, proc.stderr
+    finally:
+        client.close()
+    log = ExperienceLog(tmp_path / "run")
+    assert log.count() == n
+    log.close()
+    assert "Foxglove view: " in proc.stderr
+
+
+class _StuckSink:
+    """A sink whose ``log`` blocks until released (a publisher that cannot keep up)."""
+
+    def __init__(self) -> None:
+        self.release = threading.Event()
+        self.logged: list[str] = []
+
+    def log(self, topic: str, data: bytes, log_time: int) -> None:
+        self.release.wait()
+        self.logged.append(topic)
+
+    def log_run(self, message: Any, log_time: int) -> None:
+        self.log("/qorl/run", b"", log_time)
+
+
+def test_the_queue_drops_and_counts_instead_of_waiting() -> None:
+    sink = _StuckSink()
+    publisher = Publisher(sink, maxsize=4)
+    try:
+        accepted = [publisher.offer([("/qorl/step", {"step": k}, k)]) for k in range(100)]
+        # the thread holds at most one batch, the queue four: the rest is dropped at once
+        assert 4 <= sum(accepted) <= 5
+        assert publisher.offered == 100 and publisher.dropped == 100 - sum(accepted)
+        assert not publisher.close(timeout=0.2)  # stuck: close gives up, never hangs
+    finally:
+        sink.release.set()
+    publisher.close(timeout=10)
+    assert publisher.published == len(sink.logged) == sum(accepted)
+    assert "dropped (queue full)" in publisher.describe()
+    assert f"{publisher.dropped} dropped" in publisher.describe()
+
+
+def test_a_busy_port_is_one_line_and_starts_nothing(
+    tmp_path: Path, learner: Callable[[list[str]], LearnerProcess]
+) -> None:
+    import foxglove
+
+    server = foxglove.start_server(host="127.0.0.1", port=0)
+    busy = server.port
+    try:
+        cmd = _live_cmd("tcp://127.0.0.1:1", tmp_path / "run", 5, busy)
+        proc = learner(cmd)
+        assert proc.wait(60) == 2
+    finally:
+        server.stop()
+    (line,) = proc.stderr.strip().splitlines()
+    assert f"cannot serve the Foxglove view on 127.0.0.1:{busy}" in line
+    assert not (tmp_path / "run").exists()
