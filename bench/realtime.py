@@ -21,6 +21,12 @@ The learner is ``ps+de+tr`` with the durable SQLite log. In one run it measures:
    0.4 s per action continuing from the same agent (resume), to measure how many
    backups one real 0.4 s action affords with a model learned for ``--long`` steps.
 
+With ``--foxglove`` it measures only the cost of the live view instead: the anytime loop
+without it and with it (``qorl learn --foxglove``: the Foxglove WebSocket server and one
+connected client subscribed to every channel, reading all it is sent), ``--short``
+interactions each, alternating ``--repeats`` times in one session; the p99 latencies of
+the pooled decisions of each arm and their ratio (needs ``qorl[viz]`` and websockets).
+
 Decision latency = observation received -> next action sent (``time.perf_counter``).
 Benchmarks are not tests: nothing is asserted; every number printed is measured.
 """
@@ -28,10 +34,13 @@ Benchmarks are not tests: nothing is asserted; every number printed is measured.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import platform
 import resource
+import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -134,6 +143,7 @@ def run_anytime(
     sync: str = "NORMAL",
     resume: bool = False,
     method: str = "ps+de+tr",
+    foxglove: bool = False,
 ) -> tuple[dict[str, float], Any, list[StepMetrics]]:
     robot = RemoteRobot(address, timeout=2.0)
     switches = _SwitchCounter(robot)
@@ -143,15 +153,24 @@ def run_anytime(
         agent.plan(max_updates=2000 * replayed, deadline=time.perf_counter() + 5)
     metrics: list[StepMetrics] = []
     start = log.count()
+    on_step: Any = metrics.append
+    view: _Viewed | None = None
+    if foxglove:
+        view = _Viewed(agent, log)
+        on_step = lambda m: (metrics.append(m), view(m))  # noqa: E731
     learner = RealTimeLearner(
-        robot, agent, log, RealTimeConfig(interactions=start + n), on_step=metrics.append
+        robot, agent, log, RealTimeConfig(interactions=start + n), on_step=on_step
     )
     t0 = time.perf_counter()
     summary = learner.run()
     wall = time.perf_counter() - t0
+    if view is not None:
+        view.close()
     robot.close()
     log.close()
     label = f"anytime ({sync.lower()})" if method == "ps+de+tr" else f"anytime {method}"
+    if foxglove:
+        label += " + foxglove"
     row = _stats(
         label,
         [m.latency for m in metrics if m.latency is not None],
@@ -198,6 +217,68 @@ def run_anytime(
         )
         row.update(p99_clean=float(np.percentile(clean, 99) * 1e3) if len(clean) else float("nan"))
     return row, agent, metrics
+
+
+def _foxglove_client() -> Any:
+    """The tests' Foxglove WebSocket client (tests/realtime/_foxglove_client.py)."""
+    path = Path(__file__).resolve().parents[1] / "tests" / "realtime" / "_foxglove_client.py"
+    spec = importlib.util.spec_from_file_location("_foxglove_client", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module.FoxgloveClient
+
+
+class _Viewed:
+    """``qorl learn --foxglove`` on a free loopback port, and one client reading it all."""
+
+    def __init__(self, agent: Any, log: ExperienceLog) -> None:
+        from qorl.realtime.channels import TOPICS
+        from qorl.realtime.live_view import LiveView, Publisher, open_sinks
+
+        self.sinks = open_sinks("127.0.0.1:0", None)
+        self.view = LiveView(Publisher(self.sinks), agent, log)
+        self.client = _foxglove_client()(self.sinks.port)
+        self.client.wait_for_channels(set(TOPICS))
+        self.client.subscribe_all()
+        self.received: list[Any] = []
+        self.reader = threading.Thread(
+            target=lambda: self.received.extend(self.client.read_all(timeout=3600)), daemon=True
+        )
+        self.reader.start()
+        self.view.start({**log.meta(), "run": log.run_id()})
+        time.sleep(0.2)  # the subscription is in place before the first step
+
+    def __call__(self, metrics: StepMetrics) -> None:
+        self.view(metrics)
+
+    def close(self) -> None:
+        from qorl.realtime.live_view import close_view
+
+        line = close_view(self.view, self.sinks)
+        self.reader.join(30)
+        self.client.close()
+        print(f"  {'':<26} foxglove: {line}; the client received {len(self.received)}")
+
+
+def run_foxglove(address: str, root: Path, n: int, seed: int, repeats: int) -> None:
+    """Decision latency without and with the live view and one client, alternating."""
+    pooled: dict[bool, list[float]] = {False: [], True: []}
+    for r in range(repeats):
+        for viewed in (False, True):
+            _, _, metrics = run_anytime(
+                address, root / f"fox-{viewed}-{r}", n, seed + r, foxglove=viewed
+            )
+            pooled[viewed] += [m.latency for m in metrics if m.latency is not None]
+    p99 = {k: float(np.percentile(np.asarray(v) * 1e3, 99)) for k, v in pooled.items()}
+    p50 = {k: float(np.percentile(np.asarray(v) * 1e3, 50)) for k, v in pooled.items()}
+    print(
+        f"  pooled over {repeats} runs each: without the view p50 {p50[False]:.3f} ms, p99 "
+        f"{p99[False]:.3f} ms ({len(pooled[False])} decisions); with it p50 {p50[True]:.3f} "
+        f"ms, p99 {p99[True]:.3f} ms ({len(pooled[True])}); p99 ratio "
+        f"{p99[True] / p99[False]:.2f}x"
+    )
 
 
 def run_serial(
@@ -250,6 +331,8 @@ def main() -> None:
     parser.add_argument("--long", type=int, default=4000)
     parser.add_argument("--real", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--foxglove", action="store_true", help="measure the live view's cost only")
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     print(
         f"qorl realtime bench: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
@@ -269,6 +352,13 @@ def main() -> None:
             RemoteRobot(server.address, timeout=5.0, retries=6).close()  # wait until up
             # warm-up: JIT-compile / load the numba caches outside the measurement
             run_anytime(server.address, root / "warmup", 20, args.seed)
+            if args.foxglove:
+                print(
+                    f"\nthe live view's cost: {args.short} interactions per run, without and "
+                    f"with --foxglove and one client, alternating {args.repeats} times:"
+                )
+                run_foxglove(server.address, root, args.short, args.seed, args.repeats)
+                return
             print(f"\n1-3. {args.short} interactions each, fresh agent:")
             anytime, _, _ = run_anytime(server.address, root / "anytime", args.short, args.seed)
             serial = run_serial(server.address, root / "serial", args.short, args.seed)

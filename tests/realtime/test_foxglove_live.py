@@ -14,9 +14,11 @@ from typing import Any
 import pytest
 
 from _started import stopped_at_the_end
+from qorl.envs.cupfinder.observation import decode
 from qorl.realtime.channels import SCHEMAS, TOPICS, step_message
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.live_view import Publisher
+from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
 
 from ._realtime_helpers import ServerProcess, free_port, learn_cmd
 
@@ -73,12 +75,26 @@ def _by_topic(received: list[Received]) -> dict[str, list[dict[str, Any]]]:
     return out
 
 
+class SceneRobot(SimRobotProcess):
+    """``qorl robot serve-sim --scene --camera`` (CupFinder, time-scaled, quiet)."""
+
+    def __init__(self) -> None:
+        super().__init__(free_loopback_address(), time_scale=40.0, seed=0, quiet=True)
+        self.command += ["--scene", "--camera"]
+
+
+@pytest.fixture
+def scene_robot() -> Iterator[Callable[[], SceneRobot]]:
+    with stopped_at_the_end(lambda: SceneRobot().start()) as start:
+        yield start
+
+
 def test_each_step_on_the_live_view_matches_the_log(
     tmp_path: Path,
-    server_process: Callable[..., ServerProcess],
+    scene_robot: Callable[[], SceneRobot],
     learner: Callable[[list[str]], LearnerProcess],
 ) -> None:
-    robot = server_process()
+    robot = scene_robot()
     port, n = free_port(), 60
     recording = tmp_path / "live.mcap"
     proc = learner(_live_cmd(robot.address, tmp_path / "run", n, port, "--mcap", str(recording)))
@@ -131,16 +147,34 @@ def test_each_step_on_the_live_view_matches_the_log(
     (run,) = got["/qorl/run"]
     assert run["run"] == meta["run"] and run["method"] == "ps+de"
     assert run["settings"]["agent_config"] == meta["agent_config"]
+    # what the simulator sent in extras: its readings are the logged observation's
+    # sonar levels and camera cell; a scene and a camera frame with each observation
+    readings = [r for r in got["/qorl/readings"] if r["step"] is not None]
+    assert [r["step"] for r in readings] == list(range(n))
+    for r in readings:
+        front, back, cell = decode(rows[r["step"]].s2)
+        assert r["readings"] == {"front": front, "back": back, "cell": cell}
+    resets = [r for r in got["/qorl/readings"] if r["step"] is None]
+    assert len(got["/qorl/scene"]) == len(got["/qorl/camera"]) == n + len(resets)
+    frames = [r for r in received if r.topic == "/qorl/camera"]
+    assert all(f.body["bytes"] > 100 for f in frames)
 
     # --mcap recorded the same channels while learning
     with open(recording, "rb") as fh:
         reader = mcap_reader.make_reader(fh)
         recorded: dict[str, list[dict[str, Any]]] = {}
         for _schema, channel, message in reader.iter_messages(log_time_order=False):
-            recorded.setdefault(channel.topic, []).append(json.loads(message.data))
+            if channel.message_encoding == "json":
+                recorded.setdefault(channel.topic, []).append(json.loads(message.data))
     assert recorded["/qorl/step"] == got["/qorl/step"]
     assert recorded["/qorl/decision"] == decisions
     assert recorded["/qorl/run"] == got["/qorl/run"]
+    assert recorded["/qorl/readings"] == got["/qorl/readings"]
+    with open(recording, "rb") as fh:
+        summary = mcap_reader.make_reader(fh).get_summary()
+    kinds = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+    assert kinds["/qorl/scene"] == "foxglove.SceneUpdate"
+    assert kinds["/qorl/camera"] == "foxglove.CompressedImage"
     assert not list(tmp_path.glob(".live.mcap.*"))
 
 

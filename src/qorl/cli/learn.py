@@ -458,6 +458,7 @@ def _learn(args: argparse.Namespace) -> int:
         if sinks is not None:
             view = LiveView(Publisher(sinks, say=say), agent, log)
             view.start({**log.meta(), "run": log.run_id()})
+            view.watch(robot)
             if sinks.port is not None:
                 say(f"Foxglove view on ws://{sinks.host}:{sinks.port}")
             shown, on_step = on_step, lambda m: (shown(m), view(m))  # noqa: E731

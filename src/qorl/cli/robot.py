@@ -76,6 +76,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="append one JSON line per executed action to FILE (audit trail)",
     )
     serve.add_argument("--quiet", action="store_true", help="do not log events to stderr")
+    serve.add_argument(
+        "--scene",
+        action="store_true",
+        help="send the arena's scene and the sensor readings with each observation "
+        "(the optional 'extras', shown by qorl learn --foxglove)",
+    )
+    serve.add_argument(
+        "--camera", action="store_true", help="with --scene: also the camera frame (JPEG)"
+    )
     serve.set_defaults(func=run)
 
 
@@ -94,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--seed must be >= 0, got {args.seed}")
     if args.duration is not None and args.duration <= 0:
         raise CliError(f"--duration must be > 0, got {args.duration}")
+    if args.camera and not args.scene:
+        raise CliError("--camera needs --scene")
     try:
         import gymnasium
 
@@ -110,6 +121,8 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             log=None if args.quiet else main_print,
             trace=trace,
+            scene=args.scene,
+            camera=args.camera,
         )
     except BaseException:
         if trace is not None:

@@ -33,9 +33,16 @@ Channels (``*``: the live view only; the log does not hold it):
     Voided intents, agent checkpoints and the log's notable events (the export; the
     live view publishes what happens during the run on ``/qorl/event`` only through
     the log).
+``/qorl/readings`` *
+    The robot's sensor readings as it reports them (plot data), when it sends them.
 ``/qorl/scene`` *
     A ``foxglove.SceneUpdate`` of the arena (robot, obstacles, cup) when the robot
-    sends its scene (``qorl robot serve-sim``).
+    sends its scene (``qorl robot serve-sim --scene``).
+``/qorl/camera`` *
+    A ``foxglove.CompressedImage``: the robot's camera frame, when it sends one.
+
+The last three come from the optional ``extras`` of the protocol's observation
+(:mod:`qorl.realtime.extras`), stamped with the robot's clock when it sends one.
 """
 
 from __future__ import annotations
@@ -57,7 +64,9 @@ TIMING = "/qorl/timing"
 VOID = "/qorl/void"
 CHECKPOINT = "/qorl/checkpoint"
 EVENT = "/qorl/event"
+READINGS = "/qorl/readings"
 SCENE = "/qorl/scene"
+CAMERA = "/qorl/camera"
 
 _INT = {"type": "integer"}
 _NUM = {"type": "number"}
@@ -166,10 +175,15 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "A notable event of the log (resume, void, robot restart, error)",
         {"step": _OPT_INT, "kind": _STR, "detail": _STR},
     ),
+    READINGS: _schema(
+        "qorl.Readings",
+        "The robot's sensor readings with the observation of a step (reset: step null)",
+        {"step": _OPT_INT, "readings": {"type": "object", "additionalProperties": _NUM}},
+    ),
 }
 
-#: Every topic, in the order the sinks create them (JSON channels, then the scene).
-TOPICS: tuple[str, ...] = (*SCHEMAS, SCENE)
+#: Every topic, in the order the sinks create them (JSON channels, then Foxglove's).
+TOPICS: tuple[str, ...] = (*SCHEMAS, SCENE, CAMERA)
 
 
 def _finite(value: float) -> float:

@@ -18,6 +18,8 @@ and never blocks the caller of ``log``.
 
 from __future__ import annotations
 
+import base64
+import math
 import os
 import threading
 import time
@@ -25,7 +27,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from qorl.realtime.channels import RUN, SCENE, SCHEMAS, encode
+from qorl.realtime.channels import CAMERA, RUN, SCENE, SCHEMAS, encode
 
 #: How to install what this module needs.
 INSTALL_HINT = "pip install 'qorl[viz]'"
@@ -76,9 +78,10 @@ class _ChannelSet:
             topic: foxglove.Channel(topic, schema=schema, context=self.context)
             for topic, schema in SCHEMAS.items()
         }
-        from foxglove.channels import SceneUpdateChannel
+        from foxglove.channels import CompressedImageChannel, SceneUpdateChannel
 
         self.scene = SceneUpdateChannel(SCENE, context=self.context)
+        self.camera = CompressedImageChannel(CAMERA, context=self.context)
 
     def log(self, topic: str, data: bytes, log_time: int) -> None:
         self.json[topic].log(data, log_time=log_time)
@@ -87,6 +90,7 @@ class _ChannelSet:
         for channel in self.json.values():
             channel.close()
         self.scene.close()
+        self.camera.close()
 
 
 class FoxgloveSinks:
@@ -202,10 +206,24 @@ class FoxgloveSinks:
 
     def log_scene(self, scene: Mapping[str, Any], log_time: int) -> None:
         """Publish a ``foxglove.SceneUpdate`` of the arena (see :func:`scene_update`)."""
-        update = scene_update(self._foxglove, scene, log_time)
+        update = scene_update(scene, log_time)
         for channels in (self.live, self.record):
             if channels is not None:
                 channels.scene.log(update, log_time=log_time)
+
+    def log_image(self, image: Mapping[str, Any], log_time: int) -> None:
+        """Publish a ``foxglove.CompressedImage`` from an ``extras`` image (base64)."""
+        from foxglove.messages import CompressedImage
+
+        message = CompressedImage(
+            timestamp=_timestamp(log_time),
+            frame_id="camera",
+            data=base64.b64decode(image["data"]),
+            format=str(image["format"]),
+        )
+        for channels in (self.live, self.record):
+            if channels is not None:
+                channels.camera.log(message, log_time=log_time)
 
     def close(self, *, discard: bool = False) -> None:
         """Stop the server and finish the MCAP file (renamed into place unless
@@ -241,19 +259,16 @@ def _now() -> int:
     return time.time_ns()
 
 
-def _timestamp(foxglove: Any, log_time: int) -> Any:
+def _timestamp(log_time: int) -> Any:
     from foxglove.messages import Timestamp
 
     return Timestamp(sec=log_time // 1_000_000_000, nsec=log_time % 1_000_000_000)
 
 
-def scene_update(foxglove: Any, scene: Mapping[str, Any], log_time: int) -> Any:
-    """A ``foxglove.SceneUpdate`` (frame ``arena``, metres, z up) from a robot's scene:
-    ``{"arena": [w, h], "robot": [x, y, theta, radius], "cup": [x, y, radius] | None,
-    "obstacles": [[x, y, radius], ...]}`` (the optional ``scene`` of the protocol's
-    observation, docs/protocol.md)."""
-    import math
-
+def scene_update(scene: Mapping[str, Any], log_time: int) -> Any:
+    """A ``foxglove.SceneUpdate`` (frame ``arena``, metres, z up) of an ``extras`` scene
+    (:mod:`qorl.realtime.extras`): the floor, the obstacles as boxes, the cup, the robot
+    as a disc with an arrow along its heading."""
     from foxglove.messages import (
         ArrowPrimitive,
         Color,
@@ -266,12 +281,19 @@ def scene_update(foxglove: Any, scene: Mapping[str, Any], log_time: int) -> Any:
         Vector3,
     )
 
-    stamp = _timestamp(foxglove, log_time)
+    stamp = _timestamp(log_time)
 
     def pose(x: float, y: float, z: float = 0.0, yaw: float = 0.0) -> Any:
         return Pose(
             position=Vector3(x=x, y=y, z=z),
             orientation=Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
+        )
+
+    def box(x0: float, y0: float, x1: float, y1: float, h: float, colour: Any) -> Any:
+        return CubePrimitive(
+            pose=pose((x0 + x1) / 2, (y0 + y1) / 2, h / 2),
+            size=Vector3(x=x1 - x0, y=y1 - y0, z=h),
+            color=colour,
         )
 
     def disc(x: float, y: float, r: float, h: float, colour: Any) -> Any:
@@ -284,40 +306,31 @@ def scene_update(foxglove: Any, scene: Mapping[str, Any], log_time: int) -> Any:
         )
 
     width, height = (float(v) for v in scene["arena"])
-    x, y, theta, radius = (float(v) for v in scene["robot"])
-    floor = CubePrimitive(
-        pose=pose(width / 2, height / 2, -0.005),
-        size=Vector3(x=width, y=height, z=0.01),
-        color=Color(r=0.92, g=0.92, b=0.9, a=1.0),
-    )
-    obstacles = [
-        disc(float(ox), float(oy), float(orad), 0.3, Color(r=0.35, g=0.35, b=0.4, a=1.0))
-        for ox, oy, orad in scene.get("obstacles", ())
-    ]
+    x, y, heading, radius = (float(v) for v in scene["robot"])
+    grey = Color(r=0.35, g=0.35, b=0.4, a=1.0)
+    cubes = [box(0.0, 0.0, width, height, 0.005, Color(r=0.92, g=0.92, b=0.9, a=1.0))]
+    for x0, y0, x1, y1 in scene.get("obstacles", ()):
+        cubes.append(box(float(x0), float(y0), float(x1), float(y1), 0.4, grey))
     cup = scene.get("cup")
-    if cup is not None:
-        obstacles.append(
-            disc(float(cup[0]), float(cup[1]), float(cup[2]), 0.1, Color(r=0.9, g=0.1, b=0.1, a=1))
-        )
-    entities = [
-        SceneEntity(
-            timestamp=stamp, frame_id="arena", id="arena", cubes=[floor], cylinders=obstacles
-        ),
-        SceneEntity(
-            timestamp=stamp,
-            frame_id="arena",
-            id="robot",
-            cylinders=[disc(x, y, radius, 0.15, Color(r=0.1, g=0.4, b=0.9, a=1.0))],
-            arrows=[
-                ArrowPrimitive(
-                    pose=pose(x, y, 0.16, theta),
-                    shaft_length=1.2 * radius,
-                    shaft_diameter=0.25 * radius,
-                    head_length=0.5 * radius,
-                    head_diameter=0.6 * radius,
-                    color=Color(r=1.0, g=1.0, b=1.0, a=1.0),
-                )
-            ],
-        ),
-    ]
-    return SceneUpdate(entities=entities)
+    red = Color(r=0.9, g=0.1, b=0.1, a=1.0)
+    cups = [] if cup is None else [disc(float(cup[0]), float(cup[1]), float(cup[2]), 0.1, red)]
+    arrow = ArrowPrimitive(
+        pose=pose(x, y, 0.16, heading),
+        shaft_length=1.2 * radius,
+        shaft_diameter=0.25 * radius,
+        head_length=0.5 * radius,
+        head_diameter=0.6 * radius,
+        color=Color(r=1.0, g=1.0, b=1.0, a=1.0),
+    )
+    return SceneUpdate(
+        entities=[
+            SceneEntity(timestamp=stamp, frame_id="arena", id="arena", cubes=cubes, cylinders=cups),
+            SceneEntity(
+                timestamp=stamp,
+                frame_id="arena",
+                id="robot",
+                cylinders=[disc(x, y, radius, 0.15, Color(r=0.1, g=0.4, b=0.9, a=1.0))],
+                arrows=[arrow],
+            ),
+        ]
+    )

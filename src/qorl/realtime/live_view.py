@@ -25,6 +25,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -32,8 +33,11 @@ import numpy as np
 
 from qorl.exploration.boltzmann import boltzmann_probabilities
 from qorl.realtime.channels import (
+    CAMERA,
     DECISION,
     EPISODE,
+    READINGS,
+    SCENE,
     STEP,
     TIMING,
     EpisodeTracker,
@@ -50,7 +54,8 @@ QUEUE_BATCHES = 256
 #: of it (strategies without a per-state form; CupFinder's table is 189 x 4).
 _FULL_POLICY_LIMIT = 1_000_000
 
-#: One message: (topic, body, log time in ns). ``topic`` None: the run's settings.
+#: One message: (topic, body, log time in ns). ``topic`` None: the run's settings;
+#: ``/qorl/scene`` and ``/qorl/camera``: an ``extras`` scene or image.
 Item = tuple[str | None, Mapping[str, Any], int]
 
 
@@ -106,6 +111,10 @@ class Publisher:
                 for topic, message, log_time in batch:
                     if topic is None:
                         sink.log_run(message, log_time)
+                    elif topic == SCENE:
+                        sink.log_scene(message, log_time)
+                    elif topic == CAMERA:
+                        sink.log_image(message, log_time)
                     else:
                         sink.log(topic, encode(message), log_time)
                     self.published += 1
@@ -166,8 +175,9 @@ class LiveView:
         log: the run's :class:`~qorl.realtime.experience_log.ExperienceLog` (the step's
             row and the open intent are read from it).
 
-    Call :meth:`start` once the run's settings are in the log, then pass the view as
-    the learner's ``on_step`` hook.
+    Call :meth:`start` once the run's settings are in the log, :meth:`watch` on the
+    robot to forward what it sends in ``extras``, then pass the view as the learner's
+    ``on_step`` hook.
     """
 
     def __init__(self, publisher: Publisher, agent: Any, log: Any) -> None:
@@ -176,6 +186,22 @@ class LiveView:
         self.log = log
         self._episodes = EpisodeTracker()
         self._updates: int | None = None
+        # results with extras received since the last step's hook (a step and a reset)
+        self._extras: deque[Any] = deque(maxlen=4)
+
+    def watch(self, robot: Any) -> None:
+        """Keep the results of ``robot.poll`` that carry ``extras`` (a reference is
+        stored on the decision path; they are published in the idle time)."""
+        poll = robot.poll
+        keep = self._extras.append
+
+        def watched(timeout: float = 0.0) -> Any:
+            result = poll(timeout)
+            if result is not None and result.extras is not None:
+                keep(result)
+            return result
+
+        robot.poll = watched
 
     def start(self, meta: Mapping[str, Any]) -> None:
         """Publish the run's settings (``/qorl/run``)."""
@@ -209,6 +235,16 @@ class LiveView:
                     now,
                 )
             )
+        while self._extras:
+            result = self._extras.popleft()
+            extras = result.extras
+            at = now if "t" not in extras else max(0, int(extras["t"] * 1e9))
+            if "readings" in extras:
+                batch.append((READINGS, {"step": result.step, "readings": extras["readings"]}, at))
+            if "scene" in extras:
+                batch.append((SCENE, extras["scene"], at))
+            if "image" in extras:
+                batch.append((CAMERA, extras["image"], at))
         self.publisher.offer(batch)
 
 

@@ -27,6 +27,8 @@ import re
 from dataclasses import dataclass
 from typing import Any, TypeAlias
 
+from qorl.realtime.extras import check_extras
+
 #: The protocol version this module speaks. Bump on any incompatible change.
 PROTOCOL_VERSION = 1
 
@@ -150,6 +152,8 @@ class Observation:
 
     ``t_robot`` is the robot's ``time.perf_counter()`` when the reply was sent (only
     comparable with the learner's clock on the same host: Linux CLOCK_MONOTONIC).
+    ``extras``: optional readings, scene and camera frame for people to look at, never
+    learned from (:mod:`qorl.realtime.extras`; left out of the frame when None).
     """
 
     seq: int
@@ -162,6 +166,7 @@ class Observation:
     episode: int
     t_robot: float | None = None
     type: str = "observation"
+    extras: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -186,6 +191,8 @@ def encode(message: Message) -> bytes:
     """Serialise ``message`` to one UTF-8 JSON frame (``v``, ``type`` first; compact)."""
     fields = dict(message.__dict__)  # flat dataclasses: cheaper than asdict's deep copy
     body: dict[str, Any] = {"v": PROTOCOL_VERSION, "type": fields.pop("type")}
+    if fields.get("extras", 0) is None:  # optional field: absent unless sent
+        del fields["extras"]
     body.update(fields)
     return json.dumps(body, separators=(",", ":"), allow_nan=False).encode("utf-8")
 
@@ -423,4 +430,12 @@ def decode_reply(frame: bytes, *, n_observations: int | None = None) -> Reply:
         truncated=_bool(body, "truncated", kind),
         episode=_int(body, "episode", kind),
         t_robot=_float(body, "t_robot", kind, optional=True),
+        extras=_extras(body.get("extras")),
     )
+
+
+def _extras(value: Any) -> dict[str, Any] | None:
+    try:
+        return check_extras(value)
+    except ValueError as exc:
+        raise ProtocolError("malformed", str(exc)) from None

@@ -90,6 +90,8 @@ class StepResult:
     received: float
     robot_sent: float | None = None
     boot: str = ""
+    #: the observation's optional ``extras`` (:mod:`qorl.realtime.extras`), never learned from
+    extras: dict[str, Any] | None = None
 
 
 class Robot(abc.ABC):

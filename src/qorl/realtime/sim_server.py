@@ -27,6 +27,7 @@ from typing import Any, TextIO
 
 import zmq
 
+from qorl.realtime.extras import cupfinder_extras
 from qorl.realtime.protocol import (
     MAX_ACTION_TIME,
     MAX_TRANSPORT_BYTES,
@@ -76,6 +77,9 @@ class SimServer:
             A real robot whose ``env.step`` itself takes the motion's time passes
             False: ``action_time`` is then only reported to the learner.
         name: the robot's name in ``welcome``.
+        scene: send the optional ``extras`` with each observation: CupFinder's scene
+            and readings, for the live view (:mod:`qorl.realtime.extras`).
+        camera: with ``scene``, also the robot's camera frame (JPEG) in ``extras``.
     """
 
     def __init__(
@@ -91,6 +95,8 @@ class SimServer:
         simulate_delay: bool = True,
         name: str = "cupfinder-sim",
         context: zmq.Context[Any] | None = None,
+        scene: bool = False,
+        camera: bool = False,
     ) -> None:
         if not isinstance(bind, str) or "://" not in bind:
             raise ValueError(f"bind address must look like tcp://HOST:PORT, got {bind!r}")
@@ -108,6 +114,7 @@ class SimServer:
         if not simulate_delay:
             self.delay = 0.0
         self.bind = bind
+        self._scene, self._camera = bool(scene), bool(camera)
         self._log = log
         self._trace = trace
         self._ctx = context or zmq.Context.instance()
@@ -197,7 +204,7 @@ class SimServer:
                     identity, request.seq, "busy", f"step {pending.step} is still executing"
                 )
                 return
-            obs = self.robot.reset(request.seq, request.seed)
+            obs = self._with_extras(self.robot.reset(request.seq, request.seed))
             self._say(f"reset: episode {obs.episode}, obs {obs.obs}")
             self._reply_observation(identity, request.seq, obs)
             return
@@ -218,7 +225,9 @@ class SimServer:
             if done is not None:
                 self._reply_observation(identity, request.seq, done)
                 return
-            result = self.robot.act(request.seq, request.step, request.action, request.run)
+            result = self._with_extras(
+                self.robot.act(request.seq, request.step, request.action, request.run)
+            )
         except ProtocolError as exc:
             self._error(identity, request.seq, exc.code, str(exc))
             return
@@ -234,6 +243,13 @@ class SimServer:
             result=result,
             recipients=[(identity, request.seq)],
         )
+
+    def _with_extras(self, obs: Observation) -> Observation:
+        """``obs`` with the env's scene in ``extras`` (when asked for, and CupFinder)."""
+        if not self._scene:
+            return obs
+        extras = cupfinder_extras(self.robot.env, obs.obs, camera=self._camera, t=time.time())
+        return obs if extras is None else Observation(**{**obs.__dict__, "extras": extras})
 
     def _flush_due(self) -> None:
         pending = self._pending

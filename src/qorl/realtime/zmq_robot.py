@@ -356,6 +356,7 @@ class RemoteRobot(Robot):
             received=time.perf_counter(),
             robot_sent=reply.t_robot,
             boot=reply.boot,
+            extras=reply.extras,
         )
 
     def close(self) -> None:
