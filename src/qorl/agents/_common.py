@@ -1,15 +1,25 @@
-"""Shared pieces of the agents: building the explorer and the shaping, state-dict helpers."""
+"""Shared pieces of the agents: action selection (:class:`ExploringAgent`), building the
+explorer and the shaping, state-dict helpers."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from qorl._types import FloatArray
-from qorl._validation import check_real, check_tau
-from qorl.agents.scale_free import AUTO, RewardScale, auto_or
+from qorl._validation import check_experience, check_index, check_real, check_tau
+from qorl.agents.base import Agent
+from qorl.agents.scale_free import (
+    AUTO,
+    FollowsRewardScale,
+    Optimism,
+    RewardScale,
+    auto_or,
+    scale_state,
+    untried_values,
+)
 from qorl.exploration.base import Exploration
 from qorl.exploration.boltzmann import BoltzmannExploration
 from qorl.exploration.directed import DirectedExploration
@@ -131,3 +141,110 @@ def check_potential(shaping: PotentialShaping | None, state: Mapping[str, np.nda
     assert shaping.table is not None  # tabulated at construction
     if not np.array_equal(np.asarray(state["potential"]), shaping.table):
         raise ValueError("the state's potential is not this agent's")
+
+
+class ExploringAgent(FollowsRewardScale, Agent):
+    """What every agent built of a Q table and an exploration strategy shares.
+
+    Action selection: ``act(s)`` draws ``a = explorer.select(q[s], s, rng)`` (the
+    explorer's draws from :attr:`rng`, nothing else) and then records it as
+    :meth:`record_action` does: the explorer records (s, a) (one time step of directed
+    exploration's m and n), the step counter advances, and :meth:`_recorded` runs (a
+    model-based agent's planner promotes (s, a)). ``greedy_action`` and
+    ``action_probabilities`` read the same ``q``.
+
+    Learning: :meth:`_experience` is the common head of ``observe`` (checked once; the
+    reward seen by the ``"auto"`` settings, then transformed by the potential);
+    :meth:`_rescale` sets the explorer's ``"auto"`` tau and epsilon from the reward
+    scale, with the class's :attr:`tau_per_scale`.
+
+    Subclasses set, in their constructor, ``n_states``, ``n_actions``, ``rng``,
+    ``explorer``, ``auto``, ``shaping``, ``epsilon_per_scale``, ``reward_scale``,
+    ``_optimism``, ``_steps = 0``, and provide ``q``.
+    """
+
+    #: The factor of an ``"auto"`` temperature: tau = tau_per_scale * S.
+    tau_per_scale: ClassVar[float]
+
+    explorer: Exploration
+    shaping: PotentialShaping | None
+    epsilon_per_scale: float
+    _steps: int
+
+    def act(self, state: int) -> int:
+        s = check_index("state", state, self.n_states)
+        a = self.explorer.select(self.q[s], s, self.rng)
+        self._record(s, a)
+        return a
+
+    def record_action(self, state: int, action: int) -> None:
+        self._record(
+            check_index("state", state, self.n_states),
+            check_index("action", action, self.n_actions),
+        )
+
+    def _record(self, s: int, a: int) -> None:
+        self.explorer.record(s, a)
+        self._steps += 1
+        self._recorded(s, a)
+
+    def _recorded(self, s: int, a: int) -> None:
+        """(s, a) was just taken (checked indices): the agent's own side effect."""
+
+    def action_probabilities(self) -> FloatArray:
+        return self.explorer.probabilities(self.q)
+
+    def greedy_action(self, state: int) -> int:
+        return greedy(self.q[check_index("state", state, self.n_states)])
+
+    @property
+    def steps(self) -> int:
+        return self._steps
+
+    def _experience(
+        self, state: int, action: int, reward: float, next_state: int, terminated: bool
+    ) -> tuple[int, int, float, int, bool]:
+        """The checked experience, its reward seen by the ``"auto"`` settings, then
+        transformed to r + gamma Phi(s') - Phi(s) if a potential is set."""
+        s, a, r, s2, term = check_experience(
+            self.n_states, self.n_actions, state, action, reward, next_state, terminated
+        )
+        if any(self.auto.values()):
+            self._see_reward(r)
+        if self.shaping is not None:
+            r = self.shaping.transform(r, s, s2, term)
+        return s, a, r, s2, term
+
+    def _rescale(self) -> None:
+        rescale_explorer(
+            self.explorer, self.reward_scale, self.auto, self.tau_per_scale, self.epsilon_per_scale
+        )
+
+    def _untried_values(self, value: float) -> float | np.ndarray:
+        """Q of an untried pair for the optimistic ``value`` (shaped: max(value - Phi(s),
+        0) per state)."""
+        return untried_values(value, None if self.shaping is None else self.shaping.table)
+
+    def _potential_state(self) -> dict[str, np.ndarray]:
+        """The tabulated potential, if any, as a state-dict entry."""
+        if self.shaping is None:
+            return {}
+        assert self.shaping.table is not None  # tabulated at construction
+        return {"potential": self.shaping.table.copy()}
+
+    def _scale_state(self) -> dict[str, np.ndarray]:
+        """The reward scale and optimism, if any setting is ``"auto"``, as a state-dict entry."""
+        if not any(self.auto.values()):
+            return {}
+        return {"reward_scale": scale_state(self.reward_scale, self._optimism)}
+
+    def _check_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """ValueError unless ``state`` has this agent's keys and potential."""
+        check_keys(state, self.state_dict())
+        check_potential(self.shaping, state)
+
+    def _load_scale(self, scale: RewardScale, optimism: Optimism) -> None:
+        """Take the loaded reward scale and optimism, and the ``"auto"`` settings they give."""
+        self.reward_scale, self._optimism = scale, optimism
+        if any(self.auto.values()):
+            self._rescale()

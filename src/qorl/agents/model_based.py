@@ -15,51 +15,38 @@ import numpy as np
 import numpy.typing as npt
 
 from qorl._types import FloatArray, SeedLike, as_generator
-from qorl._validation import (
-    DEFAULT_GAMMA,
-    check_experience,
-    check_index,
-    check_positive_int,
-    check_q_init,
-    check_theta,
-)
+from qorl._validation import DEFAULT_GAMMA, check_positive_int, check_q_init, check_theta
 from qorl.agents import _common as c
-from qorl.agents.base import Agent
 from qorl.agents.scale_free import (
     AUTO,
-    FollowsRewardScale,
     Optimism,
     RewardScale,
     auto_or,
     is_auto_q_init,
     load_scale_state,
-    scale_state,
-    untried_values,
 )
 from qorl.exploration import DEFAULT_NU, EPSILON_PER_SCALE, TAU_PER_SCALE
 from qorl.model.tabular import TabularModel
-from qorl.planning import DEFAULT_Q_INIT, THETA_PER_SCALE
-from qorl.planning.prioritized_sweeping import PrioritizedSweeping
-from qorl.planning.value_iteration import ValueIteration
+from qorl.planning import THETA_PER_SCALE
+from qorl.planning.base import Planner
+from qorl.planning.registry import check_planner_name, make_planner
 from qorl.shaping.potential import Potential
 
-#: Planners the agent can be built with.
-PLANNERS = ("vi", "ps")
 
-
-class ModelBasedAgent(FollowsRewardScale, Agent):
+class ModelBasedAgent(c.ExploringAgent):
     """A learned :class:`~qorl.model.tabular.TabularModel` plus a planner and an explorer.
 
     Order of operations (Algorithm 1, and where this implementation differs)
     --------------------------------------------------------------------------
     * ``act(s)``: a = exploration(s, Q); the explorer records (s, a) (one time step
-      for directed exploration's m and n); with PS, (s, a) is promoted to the top of
-      the queue, as in the paper.
+      for directed exploration's m and n); the planner promotes (s, a)
+      (:meth:`~qorl.planning.base.Planner.promote`: PS puts it at the top of the queue,
+      as in the paper; VI ignores it).
     * ``plan(...)``: backups until the budget / deadline / empty queue (VI: until a
       converged sweep).
     * ``observe(s, a, r, s', terminated)``: r is transformed to r + gamma Phi(s') -
-      Phi(s) if a potential is set (Phi(terminal) = 0); the model is updated; with PS,
-      (s, a) is promoted to the top *again*. In the paper the model update comes
+      Phi(s) if a potential is set (Phi(terminal) = 0); the model is updated; the
+      planner promotes (s, a) *again*. In the paper the model update comes
       after the planning loop and the only promotion of (s, a) happens before it, so
       the new experience would reach Q only when (s, a) is next chosen; promoting it
       after the update is what makes the new data be backed up first (in simulation
@@ -70,7 +57,8 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
     n_states, n_actions:
         Sizes of the discrete spaces.
     planner:
-        ``"ps"`` (Prioritized Sweeping) or ``"vi"`` (value iteration, the paper's Dyna).
+        ``"ps"`` (Prioritized Sweeping) or ``"vi"`` (value iteration, the paper's Dyna):
+        a name of :data:`qorl.planning.registry.PLANNERS`.
     exploration:
         ``"boltzmann"`` or ``"directed"`` (Q + epsilon sqrt(m/n), SPEC 3.3).
     gamma:
@@ -109,6 +97,8 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         Seed or Generator for the exploration's randomness.
     """
 
+    tau_per_scale = TAU_PER_SCALE
+
     def __init__(
         self,
         n_states: int,
@@ -129,8 +119,7 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         self.n_states = check_positive_int("n_states", n_states)
         self.n_actions = check_positive_int("n_actions", n_actions)
         self.epsilon_per_scale = c.check_epsilon_per_scale(epsilon_per_scale)
-        if planner not in PLANNERS:
-            raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+        check_planner_name(planner)
         self.explorer, auto = c.make_auto_exploration(
             exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
         )
@@ -142,8 +131,8 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         self.exploration_name = exploration
         self.model = TabularModel(self.n_states, self.n_actions)
         initial = 0.0 if optimism else check_q_init(q_init, self.n_states, self.n_actions)
-        self.planner = self._make_planner(
-            self.model, gamma, 0.0 if fixed_theta is None else fixed_theta, initial
+        self.planner: Planner = make_planner(
+            planner, self.model, gamma, 0.0 if fixed_theta is None else fixed_theta, initial
         )
         self.gamma = self.planner.gamma
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
@@ -155,71 +144,29 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         if optimism and self.shaping is not None:
             self._set_untried(0.0)
 
-    def _make_planner(
-        self,
-        model: TabularModel,
-        gamma: float,
-        theta: float,
-        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
-    ) -> PrioritizedSweeping | ValueIteration:
-        if self.planner_name == "ps":
-            return PrioritizedSweeping(model, gamma, theta, q_init)
-        return ValueIteration(model, gamma, theta, q_init)
-
-    def act(self, state: int) -> int:
-        s = check_index("state", state, self.n_states)
-        a = self.explorer.select(self.planner.q[s], s, self.rng)
-        self._record(s, a)
-        return a
-
-    def record_action(self, state: int, action: int) -> None:
-        self._record(
-            check_index("state", state, self.n_states),
-            check_index("action", action, self.n_actions),
-        )
-
-    def _record(self, s: int, a: int) -> None:
-        self.explorer.record(s, a)
-        self._steps += 1
-        if isinstance(self.planner, PrioritizedSweeping):
-            self.planner.promote(s, a)
-
-    def action_probabilities(self) -> FloatArray:
-        return self.explorer.probabilities(self.planner.q)
-
-    def greedy_action(self, state: int) -> int:
-        return c.greedy(self.planner.q[check_index("state", state, self.n_states)])
+    def _recorded(self, s: int, a: int) -> None:
+        self.planner.promote(s, a)
 
     def observe(
         self, state: int, action: int, reward: float, next_state: int, terminated: bool
     ) -> None:
-        """Add the (possibly transformed) experience to the model; PS promotes (s, a)."""
-        s, a, r, s2, term = check_experience(
-            self.n_states, self.n_actions, state, action, reward, next_state, terminated
-        )
-        if any(self.auto.values()):
-            self._see_reward(r)
-        if self.shaping is not None:
-            r = self.shaping.transform(r, s, s2, term)
-        self.model.update_unchecked(s, a, r, s2, term)  # checked above, once
-        if isinstance(self.planner, PrioritizedSweeping):
-            self.planner.promote(s, a)
+        """Add the (possibly transformed) experience to the model; the planner promotes (s, a)."""
+        s, a, r, s2, term = self._experience(state, action, reward, next_state, terminated)
+        self.model.update_unchecked(s, a, r, s2, term)  # checked once, in _experience
+        self.planner.promote(s, a)
 
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
         return self.planner.plan(max_updates=max_updates, deadline=deadline)
 
     # ------------------------------------------------------- scale-free settings
     def _rescale(self) -> None:
-        c.rescale_explorer(
-            self.explorer, self.reward_scale, self.auto, TAU_PER_SCALE, self.epsilon_per_scale
-        )
+        super()._rescale()
         if self.auto["theta"]:
             self.planner.theta = self.reward_scale.per_scale(THETA_PER_SCALE)
 
     def _set_untried(self, value: float) -> None:
         """Q of never-tried pairs: ``value`` (shaped: max(value, Phi(s)) - Phi(s))."""
-        table = None if self.shaping is None else self.shaping.table
-        self.planner.set_unobserved_q(untried_values(value, table))
+        self.planner.set_unobserved_q(self._untried_values(value))
 
     @property
     def q(self) -> FloatArray:
@@ -228,10 +175,6 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
     @property
     def updates(self) -> int:
         return self.planner.updates
-
-    @property
-    def steps(self) -> int:
-        return self._steps
 
     # ---------------------------------------------------------------- persistence
     def get_config(self) -> dict[str, Any]:
@@ -251,32 +194,26 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
             **c.with_prefix("model.", self.model.state_dict()),
             **c.with_prefix("planner.", self.planner.state_dict()),
             **c.with_prefix("explorer.", self.explorer.state_dict()),
+            **self._potential_state(),
+            **self._scale_state(),
         }
-        if self.shaping is not None:
-            assert self.shaping.table is not None
-            state["potential"] = self.shaping.table.copy()
-        if any(self.auto.values()):
-            state["reward_scale"] = scale_state(self.reward_scale, self._optimism)
         return state
 
     def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
         """Restore :meth:`state_dict` output: a new model and planner are built and
         checked first, so on a ValueError this agent is unchanged."""
-        c.check_keys(state, self.state_dict())
-        c.check_potential(self.shaping, state)
+        self._check_state(state)
         counters = np.asarray(state["counters"])
         if counters.shape != (1,) or counters[0] < 0:
             raise ValueError(f"agent counters must be one step count >= 0, got {counters!r}")
         scale, optimism = load_scale_state(state.get("reward_scale"))
         model = TabularModel.from_state_dict(self.n_states, self.n_actions, c.part("model.", state))
-        planner = self._make_planner(model, self.planner.gamma, self.planner.theta)
+        planner = make_planner(self.planner_name, model, self.planner.gamma, self.planner.theta)
         planner.load_state_dict(c.part("planner.", state))
         self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
         self.model, self.planner = model, planner
         self._steps = int(counters[0])
-        self.reward_scale, self._optimism = scale, optimism
-        if any(self.auto.values()):
-            self._rescale()
+        self._load_scale(scale, optimism)
 
     def __repr__(self) -> str:
         return (

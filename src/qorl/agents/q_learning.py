@@ -27,27 +27,21 @@ from qorl._types import FloatArray, SeedLike, as_generator, read_only
 from qorl._validation import (
     DEFAULT_GAMMA,
     check_budget,
-    check_experience,
     check_gamma,
-    check_index,
     check_positive_int,
     check_q_init,
     check_real,
 )
 from qorl.agents import DEFAULT_ALPHA
 from qorl.agents import _common as c
-from qorl.agents.base import Agent
 from qorl.agents.scale_free import (
     AUTO,
     Q_LEARNING_EPSILON_PER_SCALE,
     Q_LEARNING_TAU_PER_SCALE,
-    FollowsRewardScale,
     Optimism,
     RewardScale,
     is_auto_q_init,
     load_scale_state,
-    scale_state,
-    untried_values,
 )
 from qorl.exploration import DEFAULT_NU
 from qorl.shaping.potential import Potential
@@ -57,7 +51,7 @@ from qorl.shaping.potential import Potential
 ALPHA_SCHEDULES: tuple[str, ...] = ("unbiased", "constant")
 
 
-class QLearningAgent(FollowsRewardScale, Agent):
+class QLearningAgent(c.ExploringAgent):
     """Tabular Q-learning with directed (or Boltzmann) exploration.
 
     Parameters
@@ -107,6 +101,8 @@ class QLearningAgent(FollowsRewardScale, Agent):
     returns 0. Why these defaults, measured against the paper's (``alpha_schedule=
     "constant", exploration="boltzmann", q_init=0``): docs/defaults.md.
     """
+
+    tau_per_scale = Q_LEARNING_TAU_PER_SCALE
 
     def __init__(
         self,
@@ -164,39 +160,11 @@ class QLearningAgent(FollowsRewardScale, Agent):
     def _counts_pairs(self) -> bool:
         return self.alpha_schedule == "unbiased" or self.auto["q_init"]
 
-    def act(self, state: int) -> int:
-        s = check_index("state", state, self.n_states)
-        a = self.explorer.select(self._q[s], s, self.rng)
-        self._record(s, a)
-        return a
-
-    def record_action(self, state: int, action: int) -> None:
-        self._record(
-            check_index("state", state, self.n_states),
-            check_index("action", action, self.n_actions),
-        )
-
-    def _record(self, s: int, a: int) -> None:
-        self.explorer.record(s, a)
-        self._steps += 1
-
-    def action_probabilities(self) -> FloatArray:
-        return self.explorer.probabilities(self._q)
-
-    def greedy_action(self, state: int) -> int:
-        return c.greedy(self._q[check_index("state", state, self.n_states)])
-
     def observe(
         self, state: int, action: int, reward: float, next_state: int, terminated: bool
     ) -> None:
         """One Q-learning update (on the transformed reward if a potential is set)."""
-        s, a, r, s2, term = check_experience(
-            self.n_states, self.n_actions, state, action, reward, next_state, terminated
-        )
-        if any(self.auto.values()):
-            self._see_reward(r)
-        if self.shaping is not None:
-            r = self.shaping.transform(r, s, s2, term)
+        s, a, r, s2, term = self._experience(state, action, reward, next_state, terminated)
         step = self.alpha
         if self._counts_pairs:
             if self._pair_updates[s, a] == 0:
@@ -212,22 +180,12 @@ class QLearningAgent(FollowsRewardScale, Agent):
         check_budget(max_updates, deadline)
         return 0
 
-    def _rescale(self) -> None:
-        c.rescale_explorer(
-            self.explorer,
-            self.reward_scale,
-            self.auto,
-            Q_LEARNING_TAU_PER_SCALE,
-            self.epsilon_per_scale,
-        )
-
     def _set_untried(self, value: float) -> None:
         """Q of the pairs never updated: ``value`` (shaped: max(value, Phi(s)) - Phi(s))."""
         if self._untried == 0:
             return
-        table = None if self.shaping is None else self.shaping.table
         untried = self._pair_updates == 0
-        values = np.broadcast_to(np.reshape(untried_values(value, table), (-1, 1)), self._q.shape)
+        values = np.broadcast_to(np.reshape(self._untried_values(value), (-1, 1)), self._q.shape)
         self._q[untried] = values[untried]
 
     @property
@@ -237,10 +195,6 @@ class QLearningAgent(FollowsRewardScale, Agent):
     @property
     def updates(self) -> int:
         return self._updates
-
-    @property
-    def steps(self) -> int:
-        return self._steps
 
     # ---------------------------------------------------------------- persistence
     def get_config(self) -> dict[str, Any]:
@@ -259,19 +213,14 @@ class QLearningAgent(FollowsRewardScale, Agent):
             "q": self._q.copy(),
             "counters": np.array([self._updates, self._steps], dtype=np.int64),
             **c.with_prefix("explorer.", self.explorer.state_dict()),
+            **self._potential_state(),
         }
-        if self.shaping is not None:
-            assert self.shaping.table is not None
-            state["potential"] = self.shaping.table.copy()
         if self._counts_pairs:
             state["pair_updates"] = self._pair_updates.copy()
-        if any(self.auto.values()):
-            state["reward_scale"] = scale_state(self.reward_scale, self._optimism)
-        return state
+        return {**state, **self._scale_state()}
 
     def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
-        c.check_keys(state, self.state_dict())
-        c.check_potential(self.shaping, state)
+        self._check_state(state)
         q = np.asarray(state["q"])
         counters = np.asarray(state["counters"])
         if (
@@ -292,9 +241,7 @@ class QLearningAgent(FollowsRewardScale, Agent):
         self._pair_updates[:] = pairs
         self._untried = int((pairs == 0).sum())
         self._updates, self._steps = int(counters[0]), int(counters[1])
-        self.reward_scale, self._optimism = scale, optimism
-        if any(self.auto.values()):
-            self._rescale()
+        self._load_scale(scale, optimism)
 
     def __repr__(self) -> str:
         return (

@@ -11,21 +11,15 @@ import time
 import numpy as np
 import numpy.typing as npt
 
-from qorl._types import FloatArray, Int32Array, read_only
-from qorl._validation import (
-    DEFAULT_GAMMA,
-    check_budget,
-    check_gamma,
-    check_index,
-    check_q_init,
-    check_theta,
-)
-from qorl.model.tabular import TabularModel
+from qorl._types import FloatArray, Int32Array
+from qorl._validation import DEFAULT_GAMMA, check_budget, check_index
+from qorl.model.tabular import ModelView, TabularModel
 from qorl.planning import DEADLINE_CHUNK, DEFAULT_Q_INIT, DEFAULT_THETA
 from qorl.planning import _kernels as k
+from qorl.planning.base import Planner
 
 
-class PrioritizedSweeping:
+class PrioritizedSweeping(Planner):
     r"""Anytime Prioritized Sweeping on a :class:`~qorl.model.tabular.TabularModel`.
 
     Each step pops the pair (sp, ap) of highest priority from an indexed max-heap
@@ -103,22 +97,14 @@ class PrioritizedSweeping:
         theta: float = DEFAULT_THETA,
         q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
     ) -> None:
-        if not isinstance(model, TabularModel):
-            raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
-        self.model = model
-        self.gamma = check_gamma(gamma)
-        self.theta = check_theta(theta)
+        super().__init__(model, gamma, theta, q_init)
         n_s, n_a = model.n_states, model.n_actions
-        self._q: FloatArray = check_q_init(q_init, n_s, n_a)
-        self._q_view = read_only(self._q)
-        self._v: FloatArray = self._q.max(axis=1)
         self._v_ref: FloatArray = self._v.copy()
         self._heap_sa: Int32Array = np.zeros(n_s * n_a, dtype=np.int32)
         self._heap_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
         self._pos: Int32Array = np.full(n_s * n_a, -1, dtype=np.int32)
         self._sa_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
         self._size = np.zeros(1, dtype=np.int64)
-        self._updates = 0
         # queue every pair already observed, in first-seen order (equal keys form a heap)
         view = model.view()
         observed = view.observed[: view.n_observed]
@@ -130,16 +116,6 @@ class PrioritizedSweeping:
         self._size[0] = n_obs
 
     # ------------------------------------------------------------------ state
-    @property
-    def q(self) -> FloatArray:
-        """The current Q table: a read-only live view (it changes as the planner works)."""
-        return self._q_view
-
-    @property
-    def updates(self) -> int:
-        """Cumulative number of value updates (full expected backups)."""
-        return self._updates
-
     @property
     def queue_length(self) -> int:
         """Number of pairs waiting in the priority queue."""
@@ -168,22 +144,11 @@ class PrioritizedSweeping:
             True,
         )
 
-    def set_unobserved_q(self, q_init: float | npt.ArrayLike) -> None:
-        """Give every pair the model has never observed the Q of ``q_init`` (a scalar, a
-        per-state array or a full table, as the constructor's ``q_init``).
-
-        Observed pairs keep their Q, and every one of them is promoted to the top of
-        the queue (in first-seen order), so the next backups carry the new values of
-        untried actions to everything that leads to them; the convergence bound then
-        holds with Q* computed from these values. Used by scale-free optimism
-        (:mod:`qorl.agents.scale_free`), which raises untried values as rewards come in.
-        """
-        n_s, n_a = self.model.n_states, self.model.n_actions
-        table = check_q_init(q_init, n_s, n_a)
-        m = self.model.view()
-        untried = (m.sa_count == 0).reshape(n_s, n_a)
-        self._q[untried] = table[untried]
-        self._v[:] = self._q.max(axis=1)
+    def _unobserved_q_changed(self, m: ModelView) -> None:
+        """Every observed pair is promoted to the top of the queue (in first-seen order),
+        so the next backups carry the new values of untried actions to everything that
+        leads to them; the convergence bound then holds with Q* computed from these
+        values."""
         for sa in m.observed[: m.n_observed]:
             k.promote(
                 self._heap_sa, self._heap_key, self._pos, self._sa_key, self._size,

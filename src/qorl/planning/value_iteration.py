@@ -11,14 +11,14 @@ import time
 import numpy as np
 import numpy.typing as npt
 
-from qorl._types import FloatArray, read_only
-from qorl._validation import DEFAULT_GAMMA, check_budget, check_gamma, check_q_init, check_theta
-from qorl.model.tabular import TabularModel
+from qorl._validation import DEFAULT_GAMMA, check_budget
+from qorl.model.tabular import ModelView, TabularModel
 from qorl.planning import DEADLINE_CHUNK, DEFAULT_Q_INIT, DEFAULT_THETA
 from qorl.planning import _kernels as k
+from qorl.planning.base import Planner
 
 
-class ValueIteration:
+class ValueIteration(Planner):
     r"""Sweeps of full expected backups over all observed pairs, resumable at any backup.
 
     One sweep backs up every observed (s, a) once, in the order they were first
@@ -68,48 +68,20 @@ class ValueIteration:
         theta: float = DEFAULT_THETA,
         q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
     ) -> None:
-        if not isinstance(model, TabularModel):
-            raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
-        self.model = model
-        self.gamma = check_gamma(gamma)
-        self.theta = check_theta(theta)
-        self._q: FloatArray = check_q_init(q_init, model.n_states, model.n_actions)
-        self._q_view = read_only(self._q)
-        self._v: FloatArray = self._q.max(axis=1)
+        super().__init__(model, gamma, theta, q_init)
         self._pos = 0  # next index into model.observed
         self._sweep_max = 0.0  # largest change in the current sweep so far
         self._sweep_version = -1  # model version the current sweep started on
         self._converged_version = -1
-        self._updates = 0
-
-    @property
-    def q(self) -> FloatArray:
-        """The current Q table: a read-only live view (it changes as the planner works)."""
-        return self._q_view
-
-    @property
-    def updates(self) -> int:
-        """Cumulative number of value updates (full expected backups)."""
-        return self._updates
 
     @property
     def converged(self) -> bool:
         """True if a clean sweep on the current model changed no entry by more than theta."""
         return self._converged_version == self.model.version
 
-    def set_unobserved_q(self, q_init: float | npt.ArrayLike) -> None:
-        """Give every pair the model has never observed the Q of ``q_init`` (a scalar, a
-        per-state array or a full table, as the constructor's ``q_init``).
-
-        Observed pairs keep their Q; the planner is no longer converged, and converges
-        again only after a full clean sweep that includes the new values. Used by
-        scale-free optimism (:mod:`qorl.agents.scale_free`).
-        """
-        n_s, n_a = self.model.n_states, self.model.n_actions
-        table = check_q_init(q_init, n_s, n_a)
-        untried = (self.model.view().sa_count == 0).reshape(n_s, n_a)
-        self._q[untried] = table[untried]
-        self._v[:] = self._q.max(axis=1)
+    def _unobserved_q_changed(self, m: ModelView) -> None:
+        """No longer converged: it converges again only after a full clean sweep that
+        includes the new values."""
         self._converged_version = -1
         self._sweep_version = -1  # the sweep under way no longer counts as clean
 

@@ -1,0 +1,136 @@
+"""The planner interface: what an agent may ask of any planner on the learned model.
+
+A planner owns a Q table over the model's pairs and improves it by full expected
+backups on the maximum-likelihood model,
+
+    Q(s, a) <- sum_s' p(s'|s,a) [ r(s,a,s') + gamma max_a' Q(s',a') ],
+
+anytime: ``plan(max_updates, deadline)`` may stop after any backup and the next call
+continues. The agents (:class:`qorl.agents.model_based.ModelBasedAgent`) speak to a
+planner only through :class:`Planner`, never through its class:
+
+* ``plan(max_updates=None, deadline=None) -> int``: backups until the budget, the
+  ``time.perf_counter()`` deadline or the planner's own stopping rule (an empty
+  queue, a converged sweep); returns how many it did.
+* ``promote(s, a)``: the pair (s, a) was just chosen, or its model just changed; a
+  planner that orders its backups (:class:`~qorl.planning.prioritized_sweeping.
+  PrioritizedSweeping`) puts it first, one that sweeps everything
+  (:class:`~qorl.planning.value_iteration.ValueIteration`) ignores it. The agent
+  calls it after every ``act``/``record_action`` and after every model update.
+* ``set_unobserved_q(q_init)``: the value of the pairs the model has never observed
+  (scale-free optimism, :mod:`qorl.agents.scale_free`); the planner carries the new
+  values to every pair that leads to them.
+* ``q`` (read-only live view), ``updates`` (cumulative backups), ``gamma`` and
+  ``theta`` (which an agent may reset between calls: the ``"auto"`` threshold).
+* ``state_dict()`` / ``load_state_dict(state)``: every array that, with the model,
+  lets the planner continue exactly; ValueError and no change if it does not fit.
+
+A planner whose backups carry an exploration bonus (R-MAX, MBIE-EB: a bonus that
+decreases with the visit count n(s, a) read from the model's view) fits the same
+contract: its ``q`` holds the optimistic values the agent acts on, ``promote`` after
+a model update re-queues the pair whose count changed, and it is built by name
+through :mod:`qorl.planning.registry`, so no agent changes.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+import numpy.typing as npt
+
+from qorl._types import FloatArray, read_only
+from qorl._validation import DEFAULT_GAMMA, check_gamma, check_q_init, check_theta
+from qorl.model.tabular import ModelView, TabularModel
+from qorl.planning import DEFAULT_Q_INIT, DEFAULT_THETA
+
+
+class Planner(abc.ABC):
+    """Abstract base of the anytime planners on a :class:`~qorl.model.tabular.TabularModel`.
+
+    Holds what every planner shares: the model, gamma, theta, the Q table with its
+    cached state values V(s) = max_a Q(s, a), and the backup counter. Subclasses
+    implement :meth:`plan`, :meth:`state_dict` and :meth:`load_state_dict`, and
+    :meth:`_unobserved_q_changed`; :meth:`promote` is a no-op unless overridden.
+
+    Parameters
+    ----------
+    model:
+        The learned model; read (through
+        :meth:`~qorl.model.tabular.TabularModel.view`) at every :meth:`plan` call.
+    gamma:
+        Discount factor in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`).
+    theta:
+        Threshold >= 0 of the planner's stopping rule (default
+        :data:`qorl.planning.DEFAULT_THETA`).
+    q_init:
+        Initial Q: a scalar (default :data:`qorl.planning.DEFAULT_Q_INIT`, 0), a
+        per-state array or a full table (see :func:`qorl._validation.check_q_init`);
+        never-tried pairs keep it.
+    """
+
+    def __init__(
+        self,
+        model: TabularModel,
+        gamma: float = DEFAULT_GAMMA,
+        theta: float = DEFAULT_THETA,
+        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
+    ) -> None:
+        if not isinstance(model, TabularModel):
+            raise ValueError(f"model must be a TabularModel, got {type(model).__name__}")
+        self.model = model
+        self.gamma = check_gamma(gamma)
+        self.theta = check_theta(theta)
+        self._q: FloatArray = check_q_init(q_init, model.n_states, model.n_actions)
+        self._q_view = read_only(self._q)
+        self._v: FloatArray = self._q.max(axis=1)
+        self._updates = 0
+
+    @property
+    def q(self) -> FloatArray:
+        """The current Q table: a read-only live view (it changes as the planner works)."""
+        return self._q_view
+
+    @property
+    def updates(self) -> int:
+        """Cumulative number of value updates (full expected backups)."""
+        return self._updates
+
+    @abc.abstractmethod
+    def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
+        """Back up pairs until the budget, the deadline or the planner's stopping rule;
+        return the number of backups done. ``deadline``: a ``time.perf_counter()`` value."""
+
+    def promote(self, s: int, a: int) -> None:  # noqa: B027 (a no-op unless overridden)
+        """(s, a) was just chosen or its model changed: back it up first, if this
+        planner orders its backups (here: nothing to do)."""
+
+    def set_unobserved_q(self, q_init: float | npt.ArrayLike) -> None:
+        """Give every pair the model has never observed the Q of ``q_init`` (a scalar, a
+        per-state array or a full table, as the constructor's ``q_init``).
+
+        Observed pairs keep their Q; the planner then carries the new values to the
+        pairs that lead to them (:meth:`_unobserved_q_changed`). Used by scale-free
+        optimism (:mod:`qorl.agents.scale_free`), which raises untried values as
+        rewards come in.
+        """
+        n_s, n_a = self.model.n_states, self.model.n_actions
+        table = check_q_init(q_init, n_s, n_a)
+        m = self.model.view()
+        untried = (m.sa_count == 0).reshape(n_s, n_a)
+        self._q[untried] = table[untried]
+        self._v[:] = self._q.max(axis=1)
+        self._unobserved_q_changed(m)
+
+    @abc.abstractmethod
+    def _unobserved_q_changed(self, m: ModelView) -> None:
+        """The untried pairs' Q was just reset (on model view ``m``): make the next
+        backups carry it to the observed pairs."""
+
+    @abc.abstractmethod
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Arrays that, with the model, let a planner continue exactly (new arrays)."""
+
+    @abc.abstractmethod
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Restore :meth:`state_dict` output (ValueError and no change if it does not fit)."""
