@@ -25,7 +25,8 @@ With ``--foxglove`` it measures only the cost of the live view instead: the anyt
 without it and with it (``qorl learn --foxglove``: the Foxglove WebSocket server and one
 connected client subscribed to every channel, reading all it is sent), ``--short``
 interactions each, alternating ``--repeats`` times in one session; the p99 latencies of
-the pooled decisions of each arm and their ratio (needs ``qorl[viz]`` and websockets).
+the pooled decisions of each arm and their ratio (needs ``qorl[viz]`` and websockets;
+the client is a process of its own, as Foxglove is).
 
 Decision latency = observation received -> next action sent (``time.perf_counter``).
 Benchmarks are not tests: nothing is asserted; every number printed is measured.
@@ -34,13 +35,12 @@ Benchmarks are not tests: nothing is asserted; every number printed is measured.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import platform
 import resource
+import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -219,19 +219,13 @@ def run_anytime(
     return row, agent, metrics
 
 
-def _foxglove_client() -> Any:
-    """The tests' Foxglove WebSocket client (tests/realtime/_foxglove_client.py)."""
-    path = Path(__file__).resolve().parents[1] / "tests" / "realtime" / "_foxglove_client.py"
-    spec = importlib.util.spec_from_file_location("_foxglove_client", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module.FoxgloveClient
+#: A Foxglove WebSocket client (the tests' one), run as a process of its own as Foxglove is.
+_CLIENT = Path(__file__).resolve().parents[1] / "tests" / "realtime" / "_foxglove_client.py"
 
 
 class _Viewed:
-    """``qorl learn --foxglove`` on a free loopback port, and one client reading it all."""
+    """``qorl learn --foxglove`` on a free loopback port, and one client (another
+    process, as Foxglove is) subscribed to every channel, reading all it is sent."""
 
     def __init__(self, agent: Any, log: ExperienceLog) -> None:
         from qorl.realtime.channels import TOPICS
@@ -239,16 +233,17 @@ class _Viewed:
 
         self.sinks = open_sinks("127.0.0.1:0", None)
         self.view = LiveView(Publisher(self.sinks), agent, log)
-        self.client = _foxglove_client()(self.sinks.port)
-        self.client.wait_for_channels(set(TOPICS))
-        self.client.subscribe_all()
-        self.received: list[Any] = []
-        self.reader = threading.Thread(
-            target=lambda: self.received.extend(self.client.read_all(timeout=3600)), daemon=True
+        self.client = subprocess.Popen(
+            [sys.executable, str(_CLIENT), str(self.sinks.port), ",".join(TOPICS)],
+            stdout=subprocess.PIPE,
+            text=True,
         )
-        self.reader.start()
+        deadline = time.monotonic() + 60
+        while self.sinks.subscriptions < len(TOPICS):  # the client is in place
+            if time.monotonic() > deadline or self.client.poll() is not None:
+                raise RuntimeError("the Foxglove client did not subscribe")
+            time.sleep(0.05)
         self.view.start({**log.meta(), "run": log.run_id()})
-        time.sleep(0.2)  # the subscription is in place before the first step
 
     def __call__(self, metrics: StepMetrics) -> None:
         self.view(metrics)
@@ -257,9 +252,8 @@ class _Viewed:
         from qorl.realtime.live_view import close_view
 
         line = close_view(self.view, self.sinks)
-        self.reader.join(30)
-        self.client.close()
-        print(f"  {'':<26} foxglove: {line}; the client received {len(self.received)}")
+        out, _ = self.client.communicate(timeout=60)
+        print(f"  {'':<26} foxglove: {line}; the client received {out.strip()}")
 
 
 def run_foxglove(address: str, root: Path, n: int, seed: int, repeats: int) -> None:

@@ -104,3 +104,15 @@ class FoxgloveClient:
 
     def close(self) -> None:
         self._stack.close()
+
+
+if __name__ == "__main__":  # a client in a process of its own (bench/realtime.py --foxglove)
+    import sys
+
+    # PORT TOPIC,TOPIC,...: subscribe to everything once these are advertised, read all
+    # until the server closes, print how many messages arrived
+    client = FoxgloveClient(int(sys.argv[1]))
+    client.wait_for_channels(set(sys.argv[2].split(",")))
+    client.subscribe_all()
+    print(len(client.read_all(timeout=3600)), flush=True)
+    client.close()

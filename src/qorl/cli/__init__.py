@@ -31,6 +31,23 @@ class CliError(Exception):
     """A problem with the user's input: printed as one line, exit code 2."""
 
 
+def command_group(
+    sub: argparse._SubParsersAction,  # type: ignore[type-arg]
+    name: str,
+    *,
+    help: str,
+    description: str,
+) -> argparse._SubParsersAction:  # type: ignore[type-arg]
+    """Add ``qorl NAME`` with sub-commands of its own (one required); return the
+    sub-parsers to add them to (``args.NAME_command`` names the one chosen)."""
+    parser = sub.add_parser(name, help=help, description=description)
+    group = parser.add_subparsers(
+        dest=f"{name}_command", metavar=f"{name.upper()}_COMMAND", parser_class=type(parser)
+    )
+    group.required = True
+    return group
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         # one line, like every other bad-input message of the CLI

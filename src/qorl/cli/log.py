@@ -14,20 +14,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from qorl.cli import CliError
+from qorl.cli import CliError, command_group
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``qorl log`` (with its ``export`` sub-command) to ``sub``."""
-    parser = sub.add_parser(
+    log_sub = command_group(
+        sub,
         "log",
         help="experience logs of real-time runs (export)",
         description="Work with the experience log of a `qorl learn` run.",
     )
-    log_sub = parser.add_subparsers(
-        dest="log_command", metavar="LOG_COMMAND", parser_class=type(parser)
-    )
-    log_sub.required = True
     export = log_sub.add_parser(
         "export",
         help="write a run's experience log to an MCAP file (Foxglove)",

@@ -14,20 +14,17 @@ import sys
 from pathlib import Path
 from types import FrameType
 
-from qorl.cli import CliError
+from qorl.cli import CliError, command_group
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``qorl robot`` (with its ``serve-sim`` sub-command) to ``sub``."""
-    parser = sub.add_parser(
+    robot_sub = command_group(
+        sub,
         "robot",
         help="robots for real-time learning (serve-sim)",
         description="Robots for quasi-online real-time learning.",
     )
-    robot_sub = parser.add_subparsers(
-        dest="robot_command", metavar="ROBOT_COMMAND", parser_class=type(parser)
-    )
-    robot_sub.required = True
     serve = robot_sub.add_parser(
         "serve-sim",
         help="serve CupFinder as a real-time robot over ZeroMQ",
