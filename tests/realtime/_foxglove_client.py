@@ -10,6 +10,7 @@ its 0.x releases with the SDK name) accepts the same protocol under the name
 from __future__ import annotations
 
 import json
+import socket
 import struct
 import time
 from contextlib import ExitStack
@@ -33,13 +34,29 @@ class Received:
 class FoxgloveClient:
     """Connect to ``ws://127.0.0.1:PORT`` (retrying until ``timeout``)."""
 
-    def __init__(self, port: int, *, timeout: float = 60.0, max_queue: int | None = 1024) -> None:
+    def __init__(
+        self,
+        port: int,
+        *,
+        timeout: float = 60.0,
+        max_queue: int | None = 1024,
+        receive_buffer: int | None = None,
+    ) -> None:
         end = time.monotonic() + timeout
         self._stack = ExitStack()
         while True:
             try:
+                sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                if receive_buffer is not None:  # before connecting: it sets the TCP window
+                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer)
+                try:
+                    sock.connect(("127.0.0.1", port))
+                except OSError:
+                    sock.close()
+                    raise
                 connecting = connect(
                     f"ws://127.0.0.1:{port}",
+                    sock=sock,
                     subprotocols=list(SUBPROTOCOLS),  # type: ignore[arg-type]
                     open_timeout=5,
                     max_queue=max_queue,

@@ -5,6 +5,7 @@ checked against the experience log; a client that never reads; the bounded queue
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import threading
 from collections.abc import Callable, Iterator
@@ -20,7 +21,7 @@ from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.live_view import Publisher
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
 
-from ._realtime_helpers import ServerProcess, free_port, learn_cmd
+from ._realtime_helpers import free_port, learn_cmd
 
 pytest.importorskip("foxglove", reason="needs foxglove-sdk: pip install 'qorl[viz]' (in dev)")
 pytest.importorskip("websockets", reason="needs a WebSocket client: websockets (in dev)")
@@ -78,20 +79,20 @@ def _by_topic(received: list[Received]) -> dict[str, list[dict[str, Any]]]:
 class SceneRobot(SimRobotProcess):
     """``qorl robot serve-sim --scene --camera`` (CupFinder, time-scaled, quiet)."""
 
-    def __init__(self) -> None:
-        super().__init__(free_loopback_address(), time_scale=40.0, seed=0, quiet=True)
+    def __init__(self, time_scale: float = 40.0) -> None:
+        super().__init__(free_loopback_address(), time_scale=time_scale, seed=0, quiet=True)
         self.command += ["--scene", "--camera"]
 
 
 @pytest.fixture
-def scene_robot() -> Iterator[Callable[[], SceneRobot]]:
-    with stopped_at_the_end(lambda: SceneRobot().start()) as start:
+def scene_robot() -> Iterator[Callable[..., SceneRobot]]:
+    with stopped_at_the_end(lambda **kw: SceneRobot(**kw).start()) as start:
         yield start
 
 
 def test_each_step_on_the_live_view_matches_the_log(
     tmp_path: Path,
-    scene_robot: Callable[[], SceneRobot],
+    scene_robot: Callable[..., SceneRobot],
     learner: Callable[[list[str]], LearnerProcess],
 ) -> None:
     robot = scene_robot()
@@ -180,24 +181,29 @@ def test_each_step_on_the_live_view_matches_the_log(
 
 def test_a_client_that_never_reads_does_not_hold_up_learning(
     tmp_path: Path,
-    server_process: Callable[..., ServerProcess],
+    scene_robot: Callable[..., SceneRobot],
     learner: Callable[[list[str]], LearnerProcess],
 ) -> None:
-    robot = server_process(time_scale=200.0)
-    port, n = free_port(), 400
+    # camera frames with every observation: megabytes for a client that reads nothing
+    robot = scene_robot(time_scale=400.0)
+    port, n = free_port(), 1000
     proc = learner(_live_cmd(robot.address, tmp_path / "run", n, port))
-    # max_queue=1: the client stops reading its socket once one frame waits unread
-    client = FoxgloveClient(port, max_queue=1)
+    # a small TCP window, and max_queue=1: the client stops reading its socket once one
+    # frame waits unread, so the server's sends to it stall
+    client = FoxgloveClient(port, max_queue=1, receive_buffer=4096)
     try:
         client.wait_for_channels(set(TOPICS))
         client.subscribe_all()
-        assert proc.wait(240) == 0, proc.stderr
+        assert proc.wait(300) == 0, proc.stderr
+        late = client.read_all(timeout=30)  # what the server had sent it meanwhile
     finally:
         client.close()
     log = ExperienceLog(tmp_path / "run")
     assert log.count() == n
     log.close()
-    assert "Foxglove view: " in proc.stderr
+    # the stall was real: the server published on without waiting for this client
+    published = int(re.search(r"Foxglove view: (\d+) messages published", proc.stderr)[1])  # type: ignore[index]
+    assert published >= 5 * n and len(late) < published // 2
 
 
 class _StuckSink:
