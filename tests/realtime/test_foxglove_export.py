@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import sqlite3
 import sys
@@ -192,6 +193,13 @@ def test_a_damaged_log_is_one_line_and_leaves_no_file(tmp_path: Path, capsys: An
         assert "Traceback" not in err
     assert sorted(p.name for p in out.iterdir()) == ["kept.mcap"]
     assert old.read_bytes() == b"an earlier export"
+    if importlib.util.find_spec("rosbags") is not None:
+        capsys.readouterr()
+        args = ["log", "export", str(tmp_path / "run"), "--format", "ros2"]
+        rc = main([*args, "--out", str(out / "bag")])
+        (line,) = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and "experience.sqlite" in line
+        assert sorted(p.name for p in out.iterdir()) == ["kept.mcap"]
     # not a log at all
     rc, err = _export(tmp_path / "nothing", out / "new.mcap", capsys)
     assert rc == 2 and "holds no experience log" in err
@@ -211,3 +219,37 @@ def test_without_the_extra_the_commands_say_how_to_install_it(
     err = capsys.readouterr().err
     assert rc == 2 and "pip install 'qorl[viz]'" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "new").exists() and not (tmp_path / "run.mcap").exists()
+
+
+def test_the_ros2_bag_holds_the_same_messages_as_the_mcap_file(tmp_path: Path, capsys: Any) -> None:
+    rosbag2 = pytest.importorskip("rosbags.rosbag2", reason="needs rosbags (qorl[rosbag], dev)")
+    from rosbags.typesys import Stores, get_typestore
+
+    log = _synthetic_log(tmp_path / "run")
+    rows = list(log.experiences())
+    log.close()
+    bag = tmp_path / "run-bag"
+    capsys.readouterr()
+    rc = main(["log", "export", str(tmp_path / "run"), "--format", "ros2", "--out", str(bag)])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert "7 steps, 3 episodes, 1 voided intents, 2 checkpoints, 2 events" in err
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    from_bag: dict[str, list[tuple[int, dict[str, Any]]]] = {}
+    with rosbag2.Reader(bag) as reader:
+        assert {c.msgtype for c in reader.connections} == {"std_msgs/msg/String"}
+        for connection, timestamp, raw in reader.messages():
+            text = typestore.deserialize_cdr(raw, connection.msgtype).data
+            from_bag.setdefault(connection.topic, []).append((timestamp, json.loads(text)))
+    assert [body for _, body in from_bag["/qorl/step"]] == [step_message(e) for e in rows]
+    rc, err = _export(tmp_path / "run", tmp_path / "run.mcap", capsys)
+    assert rc == 0, err
+    from_mcap, _ = _read(tmp_path / "run.mcap")
+    assert from_bag == {
+        topic: sorted(msgs, key=lambda m: m[0]) for topic, msgs in from_mcap.items()
+    }
+    # a bag is a new directory: an existing one is refused, nothing is left behind
+    rc = main(["log", "export", str(tmp_path / "run"), "--format", "ros2", "--out", str(bag)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "exists" in err and len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "run-bag", "run.mcap"]

@@ -1,11 +1,13 @@
-"""`qorl log export DIR --format mcap --out FILE`: an experience log as an MCAP file.
+"""`qorl log export DIR --format mcap|ros2 --out PATH`: an experience log as MCAP or a ROS 2 bag.
 
     qorl log export runs/rt1 --format mcap --out runs/rt1.mcap
+    qorl log export runs/rt1 --format ros2 --out runs/rt1-bag
 
 Every logged step, voided intent, episode, checkpoint and event, and the run's
 settings, on the channels of the live view (``qorl learn --foxglove``; see
-``docs/hardware.md``). Needs the optional extra ``qorl[viz]``. A damaged log is one
-line (exit code 2) and leaves no file behind.
+``docs/hardware.md``). Needs the optional extra ``qorl[viz]`` (MCAP) or
+``qorl[rosbag]`` (ROS 2). A damaged log is one line (exit code 2) and leaves nothing
+behind.
 """
 
 from __future__ import annotations
@@ -27,20 +29,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     export = log_sub.add_parser(
         "export",
-        help="write a run's experience log to an MCAP file (Foxglove)",
+        help="write a run's experience log to an MCAP file (Foxglove) or a ROS 2 bag",
         description="Write every logged step, voided intent, episode, checkpoint and "
-        "event, and the run's settings, to an MCAP file with the channels of the live "
-        "Foxglove view.",
+        "event, and the run's settings, to an MCAP file or a ROS 2 bag with the channels "
+        "of the live Foxglove view.",
     )
     export.add_argument("dir", type=Path, metavar="DIR", help="the run's --log directory")
     export.add_argument(
         "--format",
-        choices=("mcap",),
+        choices=("mcap", "ros2"),
         default="mcap",
-        help="output format (default %(default)s)",
+        help="mcap: one file (replaced if it exists); ros2: a rosbag2 directory, which "
+        "must not exist yet (default %(default)s)",
     )
     export.add_argument(
-        "--out", required=True, type=Path, metavar="FILE", help="the file to write (replaced)"
+        "--out", required=True, type=Path, metavar="PATH", help="the file or bag to write"
     )
     export.set_defaults(func=run_export)
 
@@ -48,13 +51,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 def run_export(args: argparse.Namespace) -> int:
     """Run ``qorl log export``."""
     from qorl.realtime.foxglove_sinks import MissingVizError
-    from qorl.realtime.mcap_export import export_mcap
+    from qorl.realtime.log_export import MissingRosbagsError, export_mcap, export_ros2
 
     if str(args.out).strip() in ("", "."):
-        raise CliError(f"--out must name a file, got {str(args.out)!r}")
+        raise CliError(f"--out must name a file or a new directory, got {str(args.out)!r}")
+    export = export_mcap if args.format == "mcap" else export_ros2
     try:
-        summary = export_mcap(args.dir, args.out)
-    except MissingVizError as exc:
+        summary = export(args.dir, args.out)
+    except (MissingVizError, MissingRosbagsError) as exc:
         raise CliError(str(exc)) from None
     except OSError as exc:
         where = exc.filename or args.out

@@ -2,7 +2,7 @@
 
 One definition serves both the live view (``qorl learn --foxglove`` / ``--mcap``,
 :mod:`qorl.realtime.live_view`) and the export of a finished log (``qorl log export
---format mcap``, :mod:`qorl.realtime.mcap_export`), so a panel or a script written
+--format mcap``, :mod:`qorl.realtime.log_export`), so a panel or a script written
 against one reads the other. Every channel is JSON-encoded with a JSON schema (its
 ``title`` is the schema name). This module is pure: dictionaries in and out, no
 Foxglove import.
