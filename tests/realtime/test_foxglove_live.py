@@ -254,3 +254,33 @@ def test_a_busy_port_is_one_line_and_starts_nothing(
     (line,) = proc.stderr.strip().splitlines()
     assert f"cannot serve the Foxglove view on 127.0.0.1:{busy}" in line
     assert not (tmp_path / "run").exists()
+
+
+def test_a_failing_view_stops_itself_and_never_the_run() -> None:
+    from qorl.realtime.experience_log import Intent
+    from qorl.realtime.learner import StepMetrics
+    from qorl.realtime.live_view import LiveView
+
+    class BrokenAgent:
+        updates = 0
+
+        @property
+        def q(self) -> Any:
+            raise RuntimeError("no Q today")
+
+    class OneIntentLog:
+        def experiences(self, from_step: int) -> Iterator[Any]:
+            yield from ()
+
+        def intent(self) -> Intent:
+            return Intent(step=1, episode=0, s=0, a=0)
+
+    sink = _StuckSink()
+    sink.release.set()
+    said: list[str] = []
+    view = LiveView(Publisher(sink), BrokenAgent(), OneIntentLog(), say=said.append)
+    metrics = StepMetrics(0, 0, 1e-3, 5, 1e-3, 0.4, 0.01, None, 5, -1.0)
+    view(metrics)
+    view(metrics)
+    assert said == ["the Foxglove view stopped (RuntimeError: no Q today); learning goes on"]
+    assert view.publisher.close(timeout=10) and view.publisher.offered == 0

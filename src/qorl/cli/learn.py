@@ -128,11 +128,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--foxglove",
         nargs="?",
-        const="127.0.0.1:8765",
+        const="",
         default=None,
         metavar="HOST:PORT",
-        help="serve a live Foxglove view of the run (WebSocket; default address "
-        "127.0.0.1:8765 when given without one; needs qorl[viz])",
+        help="serve a live Foxglove view of the run (WebSocket; without an address on "
+        "127.0.0.1:8765, loopback only; needs qorl[viz])",
     )
     p.add_argument(
         "--mcap",
@@ -456,7 +456,7 @@ def _learn(args: argparse.Namespace) -> int:
             board = RealTimeTensorBoard(args.tensorboard)
             on_step = lambda m: (display(m), board(m))  # noqa: E731
         if sinks is not None:
-            view = LiveView(Publisher(sinks, say=say), agent, log)
+            view = LiveView(Publisher(sinks, say=say), agent, log, say=say)
             view.start({**log.meta(), "run": log.run_id()})
             view.watch(robot)
             if sinks.port is not None:

@@ -55,7 +55,8 @@ def require_foxglove() -> Any:
 
 
 def parse_endpoint(text: str) -> tuple[str, int]:
-    """``"HOST:PORT"`` (or ``":PORT"``, ``"HOST"``) -> ``(host, port)``; ValueError if bad."""
+    """``"HOST:PORT"`` (or ``":PORT"``, ``"HOST"``, ``""``: the defaults) -> ``(host,
+    port)``; ValueError if bad."""
     host, sep, port_text = str(text).rpartition(":")
     if not sep:
         host, port_text = str(text), str(DEFAULT_PORT)

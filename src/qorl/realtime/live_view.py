@@ -174,16 +174,27 @@ class LiveView:
         agent: the learning agent (Q, exploration counters are read in the idle time).
         log: the run's :class:`~qorl.realtime.experience_log.ExperienceLog` (the step's
             row and the open intent are read from it).
+        say: receives one line if building the messages fails: the view then stops,
+            learning goes on.
 
     Call :meth:`start` once the run's settings are in the log, :meth:`watch` on the
     robot to forward what it sends in ``extras``, then pass the view as the learner's
     ``on_step`` hook.
     """
 
-    def __init__(self, publisher: Publisher, agent: Any, log: Any) -> None:
+    def __init__(
+        self,
+        publisher: Publisher,
+        agent: Any,
+        log: Any,
+        *,
+        say: Callable[[str], None] | None = None,
+    ) -> None:
         self.publisher = publisher
         self.agent = agent
         self.log = log
+        self._say = say
+        self.failed: str | None = None
         self._episodes = EpisodeTracker()
         self._updates: int | None = None
         # results with extras received since the last step's hook (a step and a reset)
@@ -209,6 +220,16 @@ class LiveView:
         self.publisher.offer([(None, run_message(meta), time.time_ns())])
 
     def __call__(self, metrics: Any) -> None:
+        if self.failed is not None:
+            return
+        try:
+            self._publish(metrics)
+        except Exception as exc:  # the view must never end a run
+            self.failed = f"{type(exc).__name__}: {exc}"
+            if self._say is not None:
+                self._say(f"the Foxglove view stopped ({self.failed}); learning goes on")
+
+    def _publish(self, metrics: Any) -> None:
         now = time.time_ns()
         batch: list[Item] = []
         rows = self.log.experiences(metrics.step)
