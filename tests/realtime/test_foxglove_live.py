@@ -284,3 +284,25 @@ def test_a_failing_view_stops_itself_and_never_the_run() -> None:
     view(metrics)
     assert said == ["the Foxglove view stopped (RuntimeError: no Q today); learning goes on"]
     assert view.publisher.close(timeout=10) and view.publisher.offered == 0
+
+
+def test_a_client_that_connects_late_still_gets_the_run_settings() -> None:
+    from qorl.realtime.foxglove_sinks import FoxgloveSinks
+
+    sinks = FoxgloveSinks(server=("127.0.0.1", 0))
+    closer = threading.Timer(2.0, sinks.close)
+    try:
+        settings = {"run": "r1", "method": "ps", "seed": 0, "settings": {"n_actions": 4}}
+        sinks.log_run(settings, 1)  # before any client is there
+        client = FoxgloveClient(sinks.port)
+        client.wait_for_channels(set(TOPICS))
+        client.subscribe_all()
+        closer.start()
+        got = client.read_all(timeout=10)
+        client.close()
+    finally:
+        closer.cancel()
+        if closer.is_alive():
+            closer.join()
+        sinks.close()
+    assert [(r.topic, r.body) for r in got] == [("/qorl/run", settings)]
