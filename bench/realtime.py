@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 import qorl
-from qorl.envs.cupfinder.observation import potential_table
+from qorl.envs.cupfinder.codec import potential_table
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, StepMetrics, resume_agent
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address

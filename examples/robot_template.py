@@ -30,12 +30,16 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from qorl.envs.cupfinder.observation import (
+from qorl.envs.cupfinder.codec import (
     ACTION_NAMES,
+    HORIZON,
     SONAR_BUMP,
     SONAR_FAR,
     SONAR_NEAR,
+    SightingMemory,
+    decode,
     encode,
+    task_spec,
 )
 from qorl.envs.discretize import BoxEncoder
 from qorl.realtime.sim_server import SimServer, main_print
@@ -45,7 +49,7 @@ from qorl.vision import NOT_SEEN, YELLOW, ColourRange, frame_to_cell
 BUMP_M = 0.16  # the 15 cm safety margin, counted as "bump" at the margin itself
 NEAR_M = 0.30
 #: Truncate an episode after this many actions (as the simulator does).
-MAX_ACTIONS = 500
+MAX_ACTIONS = HORIZON
 #: The cup's colour (OpenCV HSV box); tune it on your cup and lighting, docs/hardware.md.
 COLOUR: ColourRange = YELLOW
 
@@ -151,8 +155,9 @@ class RobotEnv(gymnasium.Env[Any, Any]):
 
     def __init__(self, hardware: Hardware) -> None:
         self.hw = hardware
-        self.observation_space = spaces.Discrete(189)
-        self.action_space = spaces.Discrete(6)
+        task = task_spec(memory=0)  # CupFinder's sizes, from the simulator's codec
+        self.observation_space = spaces.Discrete(task.n_observations)
+        self.action_space = spaces.Discrete(task.n_actions)
         self.actions = 0
 
     def _observe(self) -> int:
@@ -185,23 +190,16 @@ class MemoryRobotEnv(gymnasium.Wrapper):  # type: ignore[type-arg]
     """The robot with the simulator's observation memory (``memory=K``): while the cup
     is not in view, the observation tells on which side of the image it was last seen,
     if that was within the last K actions (216 observations; see
-    ``qorl.envs.cupfinder.memory``). The same :class:`SightingMemory` rule as in the
+    ``qorl.envs.cupfinder.codec``). The same :class:`SightingMemory` rule as in the
     simulator, applied to the robot's own percepts."""
 
     def __init__(self, env: RobotEnv, steps: int) -> None:
-        from qorl.envs.cupfinder.memory import N_MEMORY_STATES, SightingMemory
-
         super().__init__(env)
         self.memory = SightingMemory(steps)
-        self.observation_space = spaces.Discrete(N_MEMORY_STATES)
+        self.observation_space = spaces.Discrete(task_spec(memory=steps).n_observations)
 
     def _with_memory(self, obs: int, first: bool) -> int:
-        from qorl.envs.cupfinder.memory import N_MEMORY_CELLS
-        from qorl.envs.cupfinder.observation import decode
-
-        front, back, cell = decode(obs)
-        cell = self.memory.reset(cell) if first else self.memory.update(cell)
-        return (3 * front + back) * N_MEMORY_CELLS + cell
+        return self.memory.observe(*decode(obs), first=first)
 
     def reset(self, **kwargs: Any) -> tuple[int, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)

@@ -12,7 +12,7 @@ from qorl.envs.cupfinder import (
     encode,
     evaluate_policy,
 )
-from qorl.envs.cupfinder.observation import (
+from qorl.envs.cupfinder.codec import (
     BACKWARD,
     FORWARD,
     LEFT_FORWARD,

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from qorl.envs.cupfinder.codec import SONAR_BUMP, SONAR_FAR, SONAR_NEAR
 from qorl.envs.cupfinder.dynamics import CupFinderState, transition
 from qorl.envs.cupfinder.layout import sample_layout, target_reachable
-from qorl.envs.cupfinder.observation import SONAR_BUMP, SONAR_FAR, SONAR_NEAR
 
 from ._scenes import EXACT, FAR_AWAY, exact_env, layout
 

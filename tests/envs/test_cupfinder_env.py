@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env, env_render_passive_checker
 
 import qorl  # noqa: F401  (registers the env)
 from qorl.envs.cupfinder import CupFinderEnv, CupFinderParams, Layout, decode, encode
-from qorl.envs.cupfinder.observation import NOT_SEEN, SONAR_BUMP, SONAR_FAR, SONAR_NEAR
+from qorl.envs.cupfinder.codec import NOT_SEEN, SONAR_BUMP, SONAR_FAR, SONAR_NEAR
 
 from ._scenes import EXACT, cup_position_for_cell, layout, percept
 

@@ -10,20 +10,21 @@ import pytest
 
 import qorl  # noqa: F401  (registers the env)
 from qorl.envs.cupfinder import CupFinderEnv, potential_table
-from qorl.envs.cupfinder.memory import (
+from qorl.envs.cupfinder.codec import (
     N_MEMORY_STATES,
+    NOT_SEEN,
     SIDE_CENTRE,
     SIDE_LEFT,
     SIDE_NONE,
     SIDE_RIGHT,
     SightingMemory,
+    decode,
     decode_memory,
     encode_memory,
     n_states,
     side_of,
 )
-from qorl.envs.cupfinder.memory import potential_table as memory_potential_table
-from qorl.envs.cupfinder.observation import NOT_SEEN, decode
+from qorl.envs.cupfinder.codec import potential_table as memory_potential_table
 
 
 def test_encoding_round_trips_and_is_dense() -> None:
@@ -105,7 +106,7 @@ def test_robot_template_memory_matches_the_simulator() -> None:
     import importlib.util
     from pathlib import Path
 
-    from qorl.envs.cupfinder.observation import encode
+    from qorl.envs.cupfinder.codec import encode
 
     path = Path(__file__).resolve().parents[2] / "examples" / "robot_template.py"
     spec = importlib.util.spec_from_file_location("robot_template_memory", path)

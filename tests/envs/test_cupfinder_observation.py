@@ -14,7 +14,7 @@ from qorl.envs.cupfinder import (
     potential,
     potential_table,
 )
-from qorl.envs.cupfinder.observation import cell_coordinates
+from qorl.envs.cupfinder.codec import cell_coordinates
 
 
 def test_sizes() -> None:

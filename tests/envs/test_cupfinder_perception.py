@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from qorl.envs.cupfinder import CupFinderEnv
-from qorl.envs.cupfinder.observation import NOT_SEEN
+from qorl.envs.cupfinder.codec import NOT_SEEN
 from qorl.envs.cupfinder.sensors import cup_pixels
 from qorl.vision import detect_target, frame_to_cell
 

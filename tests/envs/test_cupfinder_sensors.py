@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from qorl.envs.cupfinder.codec import NOT_SEEN, SONAR_BUMP, SONAR_FAR, SONAR_NEAR
 from qorl.envs.cupfinder.dynamics import param_vector
 from qorl.envs.cupfinder.geometry import wedge_distance
-from qorl.envs.cupfinder.observation import NOT_SEEN, SONAR_BUMP, SONAR_FAR, SONAR_NEAR
 from qorl.envs.cupfinder.sensors import cup_pixels, project_target
 
 from ._scenes import EXACT, FAR_AWAY, layout, percept

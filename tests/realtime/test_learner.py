@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import qorl
-from qorl.envs.cupfinder.observation import potential_table
+from qorl.envs.cupfinder.codec import potential_table
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import (
     RealTimeConfig,

@@ -163,13 +163,15 @@ def _make_agent(
 
     kwargs: dict[str, Any] = {"seed": seed, **settings}
     if method.endswith("+tr"):
-        if n_states != 189:
-            raise CliError(
-                f"--method {method} needs CupFinder's 189 observations (robot has {n_states})"
-            )
-        from qorl.envs.cupfinder import potential_table
+        from qorl.envs.cupfinder.codec import task_spec
 
-        kwargs["potential"] = potential_table()
+        task = task_spec()
+        if n_states != task.n_observations:
+            raise CliError(
+                f"--method {method} needs CupFinder's {task.n_observations} observations "
+                f"(robot has {n_states})"
+            )
+        kwargs["potential"] = task.potential
     return make_agent(method, n_states, n_actions, **kwargs)
 
 

@@ -183,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
 
     import qorl.envs  # noqa: F401  (registers the env)
     from qorl.agents.registry import canonical_method, make_agent
-    from qorl.envs.cupfinder import N_ACTIONS, N_STATES, potential_table
+    from qorl.envs.cupfinder.codec import task_spec
     from qorl.experiments.config import paper_agent_kwargs
     from qorl.training import EpisodeRecord, train
 
@@ -209,9 +209,10 @@ def run(args: argparse.Namespace) -> int:
     # the paper's task with the paper experiment's settings (docs/defaults.md: on this
     # partially observable task they do better than the library's defaults)
     extra: dict[str, Any] = paper_agent_kwargs(method)
+    task = task_spec()
     if method == "ps+de+tr":
-        extra["potential"] = potential_table()
-    agent = make_agent(method, N_STATES, N_ACTIONS, seed=args.seed, **extra)
+        extra["potential"] = task.potential
+    agent = make_agent(method, task.n_observations, task.n_actions, seed=args.seed, **extra)
     env = gym.make("qorl/CupFinder-v0", render_mode="human" if display == "window" else "rgb_array")
     gif = GifStream(Path(args.output)) if display == "gif" else None
 

@@ -3,6 +3,10 @@ imported (``import qorl`` does so), as Gymnasium registers its own envs."""
 
 from __future__ import annotations
 
+#: CupFinder's episode horizon: ``gymnasium.make`` truncates after this many actions
+#: (``TimeLimit``); :class:`qorl.envs.cupfinder.codec.TaskSpec` carries it.
+CUPFINDER_MAX_EPISODE_STEPS: int = 500
+
 
 def register_envs() -> None:
     """Register ``qorl/CupFinder-v0`` (idempotent; the env module loads lazily)."""
@@ -13,7 +17,7 @@ def register_envs() -> None:
     gymnasium.register(
         id="qorl/CupFinder-v0",
         entry_point="qorl.envs.cupfinder.env:CupFinderEnv",
-        max_episode_steps=500,
+        max_episode_steps=CUPFINDER_MAX_EPISODE_STEPS,
     )
 
 

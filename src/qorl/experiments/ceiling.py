@@ -45,8 +45,17 @@ import numba
 import numpy as np
 
 from qorl._types import FloatArray
-from qorl.envs.cupfinder.dynamics import sense, step_kernel
-from qorl.envs.cupfinder.memory import memory_observation, memory_update
+from qorl.envs.cupfinder.codec import (
+    SIDE_LEFT,
+    SIDE_RIGHT,
+    TURN_LEFT,
+    TURN_RIGHT,
+    decode_memory,
+    encode,
+    memory_update,
+    task_spec,
+)
+from qorl.envs.cupfinder.dynamics import NOISE_PER_STEP, param_vector, rollout_segment, sense
 
 #: Search layouts are ``reset(seed=SEARCH_SEED_BASE + k)``; validation layouts follow
 #: the pool. Far from the training (< 2**32) and held-out (2**32 + k) seeds.
@@ -72,6 +81,17 @@ def _softmax_rows(theta: np.ndarray, out: np.ndarray) -> None:
             out[s, a] /= total
 
 
+#: Noise rows drawn at a time inside an episode of the search (one row per action).
+_NOISE_ROWS = 32
+
+
+@numba.njit(cache=True)
+def _draw_noise(noise: np.ndarray, rng: np.random.Generator) -> None:
+    for r in range(noise.shape[0]):
+        for c in range(noise.shape[1]):
+            noise[r, c] = rng.standard_normal()
+
+
 @numba.njit(cache=True)
 def policy_gradient_batch(
     pi: np.ndarray,
@@ -90,12 +110,21 @@ def policy_gradient_batch(
     """Run one episode per entry of ``layouts`` with the stochastic table ``pi`` and
     accumulate ``sum_t (G_t - b(s_t)) grad_theta log pi(a_t | s_t)`` into ``grad``
     (``G_t`` = actions still to go; ``baseline`` is updated with rate ``beta``).
-    Returns (total actions, successes). Noise rows are drawn per step from ``rng``.
+    Returns (total actions, successes). The episodes are the env's compiled rollout
+    (:func:`qorl.envs.cupfinder.dynamics.rollout_segment`, which records each step's
+    observation and action); actuation and sensor noise come from ``rng`` in blocks.
     """
     n_actions = pi.shape[1]
+    cumulative = np.empty_like(pi)
+    for s in range(pi.shape[0]):
+        acc = 0.0
+        for a in range(n_actions):
+            acc += pi[s, a]
+            cumulative[s, a] = acc
+    no_table = np.zeros(1, dtype=np.int64)
     states = np.empty(max_steps, dtype=np.int64)
     acts = np.empty(max_steps, dtype=np.int64)
-    noise = np.empty((max_steps + 1, 6))
+    noise = np.empty((_NOISE_ROWS, NOISE_PER_STEP))
     out = np.zeros(3, dtype=np.int64)
     mem = np.zeros(2, dtype=np.int64)
     pose = np.empty(3)
@@ -103,36 +132,39 @@ def policy_gradient_batch(
     successes = 0
     for e in range(layouts.shape[0]):
         j = layouts[e]
-        for c in range(6):
-            noise[0, c] = rng.standard_normal()
         pose[:] = starts[j]
         mem[:] = 0
-        sense(pose, obstacles[j], targets[j], p, noise, 0, True, out)
+        _draw_noise(noise, rng)
+        sense(pose, obstacles[j], targets[j], p, noise, 0, True, out)  # the first percept
         if memory_steps > 0:
             memory_update(out[2], mem)
+        row = 1
         steps = 0
         done = False
-        while steps < max_steps:
-            s = memory_observation(out, mem, memory_steps)
-            u = rng.random()
-            a = 0
-            acc = pi[s, 0]
-            while a < n_actions - 1 and acc <= u:
-                a += 1
-                acc += pi[s, a]
-            states[steps] = s
-            acts[steps] = a
-            for c in range(6):
-                noise[steps + 1, c] = rng.standard_normal()
-            _, terminated, _ = step_kernel(
-                pose, a, obstacles[j], targets[j], p, noise, steps + 1, True, out
+        while steps < max_steps and not done:
+            if row >= noise.shape[0]:
+                _draw_noise(noise, rng)
+                row = 0
+            k, _, done, row = rollout_segment(
+                pose,
+                obstacles[j],
+                targets[j],
+                p,
+                noise,
+                row,
+                out,
+                mem,
+                memory_steps,
+                no_table,
+                cumulative,
+                True,
+                rng,
+                max_steps - steps,
+                0.0,
+                states[steps:],
+                acts[steps:],
             )
-            if memory_steps > 0:
-                memory_update(out[2], mem)
-            steps += 1
-            if terminated:
-                done = True
-                break
+            steps += k
         total += steps
         successes += 1 if done else 0
         for t in range(steps):
@@ -203,7 +235,7 @@ def layout_pool(seeds: list[int], env_kwargs: dict[str, Any]) -> LayoutPool:
         np.ascontiguousarray(starts),
         np.ascontiguousarray(obstacles),
         np.ascontiguousarray(targets),
-        env._p.copy(),
+        param_vector(env.params),
     )
 
 
@@ -213,18 +245,17 @@ def scripted_prior(memory: int = 0, weight: float = 0.7) -> FloatArray:
     probability ``weight``, the other five share the rest (with memory, a remembered
     side turns towards it). Only a start point: the search moves away from it."""
     from qorl.envs.cupfinder import ScriptedController
-    from qorl.envs.cupfinder.memory import N_MEMORY_STATES, decode_memory
-    from qorl.envs.cupfinder.observation import N_STATES, TURN_LEFT, TURN_RIGHT, encode
 
-    n_obs = N_MEMORY_STATES if memory else N_STATES
-    table = np.full((n_obs, 6), (1.0 - weight) / 5.0)
+    spec = task_spec(memory)
+    n_obs, n_actions = spec.n_observations, spec.n_actions
+    table = np.full((n_obs, n_actions), (1.0 - weight) / (n_actions - 1))
     for s in range(n_obs):
         if memory:
             front, back, cell, side = decode_memory(s)
             action = ScriptedController().act(encode(front, back, cell))
-            if side == 1:
+            if side == SIDE_LEFT:
                 action = TURN_LEFT
-            elif side == 3:
+            elif side == SIDE_RIGHT:
                 action = TURN_RIGHT
         else:
             action = ScriptedController().act(s)
@@ -272,11 +303,9 @@ def search(
 ) -> dict[str, Any]:
     """Run (or continue) the policy search in ``out_dir`` for ``minutes`` of wall time
     or ``cpu_minutes`` of this process's CPU time, whichever ends first."""
-    from qorl.envs.cupfinder.memory import n_states
-
     options = dict(env_kwargs or {"perception": "geometry"})
     out_dir.mkdir(parents=True, exist_ok=True)
-    n_obs = n_states(memory)
+    n_obs = task_spec(memory).n_observations
     pool = layout_pool([SEARCH_SEED_BASE + k for k in range(pool_size)], options)
     validation = layout_pool(
         [SEARCH_SEED_BASE + pool_size + k for k in range(validation_size)], options

@@ -39,6 +39,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import IO, Any
 
+from qorl.envs.cupfinder.codec import TaskSpec, task_spec
 from qorl.experiments.config import ExperimentConfig, MethodSpec, run_seed_sequence
 from qorl.tensorboard import TensorBoardCallback
 from qorl.training import EpisodeRecord, train
@@ -266,6 +267,12 @@ def make_eval_env(config: ExperimentConfig) -> Any:
     return CupFinderEnv(**config.env_options)
 
 
+def task_of(config: ExperimentConfig) -> TaskSpec:
+    """The :class:`qorl.envs.cupfinder.TaskSpec` (sizes, horizon, Phi) of the config's
+    env options (its ``memory``)."""
+    return task_spec(config.env_options.get("memory", 0))
+
+
 def make_run_agent(
     config: ExperimentConfig, spec: MethodSpec, n_states: int, n_actions: int, seed: Any
 ) -> Any:
@@ -273,11 +280,7 @@ def make_run_agent(
     method's tau (its own, else the config's)."""
     from qorl.agents.registry import make_agent
 
-    potential = None
-    if spec.transformed_reward:
-        from qorl.envs.cupfinder.memory import potential_table
-
-        potential = potential_table(int(config.env_options.get("memory", 0)))
+    potential = task_of(config).potential if spec.transformed_reward else None
     return make_agent(
         spec.agent_name,
         n_states,
@@ -293,15 +296,13 @@ def make_run_agent(
 def check_methods_buildable(config: ExperimentConfig) -> None:
     """Construct each method's agent once (cheap) so that a bad setting fails in the
     driver with a ``ValueError`` naming it, not later inside a worker."""
-    from qorl.envs.cupfinder.memory import n_states
-
     try:
-        states = n_states(config.env_options.get("memory", 0))
+        task = task_of(config)
     except ValueError as exc:
         raise ValueError(f"env option: {exc}") from None
     for spec in config.methods:
         try:
-            make_run_agent(config, spec, states, 6, seed=0)
+            make_run_agent(config, spec, task.n_observations, task.n_actions, seed=0)
         except TypeError as exc:  # e.g. an unknown keyword argument
             raise ValueError(f"method {spec.name!r}: {exc}") from None
 
@@ -388,9 +389,9 @@ def run_one(
     agent_seed, env_seed = run_seed_sequence(config.master_seed, spec.seed_name, run_index).spawn(2)
     env = make_env(config)
     eval_env = make_eval_env(config)
-    agent = make_run_agent(
-        config, spec, int(env.observation_space.n), int(env.action_space.n), agent_seed
-    )
+    task = task_of(config)
+    task.check_sizes(int(env.observation_space.n), int(env.action_space.n))
+    agent = make_run_agent(config, spec, task.n_observations, task.n_actions, agent_seed)
     reset_seed = int(env_seed.generate_state(1)[0])
 
     episodes: list[EpisodeRow] = []

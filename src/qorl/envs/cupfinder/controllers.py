@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections import deque
 
 from qorl._types import SeedLike, as_generator
-from qorl.envs.cupfinder.observation import (
+from qorl.envs.cupfinder.codec import (
     BACKWARD,
     FORWARD,
     LEFT_FORWARD,

@@ -35,8 +35,8 @@ import numba
 import numpy as np
 
 from qorl._types import FloatArray
+from qorl.envs.cupfinder.codec import N_ACTIONS, memory_update, observe
 from qorl.envs.cupfinder.geometry import HIT_NONE, HIT_OBSTACLE, HIT_TARGET, cone_sweep, sweep
-from qorl.envs.cupfinder.memory import memory_observation, memory_update
 from qorl.envs.cupfinder.params import CupFinderParams
 from qorl.envs.cupfinder.sensors import camera_cell, quantize_sonar, sonar_reading
 
@@ -305,8 +305,12 @@ def rollout_segment(
     rng: np.random.Generator,
     max_steps: int,
     total: float,
+    visited: np.ndarray,
+    taken: np.ndarray,
 ) -> tuple[int, float, bool, int]:
-    """Run a memoryless table policy from the current percept ``out`` (geometry perception).
+    """Run a table policy from the current percept ``out`` (geometry perception): the
+    compiled episode loop of :meth:`CupFinderEnv.rollout_table` and of the ceiling
+    search (:mod:`qorl.experiments.ceiling`).
 
     The policy is ``actions[obs]`` or, with ``stochastic``, the first index whose entry
     of ``cumulative[obs]`` exceeds ``rng.random() * cumulative[obs, -1]`` (one draw per
@@ -314,13 +318,16 @@ def rollout_segment(
     ``row + k``; the segment stops when the episode terminates, after ``max_steps``
     actions, or when ``noise`` has no rows left (the caller draws the next block and
     continues). ``pose``, ``out`` and the memory ``mem = [side, age]`` (see
-    :mod:`.memory`) are updated in place; rewards are added to ``total`` one by one.
+    :mod:`.codec`; ``memory_steps`` = 0: no memory) are updated in place; rewards are
+    added to ``total`` one by one. Unless ``visited`` is empty, step ``k``'s observation
+    and action are written to ``visited[k]`` and ``taken[k]``.
     Returns ``(actions taken, total, terminated, next row)``.
     """
     n_actions = cumulative.shape[1]
+    record = visited.shape[0] > 0
     k = 0
     while k < max_steps and row < noise.shape[0]:
-        obs = memory_observation(out, mem, memory_steps)
+        obs = observe(out, mem, memory_steps)
         if stochastic:
             cum = cumulative[obs]
             u = rng.random() * cum[n_actions - 1]
@@ -329,6 +336,9 @@ def rollout_segment(
                 a += 1
         else:
             a = actions[obs]
+        if record:
+            visited[k] = obs
+            taken[k] = a
         reward, terminated, _ = step_kernel(pose, a, obstacles, target, p, noise, row, True, out)
         row += 1
         k += 1
@@ -360,8 +370,12 @@ def transition(
     Geometry perception; ``state`` is not modified. The environment class calls the same
     kernels with a pre-drawn noise buffer (see :class:`qorl.envs.cupfinder.CupFinderEnv`).
     """
-    if isinstance(action, bool) or not isinstance(action, (int, np.integer)) or not 0 <= action < 6:
-        raise ValueError(f"action must be an int in [0, 6), got {action!r}")
+    if (
+        isinstance(action, bool)
+        or not isinstance(action, (int, np.integer))
+        or not 0 <= action < N_ACTIONS
+    ):
+        raise ValueError(f"action must be an int in [0, {N_ACTIONS}), got {action!r}")
     pose = np.array(state.pose, dtype=np.float64)
     noise = rng.standard_normal((1, NOISE_PER_STEP))
     out = np.zeros(3, dtype=np.int64)

@@ -12,6 +12,15 @@ from gymnasium import spaces
 
 from qorl._types import FloatArray, IntArray, UInt8Array
 from qorl.envs.cupfinder.camera import camera_frame
+from qorl.envs.cupfinder.codec import (
+    N_ACTIONS,
+    TaskSpec,
+    check_memory,
+    memory_update,
+    observe,
+    remembered_side,
+    task_spec,
+)
 from qorl.envs.cupfinder.dynamics import (
     NOISE_PER_STEP,
     move,
@@ -20,12 +29,11 @@ from qorl.envs.cupfinder.dynamics import (
     sense,
 )
 from qorl.envs.cupfinder.layout import Layout, sample_layout
-from qorl.envs.cupfinder.memory import N_MEMORY_CELLS, check_memory, n_states, side_of
-from qorl.envs.cupfinder.observation import N_ACTIONS, N_CELLS, N_SONAR, NOT_SEEN
 from qorl.envs.cupfinder.params import CupFinderParams
 
 Perception = Literal["geometry", "camera"]
 _NOISE_BLOCK = 2048
+_NO_RECORD = np.zeros(0, dtype=np.int64)  # rollout_segment: do not record the trajectory
 
 
 class CupFinderEnv(gym.Env[int, int]):
@@ -58,13 +66,13 @@ class CupFinderEnv(gym.Env[int, int]):
     ``Discrete(189)``: ``obs = (3 * front + back) * 21 + cell`` with sonar categories
     0 = no obstacle (> 0.30 m), 1 = near, 2 = bump (<= 0.16 m, i.e. at the 15 cm margin)
     within a +-30 deg cone, and ``cell = 5 * row + col`` (row 0 at the top of the image)
-    or 20 = target not seen. See :mod:`qorl.envs.cupfinder.observation`.
+    or 20 = target not seen. See :mod:`qorl.envs.cupfinder.codec`.
 
     With ``memory=K`` (K >= 1, opt-in; default 0 = the paper's task): ``Discrete(216)``,
     ``obs = (3 * front + back) * 24 + cell'``, where a *not seen* cell becomes
     21 / 22 / 23 when the cup was last seen on the left / in the centre / on the right
     of the image within the last K actions (20 otherwise). See
-    :mod:`qorl.envs.cupfinder.memory`; ``memory.decode_memory`` unpacks it.
+    :mod:`qorl.envs.cupfinder.codec`; ``codec.decode_memory`` unpacks it.
 
     ## Rewards
     -1 when a wall or obstacle stops the motion at the 15 cm safety margin (not
@@ -130,8 +138,10 @@ class CupFinderEnv(gym.Env[int, int]):
         self.render_mode = render_mode
         self.perception: Perception = perception
         # Discrete spaces hold np.int64; the env returns plain ints, which they contain
-        self.observation_space = spaces.Discrete(n_states(self.memory))  # type: ignore[assignment]
-        self.action_space = spaces.Discrete(N_ACTIONS)  # type: ignore[assignment]
+        #: The task's sizes, horizon and potential (:func:`.codec.task_spec`).
+        self.task: TaskSpec = task_spec(self.memory)
+        self.observation_space = spaces.Discrete(self.task.n_observations)  # type: ignore[assignment]
+        self.action_space = spaces.Discrete(self.task.n_actions)  # type: ignore[assignment]
         self._p = param_vector(self.params)
         self._pose = np.zeros(3, dtype=np.float64)
         self._obstacles = np.zeros((0, 4), dtype=np.float64)
@@ -169,22 +179,9 @@ class CupFinderEnv(gym.Env[int, int]):
         )
         if camera:
             self._out[2] = self._camera_cell(row)
-        out = self._out
-        if self.memory == 0:
-            return int((out[0] * N_SONAR + out[1]) * N_CELLS + out[2])
-        return self._memory_observation()
-
-    def _memory_observation(self) -> int:
-        """Update the memory with the current percept, then encode it (memory on)."""
-        out, mem = self._out, self._mem
-        cell = int(out[2])
-        if cell != NOT_SEEN:
-            mem[0], mem[1] = side_of(cell), 0
-        else:
-            mem[1] += 1
-            if mem[0] > 0 and mem[1] <= self.memory:
-                cell = NOT_SEEN + int(mem[0])
-        return int((out[0] * N_SONAR + out[1]) * N_MEMORY_CELLS + cell)
+        if self.memory:
+            memory_update(self._out[2], self._mem)
+        return int(observe(self._out, self._mem, self.memory))
 
     def _camera_cell(self, row: int) -> int:
         from qorl.vision import NOT_SEEN, detect_target, grid_cell
@@ -212,9 +209,7 @@ class CupFinderEnv(gym.Env[int, int]):
             "is_success": reached,
         }
         if self.memory:
-            mem = self._mem
-            recent = out[2] == NOT_SEEN and mem[0] > 0 and mem[1] <= self.memory
-            info["memory"] = int(mem[0]) if recent else 0
+            info["memory"] = int(remembered_side(out[2], self._mem, self.memory))
         return info
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -251,7 +246,7 @@ class CupFinderEnv(gym.Env[int, int]):
         except (TypeError, ValueError):
             a = -1
         if isinstance(action, (bool, np.bool_)) or not 0 <= a < N_ACTIONS or a != action:
-            raise ValueError(f"action must be an int in [0, 6), got {action!r}")
+            raise ValueError(f"action must be an int in [0, {N_ACTIONS}), got {action!r}")
         row = self._next_noise_row()
         reward, terminated, bump = move(
             self._pose, a, self._obstacles, self._target, self._p, self._noise, row
@@ -295,7 +290,7 @@ class CupFinderEnv(gym.Env[int, int]):
         to a Python loop over :meth:`step` with the same draws; geometry perception
         runs in compiled code, camera perception steps in Python.
         """
-        n_obs = n_states(self.memory)
+        n_obs = self.task.n_observations
         if (actions is None) == (cumulative is None):
             raise ValueError("give exactly one of actions and cumulative")
         if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)):
@@ -342,6 +337,8 @@ class CupFinderEnv(gym.Env[int, int]):
                         rng,
                         int(max_steps) - n,
                         total,
+                        _NO_RECORD,
+                        _NO_RECORD,
                     )
                     n += k
             else:

@@ -22,9 +22,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from qorl._types import BoolArray, IntArray
+from qorl.envs.cupfinder.codec import N_ACTIONS
 from qorl.envs.cupfinder.env import CupFinderEnv
-from qorl.envs.cupfinder.memory import n_states
-from qorl.envs.cupfinder.observation import N_ACTIONS
 
 
 @runtime_checkable
@@ -79,7 +78,7 @@ def evaluate_policy(
         raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
     env_kwargs.pop("render_mode", None)
     env = CupFinderEnv(**env_kwargs)
-    n_obs = n_states(env.memory)
+    n_obs = env.task.n_observations
     if isinstance(policy, np.ndarray):
         if policy.shape != (n_obs,) or not np.issubdtype(policy.dtype, np.integer):
             raise ValueError(
@@ -87,7 +86,7 @@ def evaluate_policy(
                 f"{policy.shape}"
             )
         if policy.min() < 0 or policy.max() >= N_ACTIONS:
-            raise ValueError("a policy table must hold actions in [0, 6)")
+            raise ValueError(f"a policy table must hold actions in [0, {N_ACTIONS})")
         outcomes = env.rollout_table(
             policy.astype(np.int64), None, seed_list, int(max_steps), np.random.default_rng(0)
         )

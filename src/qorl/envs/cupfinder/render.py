@@ -17,8 +17,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from qorl._types import FloatArray, UInt8Array
+from qorl.envs.cupfinder.codec import NOT_SEEN, SONAR_NAMES
 from qorl.envs.cupfinder.layout import Layout
-from qorl.envs.cupfinder.observation import NOT_SEEN, SONAR_NAMES
 from qorl.envs.cupfinder.params import CupFinderParams
 
 
