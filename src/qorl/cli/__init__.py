@@ -4,7 +4,8 @@ Each sub-command lives in its own module of this package and exposes
 ``register(subparsers)``, which adds its parser and sets ``func`` to a callable
 ``(args) -> int``. Bad input is reported by raising :class:`CliError` (or
 ``ValueError`` from the library's validating API): one line on stderr, exit code 2,
-no traceback.
+no traceback. What the sub-commands share lives in ``_common.py`` (every command) and
+``_experiment.py`` (the experiment commands); they never import each other.
 """
 
 from __future__ import annotations
@@ -14,20 +15,22 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from qorl.cli._common import CliError
+
+__all__ = ["CliError", "build_parser", "main"]
+
 #: Sub-command modules, in the order ``qorl --help`` lists them.
 _COMMAND_MODULES: tuple[str, ...] = (
     "qorl.cli.demo",
     "qorl.cli.reproduce",
     "qorl.cli.sweep",
+    "qorl.cli.variants",
+    "qorl.cli.ceiling",
     "qorl.cli.baselines",
     "qorl.cli.watch",
     "qorl.cli.robot",
     "qorl.cli.learn",
 )
-
-
-class CliError(Exception):
-    """A problem with the user's input: printed as one line, exit code 2."""
 
 
 class _Parser(argparse.ArgumentParser):

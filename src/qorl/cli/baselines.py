@@ -10,16 +10,19 @@ from __future__ import annotations
 
 import argparse
 
-from qorl.cli import CliError
+from qorl.cli._common import Subparsers, add_command, require_at_least
+from qorl.envs import CUPFINDER_MAX_EPISODE_STEPS
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: Subparsers) -> None:
     """Add the ``baselines`` parser to ``sub``."""
-    parser = sub.add_parser(
+    parser = add_command(
+        sub,
         "baselines",
         help="mean actions-to-target of the scripted and random controllers",
         description="Run the scripted reference controller and a random policy on CupFinder "
         "layouts and report mean/median actions-to-target and success rate.",
+        func=run,
     )
     parser.add_argument(
         "--episodes",
@@ -43,21 +46,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     parser.add_argument(
         "--max-steps",
         type=int,
-        default=500,
+        default=CUPFINDER_MAX_EPISODE_STEPS,
         help="episode cap, counted as a failure (default %(default)s)",
     )
-    parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from qorl.envs.cupfinder import RandomController, ScriptedController, evaluate_policy
 
-    if args.episodes < 1:
-        raise CliError(f"--episodes must be at least 1, got {args.episodes}")
-    if args.seed < 0:
-        raise CliError(f"--seed must be non-negative, got {args.seed}")
-    if args.max_steps < 1:
-        raise CliError(f"--max-steps must be at least 1, got {args.max_steps}")
+    require_at_least("--episodes", args.episodes, 1)
+    require_at_least("--seed", args.seed, 0)
+    require_at_least("--max-steps", args.max_steps, 1)
     seeds = range(args.seed, args.seed + args.episodes)
     print(
         f"CupFinder baselines: {args.episodes} layouts (seeds "

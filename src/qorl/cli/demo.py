@@ -26,7 +26,7 @@ from typing import Any
 import gymnasium as gym
 
 from qorl.agents.registry import METHODS, canonical_method, make_agent
-from qorl.cli import CliError
+from qorl.cli._common import CliError, Subparsers, add_command
 from qorl.envs.discretize import CARTPOLE_BOXES, discretize
 from qorl.evaluation import evaluate
 from qorl.training import EpisodeRecord, check_discrete_env, train
@@ -45,13 +45,15 @@ DEMO_ENVS: dict[str, tuple[dict[str, Any], Any]] = {
 CHUNKS = 10
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: Subparsers) -> None:
     """Add the ``demo`` sub-command to ``sub``."""
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "demo",
         help="watch a small agent learn a Gymnasium task",
         description="Train a qorl agent on a Gymnasium task with discrete actions (and "
         "Discrete or --bins-discretized observations) and print its progress.",
+        func=run,
     )
     p.add_argument(
         "--env",
@@ -86,7 +88,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--eval-episodes", default="10", help="episodes of each greedy evaluation (default: 10)"
     )
-    p.set_defaults(func=run)
 
 
 def _int_arg(text: str, option: str, minimum: int) -> int:

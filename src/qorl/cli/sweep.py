@@ -26,8 +26,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from qorl.cli import CliError
-from qorl.cli.reproduce import (
+from qorl.cli._common import CliError, Subparsers, add_command
+from qorl.cli._experiment import (
     add_common_options,
     backend_options,
     base_config,
@@ -152,9 +152,10 @@ def copy_shared_runs(
             write_run(Path(job.out_dir), result)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: Subparsers) -> None:
     """Add `qorl sweep` to ``sub``."""
-    parser = sub.add_parser(
+    parser = add_command(
+        sub,
         "sweep",
         help="run a grid of settings x seeds (e.g. tau, epsilon, planning budget)",
         description=(
@@ -164,6 +165,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
             "print the summary table. Example: qorl sweep --grid tau=0.02,0.05,0.1 "
             "--runs 3 --interactions 4000"
         ),
+        func=run,
     )
     parser.add_argument(
         "--grid",
@@ -174,7 +176,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     parser.add_argument("--figures", action="store_true", help="also draw figures per point")
     add_common_options(parser, runs=3, out="sweep")
-    parser.set_defaults(func=run)
 
 
 def sweep_rows(points: list[tuple[dict[str, Any], Any]]) -> list[dict[str, Any]]:

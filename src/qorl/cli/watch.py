@@ -25,18 +25,20 @@ import uuid
 from pathlib import Path
 from typing import IO, Any
 
-from qorl.cli import CliError
+from qorl.cli._common import CliError, Subparsers, add_command, require_at_least
 
 MAX_GIF_FRAMES = 600
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: Subparsers) -> None:
     """Add the ``watch`` parser to ``sub``."""
-    parser = sub.add_parser(
+    parser = add_command(
+        sub,
         "watch",
         help="watch an agent learn CupFinder live (pygame window or GIF)",
         description="Train an agent on CupFinder and show the robot, its sensors and camera "
         "frame while it learns.",
+        func=run,
     )
     parser.add_argument(
         "--method",
@@ -76,7 +78,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         default=4,
         help=f"keep every n-th frame in the GIF, at most {MAX_GIF_FRAMES} (default %(default)s)",
     )
-    parser.set_defaults(func=run)
 
 
 def _pygame_window_available() -> bool:
@@ -187,12 +188,9 @@ def run(args: argparse.Namespace) -> int:
     from qorl.experiments.config import paper_agent_kwargs
     from qorl.training import EpisodeRecord, train
 
-    if args.interactions < 1:
-        raise CliError(f"--interactions must be at least 1, got {args.interactions}")
-    if args.every < 1:
-        raise CliError(f"--every must be at least 1, got {args.every}")
-    if args.seed < 0:
-        raise CliError(f"--seed must be non-negative, got {args.seed}")
+    require_at_least("--interactions", args.interactions, 1)
+    require_at_least("--every", args.every, 1)
+    require_at_least("--seed", args.seed, 0)
     method = canonical_method(args.method)
     display = args.display
     if display == "auto":

@@ -23,14 +23,13 @@ layouts with common random numbers; the best one is kept. The result is evaluate
 like every learner, on the held-out layouts with :func:`qorl.evaluation.evaluate`, by
 :mod:`qorl.experiments.reproduction`.
 
-``python -m qorl.experiments.ceiling --out DIR [--minutes M] [--memory K]`` runs the
-search (resumable from DIR's checkpoint) and writes ``ceiling.npz`` (the table and its
-metadata) and ``progress.csv``.
+``qorl ceiling --out DIR [--minutes M] [--memory K]`` runs the search (resumable from
+DIR's checkpoint) and writes ``ceiling.npz`` (the table and its metadata) and
+``progress.csv``.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -62,7 +61,7 @@ from qorl.envs.cupfinder.dynamics import NOISE_PER_STEP, param_vector, rollout_s
 SEARCH_SEED_BASE: int = 3 * 2**32
 #: How the stored tables in ``qorl/experiments/data/`` were made (docs/experiments.md).
 CEILING_SEEDS_NOTE: str = (
-    "ceiling tables are made by `python -m qorl.experiments.ceiling --out DIR` and "
+    "ceiling tables are made by `qorl ceiling --out DIR` and "
     "exported with `--export src/qorl/experiments/data/ceiling_<name>.npz`"
 )
 
@@ -459,44 +458,3 @@ def load_ceiling(path: str | Path) -> tuple[FloatArray, dict[str, Any]]:
         table = np.array(data["probabilities"], dtype=np.float64)
         meta = json.loads(str(data["meta"]))
     return table, meta
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m qorl.experiments.ceiling",
-        description="Policy search for the best memoryless CupFinder policy (the ceiling).",
-    )
-    parser.add_argument("--out", required=True, help="output folder (resumes its checkpoint)")
-    parser.add_argument("--minutes", type=float, default=60.0, help="wall-time budget")
-    parser.add_argument("--cpu-minutes", type=float, default=None, help="CPU-time budget")
-    parser.add_argument("--memory", type=int, default=0, help="the env's memory option")
-    parser.add_argument("--batch", type=int, default=1000, help="episodes per gradient step")
-    parser.add_argument("--learning-rate", type=float, default=0.05, help="Adam step size")
-    parser.add_argument(
-        "--export", default=None, help="only write the checkpoint's best table to this file"
-    )
-    parser.add_argument("--cpu-seconds", type=float, default=None, help="with --export: record")
-    args = parser.parse_args(argv)
-    if args.export:
-        export(Path(args.out), Path(args.export), memory=args.memory, cpu_seconds=args.cpu_seconds)
-        return 0
-    if args.minutes <= 0 or args.batch <= 0 or args.memory < 0 or args.learning_rate <= 0:
-        parser.error("--minutes, --batch, --learning-rate must be positive, --memory >= 0")
-    env_kwargs: dict[str, Any] = {"perception": "geometry"}
-    if args.memory:
-        env_kwargs["memory"] = args.memory
-    meta = search(
-        Path(args.out),
-        minutes=args.minutes,
-        cpu_minutes=args.cpu_minutes,
-        memory=args.memory,
-        batch=args.batch,
-        learning_rate=args.learning_rate,
-        env_kwargs=env_kwargs,
-    )
-    print(json.dumps(meta, indent=2))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -6,7 +6,7 @@ as the paper defines them. Every change measured here is a *new, named* method s
 (common random numbers, :attr:`MethodSpec.seed_name`), on the same runner, analysis
 and figures as ``qorl reproduce``.
 
-Suites (``python -m qorl.experiments.variants SUITE --out DIR``):
+Suites (``qorl variants SUITE --out DIR``):
 
 * ``memory``: the five methods (unchanged) on CupFinder with the opt-in observation
   memory (``memory=MEMORY_STEPS``), plus the optimistic variants there;
@@ -23,11 +23,8 @@ last 50 training episodes, the interactions after which that mean stays <=
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import sys
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -184,38 +181,3 @@ def format_target(rows: Sequence[Mapping[str, Any]]) -> str:
             f"{fmt(r['behaviour_actions'])} / {fmt(r['behaviour_success'], 2)} |"
         )
     return "\n".join(lines)
-
-
-def main(argv: list[str] | None = None) -> int:
-    from qorl.experiments.reproduction import run_experiment
-
-    parser = argparse.ArgumentParser(
-        prog="python -m qorl.experiments.variants",
-        description="Run a suite of named variants (memory, candidates, own-tau).",
-    )
-    parser.add_argument("suite", choices=SUITES)
-    parser.add_argument("--out", required=True, help="output folder (resumable)")
-    parser.add_argument("--runs", type=int, default=10)
-    parser.add_argument("--interactions", type=int, default=30_000)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    if min(args.runs, args.interactions, args.workers) < 1 or args.seed < 0:
-        parser.error("--runs, --interactions, --workers must be positive, --seed >= 0")
-    try:
-        config = suite_config(
-            args.suite, runs=args.runs, interactions=args.interactions, seed=args.seed
-        )
-    except ValueError as exc:
-        parser.error(str(exc))
-    output = run_experiment(config, args.out, workers=args.workers)
-    target = format_target(target_rows(config, output.results, output.summary))
-    (Path(args.out) / "target.md").write_text(target + "\n", encoding="utf-8")
-    print(output.table)
-    print()
-    print(target)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
