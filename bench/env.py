@@ -26,10 +26,11 @@ import numpy as np
 
 import qorl  # noqa: F401  (registers the env)
 from qorl.envs.cupfinder import CupFinderEnv, evaluate_policy
+from qorl.envs.cupfinder.codec import HORIZON, N_ACTIONS, N_STATES
 
 
 def _run(env: gym.Env, steps: int, step: Callable[[int], tuple]) -> float:  # type: ignore[type-arg]
-    actions = np.random.default_rng(0).integers(6, size=steps)
+    actions = np.random.default_rng(0).integers(N_ACTIONS, size=steps)
     env.reset(seed=0)
     n_ep = 0
     start = time.perf_counter()
@@ -37,7 +38,7 @@ def _run(env: gym.Env, steps: int, step: Callable[[int], tuple]) -> float:  # ty
     for a in actions:
         result = step(int(a))
         k += 1
-        if result[2] or k >= 500:
+        if result[2] or k >= HORIZON:
             env.reset()
             n_ep += 1
             k = 0
@@ -54,7 +55,7 @@ def main() -> None:
     # warm-up: compile / load the numba caches
     warm = CupFinderEnv(perception="camera")
     warm.reset(seed=0)
-    for a in range(6):
+    for a in range(N_ACTIONS):
         warm.step(a)
 
     made = gym.make("qorl/CupFinder-v0")
@@ -66,7 +67,7 @@ def main() -> None:
     cam = gym.make("qorl/CupFinder-v0", perception="camera")
     cam_rate = _run(cam, args.camera_steps, cam.step)
 
-    table = np.random.default_rng(1).integers(6, size=189)
+    table = np.random.default_rng(1).integers(N_ACTIONS, size=N_STATES)
     start = time.perf_counter()
     result = evaluate_policy(table, range(200))
     table_rate = int(result.actions_to_target.sum()) / (time.perf_counter() - start)
@@ -82,7 +83,7 @@ def main() -> None:
         ("raw CupFinderEnv.fast_step, geometry", fast_rate),
         ("gymnasium.make, camera (render + OpenCV)", cam_rate),
         ("evaluate_policy, callable policy", call_rate),
-        ("evaluate_policy, (189,) table (compiled)", table_rate),
+        (f"evaluate_policy, ({N_STATES},) table (compiled)", table_rate),
     ]
     for name, rate in rows:
         print(f"{name:<46} {rate:10.0f} {rate / base:8.2f}")
@@ -99,7 +100,7 @@ def task_statistics(steps: int) -> None:
     visited = {obs}
     moves = {0: [0, 0], 4: [0, 0], 5: [0, 0]}
     k = 0
-    for a in np.random.default_rng(0).integers(6, size=steps):
+    for a in np.random.default_rng(0).integers(N_ACTIONS, size=steps):
         front = decode(obs)[0]
         obs, _, terminated, _, info = env.step(int(a))
         visited.add(obs)
@@ -107,11 +108,11 @@ def task_statistics(steps: int) -> None:
             moves[int(a)][0] += 1
             moves[int(a)][1] += int(info["bump"])
         k += 1
-        if terminated or k == 500:
+        if terminated or k == HORIZON:
             obs, _ = env.reset()
             visited.add(obs)
             k = 0
-    print(f"random run of {steps} steps: {len(visited)} of 189 observations visited")
+    print(f"random run of {steps} steps: {len(visited)} of {N_STATES} observations visited")
     for a, (n, bumped) in moves.items():
         print(f"  action {a}: {bumped / n:.3f} of {n} moves from a 'far' front reading bumped")
 

@@ -10,7 +10,7 @@ import pytest
 
 import qorl.experiments.runner as runner
 from qorl.evaluation import TablePolicy, evaluate
-from qorl.experiments.analysis import lasting_criterion, summarize
+from qorl.experiments.analysis import heldout_criterion, summarize
 from qorl.experiments.config import (
     PAPER_METHODS,
     ExperimentConfig,
@@ -79,10 +79,15 @@ def test_behaviour_evaluation_changes_nothing_else(monkeypatch: pytest.MonkeyPat
 def test_lasting_criterion_hand_computed() -> None:
     inter = [1000, 2000, 3000, 4000]
     # passes at 1000, fails at 2000, passes from 3000 on -> 3000 (first passing: 1000)
-    assert lasting_criterion(inter, [50, 200, 60, 70], [1, 1, 0.95, 0.9], 100, 0.9) == 3000
-    assert lasting_criterion(inter, [50, 60, 60, 70], [1, 1, 1, 0.5], 100, 0.9) is None
-    assert lasting_criterion(inter, [50, 60, 60, 70], [1, 1, 1, 1], 100, 0.9) == 1000
-    assert lasting_criterion([], [], [], 100, 0.9) is None
+    assert (
+        heldout_criterion(inter, [50, 200, 60, 70], [1, 1, 0.95, 0.9], 100, 0.9, lasting=True)
+        == 3000
+    )
+    assert (
+        heldout_criterion(inter, [50, 60, 60, 70], [1, 1, 1, 0.5], 100, 0.9, lasting=True) is None
+    )
+    assert heldout_criterion(inter, [50, 60, 60, 70], [1, 1, 1, 1], 100, 0.9, lasting=True) == 1000
+    assert heldout_criterion([], [], [], 100, 0.9, lasting=True) is None
 
 
 def test_summary_holds_behaviour_fields() -> None:

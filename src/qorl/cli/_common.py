@@ -41,10 +41,12 @@ def require_at_least(option: str, value: Any, minimum: int) -> None:
         raise CliError(f"{option} must be {wanted}, got {value}")
 
 
-def int_at_least(text: str, option: str, minimum: int) -> int:
-    """``text`` as an integer >= ``minimum`` (1: "a positive integer", 0: "a
-    non-negative integer"), else a :class:`CliError` naming ``option``."""
-    wanted = "a positive integer" if minimum == 1 else "a non-negative integer"
+def int_at_least(text: str, option: str, minimum: int, wanted: str | None = None) -> int:
+    """``text`` as an integer >= ``minimum``, else a :class:`CliError` naming
+    ``option`` and what it must be (``wanted``; by default "a positive integer" for a
+    minimum of 1, "a non-negative integer" for 0)."""
+    if wanted is None:
+        wanted = "a positive integer" if minimum == 1 else "a non-negative integer"
     try:
         value = int(text)
     except (TypeError, ValueError):

@@ -26,7 +26,7 @@ from typing import Any
 import gymnasium as gym
 
 from qorl.agents.registry import METHODS, canonical_method, make_agent
-from qorl.cli._common import CliError, Subparsers, add_command
+from qorl.cli._common import CliError, Subparsers, add_command, int_at_least
 from qorl.envs.discretize import CARTPOLE_BOXES, discretize
 from qorl.evaluation import evaluate
 from qorl.training import EpisodeRecord, check_discrete_env, train
@@ -91,13 +91,7 @@ def register(sub: Subparsers) -> None:
 
 
 def _int_arg(text: str, option: str, minimum: int) -> int:
-    try:
-        value = int(text)
-    except (TypeError, ValueError):
-        raise CliError(f"{option} must be an integer >= {minimum}, got {text!r}") from None
-    if value < minimum:
-        raise CliError(f"{option} must be an integer >= {minimum}, got {value}")
-    return value
+    return int_at_least(text, option, minimum, f"an integer >= {minimum}")
 
 
 def _one_line(text: str) -> str:

@@ -73,52 +73,31 @@ def training_criterion(
     return int(inter[first])
 
 
-def _passing(
-    interactions: Sequence[int] | np.ndarray,
-    mean_actions: Sequence[float] | np.ndarray,
-    success_rate: Sequence[float] | np.ndarray,
-    threshold: float,
-    min_success: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The evaluations' interactions and whether each has ``success_rate >= min_success``
-    and ``mean_actions <= threshold``."""
-    inter = np.asarray(interactions, dtype=np.int64)
-    mean = np.asarray(mean_actions, dtype=np.float64)
-    success = np.asarray(success_rate, dtype=np.float64)
-    if not (inter.shape == mean.shape == success.shape):
-        raise ValueError("interactions, mean_actions and success_rate must have the same length")
-    return inter, (success >= min_success) & (mean <= threshold)
-
-
 def heldout_criterion(
     interactions: Sequence[int] | np.ndarray,
     mean_actions: Sequence[float] | np.ndarray,
     success_rate: Sequence[float] | np.ndarray,
     threshold: float,
     min_success: float,
+    *,
+    lasting: bool = False,
 ) -> int | None:
     """Interactions of the first evaluation with ``success_rate >= min_success`` and
-    ``mean_actions <= threshold``; None if none."""
-    inter, ok = _passing(interactions, mean_actions, success_rate, threshold, min_success)
+    ``mean_actions <= threshold``; with ``lasting``, of the first evaluation from which
+    *every* later evaluation passes (None if the last one fails). None if none."""
+    inter = np.asarray(interactions, dtype=np.int64)
+    mean = np.asarray(mean_actions, dtype=np.float64)
+    success = np.asarray(success_rate, dtype=np.float64)
+    if not (inter.shape == mean.shape == success.shape):
+        raise ValueError("interactions, mean_actions and success_rate must have the same length")
+    ok = (success >= min_success) & (mean <= threshold)
+    if lasting:
+        if not ok.size or not ok[-1]:
+            return None
+        failing = np.nonzero(~ok)[0]
+        return int(inter[failing[-1] + 1 if failing.size else 0])
     first = np.nonzero(ok)[0]
     return int(inter[first[0]]) if first.size else None
-
-
-def lasting_criterion(
-    interactions: Sequence[int] | np.ndarray,
-    mean_actions: Sequence[float] | np.ndarray,
-    success_rate: Sequence[float] | np.ndarray,
-    threshold: float,
-    min_success: float,
-) -> int | None:
-    """Interactions of the first evaluation from which *every* later evaluation has
-    ``success_rate >= min_success`` and ``mean_actions <= threshold``; None if the last
-    one fails (or there is none)."""
-    inter, ok = _passing(interactions, mean_actions, success_rate, threshold, min_success)
-    if not ok.size or not ok[-1]:
-        return None
-    failing = np.nonzero(~ok)[0]
-    return int(inter[failing[-1] + 1 if failing.size else 0])
 
 
 def episode_curve(
@@ -204,30 +183,24 @@ def run_training_criterion(
 
 
 def run_heldout_criterion(
-    result: RunResult, reference: float, config: ExperimentConfig
+    result: RunResult,
+    reference: float,
+    config: ExperimentConfig,
+    *,
+    behaviour: bool = False,
+    lasting: bool = False,
 ) -> int | None:
-    """:func:`heldout_criterion` of one run (threshold ``heldout_factor * reference``)."""
+    """:func:`heldout_criterion` of one run (threshold ``heldout_factor * reference``)
+    on the greedy policy's evaluations, or (``behaviour``) on the behaviour policy's:
+    the first passing one, or (``lasting``) the first from which all later ones pass."""
+    evaluations = result.evaluations
     return heldout_criterion(
-        [v.interactions for v in result.evaluations],
-        [v.mean_actions for v in result.evaluations],
-        [v.success_rate for v in result.evaluations],
+        [v.interactions for v in evaluations],
+        [v.behaviour_mean_actions if behaviour else v.mean_actions for v in evaluations],
+        [v.behaviour_success_rate if behaviour else v.success_rate for v in evaluations],
         config.heldout_factor * reference,
         config.heldout_success,
-    )
-
-
-def run_behaviour_criterion(
-    result: RunResult, reference: float, config: ExperimentConfig, *, lasting: bool
-) -> int | None:
-    """The held-out test on the behaviour policy's evaluations: the first passing one,
-    or (``lasting``) the first from which all later ones pass."""
-    rule = lasting_criterion if lasting else heldout_criterion
-    return rule(
-        [v.interactions for v in result.evaluations],
-        [v.behaviour_mean_actions for v in result.evaluations],
-        [v.behaviour_success_rate for v in result.evaluations],
-        config.heldout_factor * reference,
-        config.heldout_success,
+        lasting=lasting,
     )
 
 
@@ -292,11 +265,14 @@ def summarize(
                 [f.behaviour_success_rate if f else None for f in final]
             ),
             "behaviour_heldout_interactions_to_criterion": _criterion_stat(
-                [run_behaviour_criterion(r, scripted, config, lasting=False) for r in runs],
+                [run_heldout_criterion(r, scripted, config, behaviour=True) for r in runs],
                 config.interactions,
             ),
             "behaviour_heldout_interactions_to_lasting_criterion": _criterion_stat(
-                [run_behaviour_criterion(r, scripted, config, lasting=True) for r in runs],
+                [
+                    run_heldout_criterion(r, scripted, config, behaviour=True, lasting=True)
+                    for r in runs
+                ],
                 config.interactions,
             ),
         }

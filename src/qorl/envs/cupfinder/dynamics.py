@@ -110,6 +110,64 @@ def wrap_angle(a: float) -> float:
 
 
 @numba.njit(cache=True)
+def _sonar(
+    pose: np.ndarray,
+    heading: float,
+    obstacles: np.ndarray,
+    target: np.ndarray,
+    p: np.ndarray,
+    include_target: bool,
+    unit_noise: float,
+) -> float:
+    """:func:`.sensors.sonar_reading` of the sonar at ``pose`` facing ``heading``."""
+    return sonar_reading(
+        pose[0],
+        pose[1],
+        heading,
+        p[P_CONE],
+        p[P_ROBOT_R],
+        p[P_ARENA],
+        obstacles,
+        target[0],
+        target[1],
+        p[P_TARGET_R],
+        include_target,
+        p[P_SONAR_NOISE],
+        unit_noise,
+    )
+
+
+@numba.njit(cache=True)
+def _cone_sweep(
+    pose: np.ndarray,
+    dx: float,
+    dy: float,
+    length: float,
+    obstacles: np.ndarray,
+    target: np.ndarray,
+    p: np.ndarray,
+    target_only: bool,
+    stop: float,
+) -> float:
+    """:func:`.geometry.cone_sweep` of the sonar facing the motion ``(dx, dy)``."""
+    return cone_sweep(
+        pose[0],
+        pose[1],
+        dx,
+        dy,
+        length,
+        p[P_CONE],
+        p[P_ARENA],
+        obstacles,
+        target[0],
+        target[1],
+        p[P_TARGET_R],
+        target_only,
+        stop,
+    )
+
+
+@numba.njit(cache=True)
 def sense(
     pose: np.ndarray,
     obstacles: np.ndarray,
@@ -125,49 +183,18 @@ def sense(
     ``noise[row, 2:6]`` are the unit normal draws; ``out = (front, back, cell)``;
     without the camera ``out[2]`` is left unchanged.
     """
-    x = pose[0]
-    y = pose[1]
-    h = pose[2]
     include = p[P_SONAR_TARGET] > 0.5
-    front = sonar_reading(
-        x,
-        y,
-        h,
-        p[P_CONE],
-        p[P_ROBOT_R],
-        p[P_ARENA],
-        obstacles,
-        target[0],
-        target[1],
-        p[P_TARGET_R],
-        include,
-        p[P_SONAR_NOISE],
-        noise[row, 2],
-    )
+    front = _sonar(pose, pose[2], obstacles, target, p, include, noise[row, 2])
     # the back sonar always echoes off the cup: with no camera behind, the cup is just
     # an object there, and reversing into it is a bump that this reading must show
-    back = sonar_reading(
-        x,
-        y,
-        h + math.pi,
-        p[P_CONE],
-        p[P_ROBOT_R],
-        p[P_ARENA],
-        obstacles,
-        target[0],
-        target[1],
-        p[P_TARGET_R],
-        True,
-        p[P_SONAR_NOISE],
-        noise[row, 3],
-    )
+    back = _sonar(pose, pose[2] + math.pi, obstacles, target, p, True, noise[row, 3])
     out[0] = quantize_sonar(front, p[P_BUMP], p[P_NEAR], p[P_RANGE])
     out[1] = quantize_sonar(back, p[P_BUMP], p[P_NEAR], p[P_RANGE])
     if with_camera:
         out[2] = camera_cell(
-            x,
-            y,
-            h,
+            pose[0],
+            pose[1],
+            pose[2],
             obstacles,
             target[0],
             target[1],
@@ -221,39 +248,11 @@ def move(
     )
     # 2. the sonar facing the motion stops it at the safety margin
     stop = p[P_ROBOT_R] + p[P_MARGIN]
-    t_scene = cone_sweep(
-        pose[0],
-        pose[1],
-        dx,
-        dy,
-        length,
-        p[P_CONE],
-        p[P_ARENA],
-        obstacles,
-        target[0],
-        target[1],
-        p[P_TARGET_R],
-        False,
-        stop,
-    )
+    t_scene = _cone_sweep(pose, dx, dy, length, obstacles, target, p, False, stop)
     if t_scene <= t:
         t, hit = t_scene, HIT_OBSTACLE
     # 3. the cup inside the cone at the margin: bumped (forward) or an obstacle (reversing)
-    t_cup = cone_sweep(
-        pose[0],
-        pose[1],
-        dx,
-        dy,
-        length,
-        p[P_CONE],
-        p[P_ARENA],
-        obstacles,
-        target[0],
-        target[1],
-        p[P_TARGET_R],
-        True,
-        stop,
-    )
+    t_cup = _cone_sweep(pose, dx, dy, length, obstacles, target, p, True, stop)
     cup_bumped = False
     if t_cup <= t:
         t = t_cup

@@ -247,13 +247,7 @@ class CupFinderEnv(gym.Env[int, int]):
             a = -1
         if isinstance(action, (bool, np.bool_)) or not 0 <= a < N_ACTIONS or a != action:
             raise ValueError(f"action must be an int in [0, {N_ACTIONS}), got {action!r}")
-        row = self._next_noise_row()
-        reward, terminated, bump = move(
-            self._pose, a, self._obstacles, self._target, self._p, self._noise, row
-        )
-        obs = self._sense(row)
-        self._steps += 1
-        self._last_reward = reward
+        obs, reward, terminated, bump = self._advance(a)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, False, self._info(bump, bool(terminated))
@@ -263,14 +257,19 @@ class CupFinderEnv(gym.Env[int, int]):
 
         For evaluation loops (:func:`qorl.envs.cupfinder.evaluate_policy`).
         """
+        obs, reward, terminated, _ = self._advance(action)
+        return obs, reward, terminated
+
+    def _advance(self, action: int) -> tuple[int, float, bool, bool]:
+        """One action on the next noise row: ``(obs, reward, terminated, bumped)``."""
         row = self._next_noise_row()
-        reward, terminated, _ = move(
+        reward, terminated, bump = move(
             self._pose, action, self._obstacles, self._target, self._p, self._noise, row
         )
         obs = self._sense(row)
         self._steps += 1
         self._last_reward = reward
-        return obs, reward, terminated
+        return obs, reward, terminated, bump
 
     def rollout_table(
         self,

@@ -41,25 +41,22 @@ def ray_box_interval(
     ymax: float,
 ) -> tuple[float, float]:
     """Slab test: the interval (t0, t1) of t with ``o + t d`` in the open box (t0 > t1: miss)."""
-    t0 = -INF
-    t1 = INF
-    if dx != 0.0:
-        a = (xmin - ox) / dx
-        b = (xmax - ox) / dx
+    t0, t1 = _slab(ox, dx, xmin, xmax, -INF, INF)
+    return _slab(oy, dy, ymin, ymax, t0, t1)
+
+
+@numba.njit(cache=True)
+def _slab(o: float, d: float, lo: float, hi: float, t0: float, t1: float) -> tuple[float, float]:
+    """(t0, t1) narrowed to the t with ``o + t d`` strictly inside (lo, hi) on one axis;
+    ``(INF, -INF)`` if the ray runs parallel to the axis outside it (an empty interval
+    stays empty on the next axis, as ``max(INF, .) = INF``)."""
+    if d != 0.0:
+        a = (lo - o) / d
+        b = (hi - o) / d
         if a > b:
             a, b = b, a
-        t0 = max(t0, a)
-        t1 = min(t1, b)
-    elif ox <= xmin or ox >= xmax:
-        return INF, -INF
-    if dy != 0.0:
-        a = (ymin - oy) / dy
-        b = (ymax - oy) / dy
-        if a > b:
-            a, b = b, a
-        t0 = max(t0, a)
-        t1 = min(t1, b)
-    elif oy <= ymin or oy >= ymax:
+        return max(t0, a), min(t1, b)
+    if o <= lo or o >= hi:
         return INF, -INF
     return t0, t1
 
@@ -222,26 +219,27 @@ def _scene_wedge_distance(
     obstacles: np.ndarray,
 ) -> float:
     """Nearest wall/obstacle point inside the wedge between unit rays r and l at (x, y)."""
-    best = INF
-    # the four walls, relative to the sensor
-    ax0 = -x
-    ay0 = -y
-    ax1 = arena - x
-    ay1 = arena - y
-    best = min(best, _clip_min_distance(ax0, ay0, ax1, ay0, rx, ry, lx, ly))
-    best = min(best, _clip_min_distance(ax1, ay0, ax1, ay1, rx, ry, lx, ly))
-    best = min(best, _clip_min_distance(ax1, ay1, ax0, ay1, rx, ry, lx, ly))
-    best = min(best, _clip_min_distance(ax0, ay1, ax0, ay0, rx, ry, lx, ly))
+    # the four walls (the arena's boundary), relative to the sensor, then each obstacle
+    best = _rect_distance(-x, -y, arena - x, arena - y, rx, ry, lx, ly)
     for k in range(obstacles.shape[0]):
         x0 = obstacles[k, 0] - x
         y0 = obstacles[k, 1] - y
         x1 = obstacles[k, 2] - x
         y1 = obstacles[k, 3] - y
-        best = min(best, _clip_min_distance(x0, y0, x1, y0, rx, ry, lx, ly))
-        best = min(best, _clip_min_distance(x1, y0, x1, y1, rx, ry, lx, ly))
-        best = min(best, _clip_min_distance(x1, y1, x0, y1, rx, ry, lx, ly))
-        best = min(best, _clip_min_distance(x0, y1, x0, y0, rx, ry, lx, ly))
+        best = min(best, _rect_distance(x0, y0, x1, y1, rx, ry, lx, ly))
     return best
+
+
+@numba.njit(cache=True)
+def _rect_distance(
+    x0: float, y0: float, x1: float, y1: float, rx: float, ry: float, lx: float, ly: float
+) -> float:
+    """Nearest point of the four edges of the rectangle (x0, y0)-(x1, y1) (relative to the
+    sensor) inside the wedge between unit rays r and l."""
+    best = _clip_min_distance(x0, y0, x1, y0, rx, ry, lx, ly)
+    best = min(best, _clip_min_distance(x1, y0, x1, y1, rx, ry, lx, ly))
+    best = min(best, _clip_min_distance(x1, y1, x0, y1, rx, ry, lx, ly))
+    return min(best, _clip_min_distance(x0, y1, x0, y0, rx, ry, lx, ly))
 
 
 @numba.njit(cache=True)

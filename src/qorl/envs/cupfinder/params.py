@@ -11,10 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from qorl.envs.cupfinder.codec import GRID_COLS, GRID_ROWS, N_STATES
 
 
 @dataclass(frozen=True)
@@ -78,9 +81,9 @@ class CupFinderParams:
     """[chosen] Width of the synthetic camera frame in pixels."""
     image_height: int = 120
     """[chosen] Height of the synthetic camera frame in pixels."""
-    grid_cols: int = 5
+    grid_cols: int = GRID_COLS
     """*paper* Columns of the regular image grid (5)."""
-    grid_rows: int = 4
+    grid_rows: int = GRID_ROWS
     """*paper* Rows of the regular image grid (4)."""
     camera_height: float = 0.30
     """[chosen] Height of the camera's optical centre above the floor (below the obstacles'
@@ -93,6 +96,14 @@ class CupFinderParams:
     camera_noise: float = 2.0
     """[chosen] Standard deviation (pixels per metre of distance) of the noise added to the
     target's image position: noise grows with distance, as on the real robot."""
+
+    def _set_real(self, name: str, what: str, ok: Callable[[float], bool]) -> None:
+        """Field ``name`` as a float if it is finite and ``ok``, else ValueError saying
+        it must be ``what``."""
+        value = _real(name, getattr(self, name), what)
+        if not (math.isfinite(value) and ok(value)):
+            raise ValueError(f"{name} must be {what}, got {getattr(self, name)!r}")
+        object.__setattr__(self, name, value)
 
     def __post_init__(self) -> None:
         # numbers may come from numpy or a config file: accept any real (never a bool)
@@ -115,12 +126,7 @@ class CupFinderParams:
             "camera_height",
         )
         for name in positive:
-            value = _real(name, getattr(self, name), "a positive finite number")
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(
-                    f"{name} must be a positive finite number, got {getattr(self, name)!r}"
-                )
-            object.__setattr__(self, name, value)
+            self._set_real(name, "a positive finite number", lambda v: v > 0)
         non_negative = (
             "distance_noise",
             "heading_noise",
@@ -129,12 +135,7 @@ class CupFinderParams:
             "min_start_distance",
         )
         for name in non_negative:
-            value = _real(name, getattr(self, name), "a non-negative finite number")
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(
-                    f"{name} must be a non-negative finite number, got {getattr(self, name)!r}"
-                )
-            object.__setattr__(self, name, value)
+            self._set_real(name, "a non-negative finite number", lambda v: v >= 0)
         horizon = _real("camera_horizon_row", self.camera_horizon_row, "a finite number")
         if not math.isfinite(horizon):
             raise ValueError(
@@ -155,10 +156,10 @@ class CupFinderParams:
                 f"sonar_detects_target must be a bool, got {self.sonar_detects_target!r}"
             )
         object.__setattr__(self, "sonar_detects_target", bool(self.sonar_detects_target))
-        if (self.grid_cols, self.grid_rows) != (5, 4):
+        if (self.grid_cols, self.grid_rows) != (GRID_COLS, GRID_ROWS):
             raise ValueError(
-                f"grid_cols x grid_rows must be 5 x 4 (the 189-state encoding), got "
-                f"{self.grid_cols} x {self.grid_rows}"
+                f"grid_cols x grid_rows must be {GRID_COLS} x {GRID_ROWS} (the "
+                f"{N_STATES}-state encoding), got {self.grid_cols} x {self.grid_rows}"
             )
         if self.image_width < self.grid_cols or self.image_height < self.grid_rows:
             raise ValueError(

@@ -29,14 +29,18 @@ import math
 import numba
 import numpy as np
 
+from qorl.envs.cupfinder.codec import (
+    GRID_COLS,
+    GRID_ROWS,
+    NOT_SEEN,
+    SONAR_BUMP,
+    SONAR_FAR,
+    SONAR_NEAR,
+)
 from qorl.envs.cupfinder.geometry import INF, ray_box_interval, ray_circle_entry, wedge_distance
 
-NOT_SEEN = 20
 #: Fewest visible cup pixels that count as "seen" (the vision pipeline's ``min_area``).
 MIN_VISIBLE_PIXELS = 4.0
-SONAR_FAR = 0
-SONAR_NEAR = 1
-SONAR_BUMP = 2
 
 
 @numba.njit(cache=True)
@@ -120,13 +124,13 @@ def grid_cell_of(u: float, v: float, width: float, height: float) -> int:
     """Cell ``5 * row + col`` of the 5 x 4 grid holding (u, v), NOT_SEEN outside the frame."""
     if not (u >= 0.0 and u < width and v >= 0.0 and v < height):
         return NOT_SEEN
-    col = int(u * 5.0 / width)
-    row = int(v * 4.0 / height)
-    if col > 4:
-        col = 4
-    if row > 3:
-        row = 3
-    return row * 5 + col
+    col = int(u * GRID_COLS / width)
+    row = int(v * GRID_ROWS / height)
+    if col > GRID_COLS - 1:
+        col = GRID_COLS - 1
+    if row > GRID_ROWS - 1:
+        row = GRID_ROWS - 1
+    return row * GRID_COLS + col
 
 
 @numba.njit(cache=True)
