@@ -82,3 +82,55 @@ def test_encode_rejects(args: tuple) -> None:
 def test_decode_rejects(obs: object) -> None:
     with pytest.raises(ValueError, match="obs"):
         decode(obs)  # type: ignore[arg-type]
+
+
+def test_task_spec_is_the_codec_and_the_env() -> None:
+    import gymnasium as gym
+
+    import qorl  # noqa: F401  (registers the env)
+    from qorl.envs.cupfinder import CupFinderEnv, TaskSpec, task_spec
+    from qorl.envs.cupfinder.codec import HORIZON, N_ACTIONS, N_MEMORY_STATES, N_STATES
+
+    plain, memory = task_spec(), task_spec(memory=4)
+    assert isinstance(plain, TaskSpec)
+    assert (plain.n_observations, plain.n_actions, plain.horizon) == (189, 6, 500)
+    assert (memory.n_observations, memory.n_actions) == (216, 6)
+    assert (N_STATES, N_MEMORY_STATES, N_ACTIONS, HORIZON) == (189, 216, 6, 500)
+    assert np.array_equal(plain.potential, potential_table())
+    assert np.array_equal(memory.potential, potential_table(4))
+    assert not plain.potential.flags.writeable
+    assert gym.spec("qorl/CupFinder-v0").max_episode_steps == plain.horizon
+    env = CupFinderEnv(memory=4)
+    assert env.task.n_observations == env.observation_space.n == 216
+    assert env.task.n_actions == env.action_space.n == 6
+    plain.check_sizes(189, 6)
+    with pytest.raises(ValueError, match="robot has 216 observations and 6 actions"):
+        plain.check_sizes(216, 6, what="robot")
+
+
+def test_compiled_observe_is_encode() -> None:
+    from qorl.envs.cupfinder.codec import (
+        N_MEMORY_CELLS,
+        SightingMemory,
+        encode_memory,
+        memory_update,
+        observe,
+        pack,
+    )
+
+    mem = np.zeros(2, dtype=np.int64)
+    for front in range(3):
+        for back in range(3):
+            for cell in range(21):
+                out = np.array([front, back, cell], dtype=np.int64)
+                assert observe(out, mem, 0) == encode(front, back, cell)
+                assert pack(front, back, cell, N_MEMORY_CELLS) == encode_memory(front, back, cell)
+    # the compiled memory and SightingMemory follow one rule, step by step
+    cells = np.random.default_rng(3).choice([20, 20, 20, 0, 7, 14, 19], size=300)
+    tracker = SightingMemory(3)
+    mem[:] = 0
+    for k, cell in enumerate(cells):
+        memory_update(int(cell), mem)
+        want = observe(np.array([1, 2, cell], dtype=np.int64), mem, 3)
+        assert tracker.observe(1, 2, int(cell), first=k == 0) == want
+        assert (tracker.side, tracker.age) == (int(mem[0]), int(mem[1]))
