@@ -310,6 +310,33 @@ CONE_SUBSTEP = 0.01
 
 
 @numba.njit(cache=True)
+def _wedge_along(
+    x: float,
+    y: float,
+    dx: float,
+    dy: float,
+    t: float,
+    at: tuple[float, float, float, np.ndarray, float, float, float, bool, bool],
+) -> float:
+    """:func:`wedge_distance` with the sensor moved by ``t`` along (dx, dy); ``at`` holds
+    the rest of its arguments (direction, half angle, scene, what to include)."""
+    direction, half_angle, arena, obstacles, tx, ty, target_radius, target, scene = at
+    return wedge_distance(
+        x + t * dx,
+        y + t * dy,
+        direction,
+        half_angle,
+        arena,
+        obstacles,
+        tx,
+        ty,
+        target_radius,
+        target,
+        scene,
+    )
+
+
+@numba.njit(cache=True)
 def cone_sweep(
     x: float,
     y: float,
@@ -334,48 +361,18 @@ def cone_sweep(
     """
     direction = math.atan2(dy, dx)
     scene = not target
-    if (
-        wedge_distance(
-            x, y, direction, half_angle, arena, obstacles, tx, ty, target_radius, target, scene
-        )
-        <= stop_distance
-    ):
+    at = (direction, half_angle, arena, obstacles, tx, ty, target_radius, target, scene)
+    if _wedge_along(x, y, dx, dy, 0.0, at) <= stop_distance:
         return 0.0
     n = int(math.ceil(length / CONE_SUBSTEP))
     lo = 0.0
     for k in range(1, n + 1):
         t = min(k * CONE_SUBSTEP, length)
-        d = wedge_distance(
-            x + t * dx,
-            y + t * dy,
-            direction,
-            half_angle,
-            arena,
-            obstacles,
-            tx,
-            ty,
-            target_radius,
-            target,
-            scene,
-        )
-        if d <= stop_distance:
+        if _wedge_along(x, y, dx, dy, t, at) <= stop_distance:
             hi = t
             for _ in range(24):
                 mid = 0.5 * (lo + hi)
-                dm = wedge_distance(
-                    x + mid * dx,
-                    y + mid * dy,
-                    direction,
-                    half_angle,
-                    arena,
-                    obstacles,
-                    tx,
-                    ty,
-                    target_radius,
-                    target,
-                    scene,
-                )
-                if dm <= stop_distance:
+                if _wedge_along(x, y, dx, dy, mid, at) <= stop_distance:
                     hi = mid
                 else:
                     lo = mid
