@@ -41,7 +41,8 @@ import numpy as np
 import qorl
 from qorl.envs.cupfinder.observation import potential_table
 from qorl.realtime.experience_log import ExperienceLog
-from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, StepMetrics, resume_agent
+from qorl.loop.steps import Callback, StepMetrics, Transition
+from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, resume_agent
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
 from qorl.realtime.zmq_robot import RemoteRobot
 
@@ -125,6 +126,18 @@ class _SwitchCounter:
         return result
 
 
+class _Collect(Callback):
+    """Keeps every interaction's metrics."""
+
+    def __init__(self) -> None:
+        self.metrics: list[StepMetrics] = []
+
+    def on_step(self, agent: Any, transition: Transition) -> bool | None:
+        if transition.metrics is not None:
+            self.metrics.append(transition.metrics)
+        return None
+
+
 def run_anytime(
     address: str,
     log_dir: Path,
@@ -141,10 +154,11 @@ def run_anytime(
     agent, replayed, _ = resume_agent(log, lambda: _agent(seed, method), qorl.load_agent)
     if resume and replayed:
         agent.plan(max_updates=2000 * replayed, deadline=time.perf_counter() + 5)
-    metrics: list[StepMetrics] = []
+    collect = _Collect()
+    metrics = collect.metrics
     start = log.count()
     learner = RealTimeLearner(
-        robot, agent, log, RealTimeConfig(interactions=start + n), on_step=metrics.append
+        robot, agent, log, RealTimeConfig(interactions=start + n), callbacks=collect
     )
     t0 = time.perf_counter()
     summary = learner.run()

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
@@ -14,7 +13,9 @@ import pytest
 import qorl
 from qorl.agents.base import Agent
 from qorl.evaluation import TablePolicy, evaluate
-from qorl.tensorboard import MissingExtraError, RealTimeTensorBoard, TensorBoardCallback
+from qorl.loop.core import NO_INFO
+from qorl.loop.steps import EpisodeRecord, StepMetrics
+from qorl.tensorboard import MissingExtraError, TensorBoardCallback
 from qorl.training import Callback, Transition, train
 
 event_accumulator = pytest.importorskip(
@@ -89,22 +90,35 @@ def test_training_scalars_read_back(tmp_path: Path) -> None:
 
 
 def test_real_time_scalars_read_back(tmp_path: Path) -> None:
+    # the same callback in the real-time learner: each transition carries its metrics
     rewards = [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0]
     episodes = [0, 0, 0, 0, 1, 1, 1, 2]
-    with RealTimeTensorBoard(tmp_path / "rt") as tb:
+    agent = qorl.make_agent("q", 4, 2, seed=0)
+    with TensorBoardCallback(tmp_path / "rt") as tb:
+        length, total = 0, 0.0
         for step, (r, ep) in enumerate(zip(rewards, episodes, strict=True)):
-            tb(
-                SimpleNamespace(
-                    step=step,
-                    episode=ep,
-                    latency=None if step in (3, 6) else 0.0005,
-                    backups=10 * step,
-                    planning=0.001,
-                    utilisation=0.5,
-                    updates=100 * step,
-                    reward=r,
-                )
+            ends = step + 1 < len(episodes) and episodes[step + 1] != ep
+            metrics = StepMetrics(
+                step=step,
+                episode=ep,
+                latency=None if step in (3, 6) else 0.0005,
+                backups=10 * step,
+                planning=0.001,
+                action=0.002,
+                utilisation=0.5,
+                delivery=None,
+                updates=100 * step,
+                reward=r,
             )
+            tb.on_step(
+                agent, Transition(0, 0, r, 0, ends, False, NO_INFO, step + 1, ep, 0, 0.0, metrics)
+            )
+            length, total = length + 1, total + r
+            if ends:  # the learner reports the episode after its last step
+                tb.on_episode(
+                    agent, EpisodeRecord(ep, step + 1, length, total, True, False, 0, 0.0)
+                )
+                length, total = 0, 0.0
     scalars = _read(tmp_path / "rt")
     assert scalars["episode/return"] == [(3, 0.0), (6, 1.0)]  # the third episode is unfinished
     assert scalars["episode/length"] == [(3, 4.0), (6, 3.0)]

@@ -1,5 +1,6 @@
-"""TensorBoard scalars from training: a :func:`qorl.training.train` callback and a
-real-time hook, written with tensorboardX (the optional extra ``qorl[tensorboard]``).
+"""TensorBoard scalars from either loop: one callback for :func:`qorl.training.train`
+and for the real-time learner, written with tensorboardX (the optional extra
+``qorl[tensorboard]``).
 
 Why tensorboardX: it writes TensorBoard's event files with numpy and protobuf only
 (no TensorFlow, no PyTorch), it is small and maintained, and its ``SummaryWriter`` has
@@ -21,23 +22,25 @@ Tags written by :class:`TensorBoardCallback` (x axis: the loop's interaction cou
   :meth:`~TensorBoardCallback.log_evaluation` (a value the env cannot give, such as a
   success rate without ``is_success``, is left out).
 
-:class:`RealTimeTensorBoard` takes the real-time learner's per-interaction metrics
-(``qorl learn --tensorboard DIR``) and writes ``episode/*``, ``train/value_updates``,
-``realtime/latency_ms``, ``realtime/backups_per_action``, ``realtime/planning_ms`` and
-``realtime/idle_utilisation``.
+In the real-time learner (``qorl learn --tensorboard DIR``), where each transition
+carries its :class:`~qorl.loop.steps.StepMetrics`, the same callback writes
+``episode/*``, ``train/value_updates``, ``realtime/latency_ms``,
+``realtime/backups_per_action``, ``realtime/planning_ms`` and
+``realtime/idle_utilisation`` for every interaction instead of the ``train/*`` windows
+(x axis: the log's step index, from 0).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import gymnasium as gym
 
 from qorl.agents.base import Agent
 from qorl.evaluation import EvaluationSummary, evaluate
-from qorl.training import Callback, EpisodeRecord, LoopState, Transition
+from qorl.loop.steps import Callback, EpisodeRecord, LoopState, Transition
 
 #: How to install what this module needs.
 INSTALL_HINT = "pip install 'qorl[tensorboard]'"
@@ -78,57 +81,15 @@ def _check_every(name: str, value: object, minimum: int) -> int:
     return value
 
 
-class _Scalars:
-    """The writer and the few helpers both loggers share."""
-
-    def __init__(self, log_dir: str | Path) -> None:
-        self.log_dir = Path(log_dir)
-        self.writer = summary_writer(self.log_dir)
-
-    def log_scalars(self, values: Mapping[str, float | int | None], step: int) -> None:
-        """Write each value that is not None under its tag at ``step``."""
-        for tag, value in values.items():
-            if value is not None:
-                self.writer.add_scalar(tag, float(value), int(step))
-
-    def log_evaluation(self, summary: EvaluationSummary, step: int, prefix: str = "eval") -> None:
-        """Write a :func:`qorl.evaluate` summary as ``prefix/mean_return`` etc."""
-        self.log_scalars(
-            {
-                f"{prefix}/mean_return": summary.mean_return,
-                f"{prefix}/std_return": summary.std_return,
-                f"{prefix}/mean_length": summary.mean_length,
-                f"{prefix}/success_rate": summary.success_rate,
-                f"{prefix}/exact_return": summary.exact_return,
-            },
-            step,
-        )
-
-    def flush(self) -> None:
-        self.writer.flush()
-
-    def close(self) -> None:
-        """Flush and close the event file (idempotent)."""
-        if self.writer is not None:
-            self.writer.close()
-            self.writer = None
-
-    def __enter__(self) -> Any:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class TensorBoardCallback(_Scalars, Callback):
-    """A :func:`qorl.training.train` callback that writes TensorBoard scalars.
+class TensorBoardCallback(Callback):
+    """A callback of either loop that writes TensorBoard scalars (see the module docstring).
 
     Parameters
     ----------
     log_dir:
         Folder of the event file (created if needed); one folder per run.
     log_every:
-        Interactions per window of the ``train/*`` scalars (default 100).
+        Interactions per window of the ``train/*`` scalars (default 100; simulation).
     eval_env, eval_every, eval_episodes, eval_seed:
         With an ``eval_env`` (a separate env: evaluating on the training env would
         interrupt its episode) and ``eval_every > 0``, the greedy policy is evaluated
@@ -159,13 +120,30 @@ class TensorBoardCallback(_Scalars, Callback):
         self._window_updates = 0
         self._window_seconds = 0.0
         self._window_steps = 0
-        super().__init__(log_dir)
+        self._last_x: int | None = None
+        self.log_dir = Path(log_dir)
+        self.writer: Any = summary_writer(self.log_dir)
 
+    # ------------------------------------------------------------------ hooks
     def on_step(self, agent: Agent, transition: Transition) -> bool | None:
+        m = transition.metrics
+        if m is not None:  # real time: every interaction, at the log's step index
+            self._last_x = m.step
+            self.log_scalars(
+                {
+                    "train/value_updates": m.updates,
+                    "realtime/latency_ms": None if m.latency is None else 1e3 * m.latency,
+                    "realtime/backups_per_action": m.backups,
+                    "realtime/planning_ms": 1e3 * m.planning,
+                    "realtime/idle_utilisation": m.utilisation,
+                },
+                m.step,
+            )
+            return None
+        t = self._last_x = transition.interaction
         self._window_updates += transition.value_updates
         self._window_seconds += transition.planning_seconds
         self._window_steps += 1
-        t = transition.interaction
         if t % self.log_every == 0:
             self._flush_window(agent, t)
         if self.eval_every and t % self.eval_every == 0 and self.eval_env is not None:
@@ -176,9 +154,10 @@ class TensorBoardCallback(_Scalars, Callback):
         return None
 
     def on_episode(self, agent: Agent, record: EpisodeRecord) -> bool | None:
+        """Each finished episode's return and length, at its last step."""
         self.log_scalars(
             {"episode/return": record.total_reward, "episode/length": record.actions},
-            record.interactions,
+            record.interactions if self._last_x is None else self._last_x,
         )
         return None
 
@@ -199,50 +178,38 @@ class TensorBoardCallback(_Scalars, Callback):
         )
         self._window_updates, self._window_seconds, self._window_steps = 0, 0.0, 0
 
+    # ------------------------------------------------------------------ writing
+    def log_scalars(self, values: Mapping[str, float | int | None], step: int) -> None:
+        """Write each value that is not None under its tag at ``step``."""
+        for tag, value in values.items():
+            if value is not None:
+                self.writer.add_scalar(tag, float(value), int(step))
 
-class StepMetricsLike(Protocol):
-    """The fields of ``qorl.realtime.learner.StepMetrics`` that are logged."""
-
-    step: int
-    episode: int
-    latency: float | None
-    backups: int
-    planning: float
-    utilisation: float
-    updates: int
-    reward: float
-
-
-class RealTimeTensorBoard(_Scalars):
-    """TensorBoard scalars from the real-time learner: call it with each step's metrics
-    (it is an ``on_step`` hook of ``RealTimeLearner``); see the module docstring."""
-
-    def __init__(self, log_dir: str | Path) -> None:
-        super().__init__(log_dir)
-        self._episode: int | None = None
-        self._return = 0.0
-        self._length = 0
-        self._last_step = 0
-
-    def __call__(self, metrics: StepMetricsLike) -> None:
-        m = metrics
-        if self._episode is not None and m.episode != self._episode and self._length:
-            self.log_scalars(
-                {"episode/return": self._return, "episode/length": self._length},
-                self._last_step,
-            )
-            self._return, self._length = 0.0, 0
-        self._episode = m.episode
-        self._return += float(m.reward)
-        self._length += 1
-        self._last_step = int(m.step)
+    def log_evaluation(self, summary: EvaluationSummary, step: int, prefix: str = "eval") -> None:
+        """Write a :func:`qorl.evaluate` summary as ``prefix/mean_return`` etc."""
         self.log_scalars(
             {
-                "train/value_updates": m.updates,
-                "realtime/latency_ms": None if m.latency is None else 1e3 * m.latency,
-                "realtime/backups_per_action": m.backups,
-                "realtime/planning_ms": 1e3 * m.planning,
-                "realtime/idle_utilisation": m.utilisation,
+                f"{prefix}/mean_return": summary.mean_return,
+                f"{prefix}/std_return": summary.std_return,
+                f"{prefix}/mean_length": summary.mean_length,
+                f"{prefix}/success_rate": summary.success_rate,
+                f"{prefix}/exact_return": summary.exact_return,
             },
-            m.step,
+            step,
         )
+
+    def flush(self) -> None:
+        if self.writer is not None:
+            self.writer.flush()
+
+    def close(self) -> None:
+        """Flush and close the event file (idempotent)."""
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+    def __enter__(self) -> TensorBoardCallback:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

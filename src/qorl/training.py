@@ -1,7 +1,8 @@
 """The simulated training loop: one agent, one Gymnasium env, a budget of interactions.
 
-This is the one loop used by the tests, the CLI, the experiments and the benches.
-Per real interaction (the paper's Algorithm 1, simulated):
+This is the one simulated loop, used by the tests, the CLI, the experiments and the
+benches: a thin driver of the loop core (:class:`qorl.loop.core.LoopCore`) with the
+env as executor. Per real interaction (the paper's Algorithm 1, simulated):
 
     a = agent.act(s)
     s', r, terminated, truncated = env.step(a)
@@ -9,54 +10,62 @@ Per real interaction (the paper's Algorithm 1, simulated):
     agent.plan(max_updates=max_updates_per_step)      # paper: at most 2000
     callbacks see the transition
 
-Continuing: the loop of an (agent, env) pair
---------------------------------------------
-``train`` keeps the state of its loop for each env it has run on: the agent, the
-observation the next interaction starts from, the unfinished episode's actions and
-reward, the episode index, the interactions and the learner's seconds so far
-(:class:`LoopState`, see :func:`loop_state`). Calling ``train`` again with the same
-agent and env *continues* that loop: no reset, the unfinished episode goes on, episode
-indices, interaction counts and ``wall_seconds`` keep counting. So training can be
-split into chunks, the agent saved between them, and evaluation interleaved, and
+The run: a loop the caller holds
+--------------------------------
+A :class:`TrainingRun` is the loop of one agent on one env: the observation the next
+interaction starts from, the unfinished episode's actions and reward, the episode
+index, the interactions and the learner's seconds so far (:class:`LoopState`,
+``run.state``). Each ``run.train(n)`` *continues* it: no reset, the unfinished
+episode goes on, episode indices, interaction counts and ``wall_seconds`` keep
+counting (as Stable-Baselines3's ``learn(reset_num_timesteps=False)``). So training can
+be split into chunks, the agent saved between them, and evaluation interleaved.
+
+``train(agent, env, ...)`` does the same without a run in hand: it keeps the agent's
+run on each env *on the agent* (never in a module global), so
 
     train(agent, env, interactions=1000, seed=0)
     train(agent, env, interactions=1000, seed=0)
 
-gives exactly what ``train(agent, env, interactions=2000, seed=0)`` gives.
+gives exactly what ``train(agent, env, interactions=2000, seed=0)`` gives. A new run
+starts (``env.reset(seed=seed)``, episode 0) when the agent has no run on the env yet,
+when another run (another agent's, or a new one) has stepped the env since, or with
+``reset=True``. The env is reset once with ``seed`` and afterwards without a seed, so
+one seed fixes the whole stream of episodes; continuing a run with a *different* seed
+is refused (ValueError; pass ``reset=True``). :func:`loop_state` shows the agent's
+run on an env, :func:`forget_loop` makes the next call on an env start anew.
 
-A new loop starts (``env.reset(seed=seed)``, episode 0) when the env has no loop yet,
-when its loop belongs to another agent, or with ``reset=True``. The env is reset once
-with ``seed`` and afterwards without a seed, so one seed fixes the whole stream of
-episodes; continuing a loop with a *different* seed is refused (ValueError; pass
-``reset=True``). A loop can only continue if nothing else stepped or reset the env in
-between: evaluate on a separate env (``qorl.evaluate`` resets the env it is given).
-Such outside use is detected (from the step counters of the env's time limits and the
-state of its random generator, which every reset and every random step advances) and
-refused with a ValueError. If ``train``
-raises (an exception in the env, the agent or a callback, or Ctrl-C), its loop is
-dropped and the next call starts a new one. The loop state lives as long as the env
-object (a weak reference); it is not saved with the agent.
+A run can only continue if nothing else stepped or reset the env in between: evaluate
+on a separate env (``qorl.evaluate`` resets the env it is given). Outside use is
+detected through public API only: the identity and state of the env's random
+generator (``env.unwrapped.np_random``), which every seeded reset and every random
+step or reset advances, and the run that last stepped the env (each run marks the
+unwrapped env it steps with a weak reference to itself, the attribute
+``qorl_training_run``). It is then refused with a ValueError. What cannot be seen
+this way: steps or resets outside any run of an env that draws no random number in
+them (a deterministic env; a time limit's step counter is private to Gymnasium's
+``TimeLimit``). If a call raises (an exception in the env, the agent or a callback, or
+Ctrl-C), its run is dropped and the next call starts a new one. A run kept on an agent
+lives as long as the agent; it is not saved with the agent.
 
 Callbacks
 ---------
-In the spirit of Stable-Baselines3's callbacks: a :class:`Callback` has four hooks,
-``on_training_start(agent, env, state)``, ``on_step(agent, transition)`` after every
-interaction (a :class:`Transition`: s, a, r, s', terminated, truncated, info, with the
-interaction's counters and its planning work), ``on_episode(agent, record)`` after
-every finished episode and ``on_training_end(agent, state)``. ``on_step`` or
-``on_episode`` returning ``False`` stops the call after the current interaction (the
-loop stays continuable). The functions ``on_step(n)`` and ``on_episode(record)`` are a
-shorthand kept from the first version of this API. Time spent in callbacks (an
-evaluation, writing logs) is *not* counted in ``EpisodeRecord.wall_seconds``.
+The one hook protocol of both loops (:class:`qorl.loop.steps.Callback`, in the
+spirit of Stable-Baselines3's callbacks): ``on_training_start(agent, env, state)``,
+``on_step(agent, transition)`` after every interaction (a :class:`Transition`: s, a,
+r, s', terminated, truncated, info, with the interaction's counters and its planning
+work), ``on_episode(agent, record)`` after every finished episode and
+``on_training_end(agent, state)``. ``on_step`` or ``on_episode`` returning ``False``
+stops the call after the current interaction (the run stays continuable). The
+functions ``on_step(n)`` and ``on_episode(record)`` are a shorthand kept from the
+first version of this API. Time spent in callbacks (an evaluation, writing logs) is
+*not* counted in ``EpisodeRecord.wall_seconds``.
 """
 
 from __future__ import annotations
 
-import contextlib
 import time
 import weakref
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -64,99 +73,13 @@ import numpy as np
 
 from qorl._validation import check_bool, check_discrete_env, check_nonnegative_int
 from qorl.agents.base import Agent
+from qorl.loop.core import LoopCore, Outcome
+from qorl.loop.steps import Callback, EpisodeRecord, LoopState, Transition, callback_list
 
-
-@dataclass(frozen=True)
-class EpisodeRecord:
-    """One finished training episode."""
-
-    episode: int
-    """Index of the episode in its loop (0-based)."""
-    interactions: int
-    """Cumulative number of interactions of the loop at the end of the episode."""
-    actions: int
-    """Actions taken in this episode."""
-    total_reward: float
-    """Sum of the env's (original, untransformed) rewards in this episode."""
-    terminated: bool
-    """The episode reached a terminal state."""
-    truncated: bool
-    """The episode was cut by the env's time limit."""
-    value_updates: int
-    """Cumulative value updates of the agent at the end of the episode."""
-    wall_seconds: float
-    """Cumulative wall-clock seconds of the loop (all ``train`` calls that continued
-    it) at the end of the episode, without the time spent in callbacks."""
-
-
-@dataclass(frozen=True)
-class Transition:
-    """One real interaction as the loop saw it: what :meth:`Callback.on_step` receives."""
-
-    state: int
-    """s: the observation the action was chosen in."""
-    action: int
-    """a: the action taken."""
-    reward: float
-    """r: the env's reward (the agent may transform it, e.g. with a potential)."""
-    next_state: int
-    """s': the observation after the action."""
-    terminated: bool
-    """s' is terminal."""
-    truncated: bool
-    """The env's time limit cut the episode at s'."""
-    info: Mapping[str, Any]
-    """The env's ``info`` of this step."""
-    interaction: int
-    """Number of this interaction in the loop (1-based, cumulative over calls)."""
-    episode: int
-    """Index of the episode it belongs to."""
-    value_updates: int
-    """Value updates done by this step's ``plan`` call."""
-    planning_seconds: float
-    """Wall-clock seconds of this step's ``plan`` call."""
-
-
-@dataclass(frozen=True)
-class LoopState:
-    """Where the loop of an (agent, env) pair stands between two ``train`` calls."""
-
-    seed: int | None
-    """Seed of the reset that started the loop."""
-    observation: int
-    """The observation the next interaction starts from."""
-    interactions: int
-    """Interactions since the loop started."""
-    episode: int
-    """Index of the current, unfinished episode."""
-    episode_actions: int
-    """Actions taken so far in the current episode."""
-    episode_reward: float
-    """Reward collected so far in the current episode."""
-    wall_seconds: float
-    """Learner seconds of the loop so far (callback time excluded)."""
-
-
-class Callback:
-    """Hooks into :func:`train`; override the ones you need (each defaults to nothing).
-
-    ``on_step`` and ``on_episode`` may return ``False`` to stop training after the
-    current interaction; any other return value (None included) continues.
-    """
-
-    def on_training_start(self, agent: Agent, env: gym.Env[Any, Any], state: LoopState) -> None:
-        """Before the first interaction of a ``train`` call (``state``: where it starts)."""
-
-    def on_step(self, agent: Agent, transition: Transition) -> bool | None:
-        """After each interaction: the agent has observed it and planned."""
-        return None
-
-    def on_episode(self, agent: Agent, record: EpisodeRecord) -> bool | None:
-        """After each finished episode, before the env is reset."""
-        return None
-
-    def on_training_end(self, agent: Agent, state: LoopState) -> None:
-        """After the last interaction of a ``train`` call (``state``: where it stopped)."""
+#: The attribute of an unwrapped env that names the run which last stepped it.
+RUN_MARK = "qorl_training_run"
+#: The attribute of an agent that holds its runs, one per env (weakly keyed).
+_AGENT_RUNS = "_qorl_training_runs"
 
 
 def _check_agent(agent: Agent, env: gym.Env[Any, Any]) -> None:
@@ -170,86 +93,216 @@ def _check_agent(agent: Agent, env: gym.Env[Any, Any]) -> None:
         )
 
 
-def _callback_list(callbacks: Callback | Sequence[Callback] | None) -> list[Callback]:
-    if callbacks is None:
-        return []
-    items = [callbacks] if isinstance(callbacks, Callback) else list(callbacks)
-    for cb in items:
-        if not isinstance(cb, Callback):
-            raise ValueError(
-                f"callbacks must be qorl.training.Callback instances, got {type(cb).__name__}"
-            )
-    return items
+def _check_budget(max_updates_per_step: int | None) -> int | None:
+    if max_updates_per_step is None:
+        return None
+    return check_nonnegative_int("max_updates_per_step", max_updates_per_step)
 
 
-# ------------------------------------------------------------- the loops' states
-@dataclass
-class _Loop:
-    agent: weakref.ref[Agent]
-    state: LoopState
-    clock: tuple[Any, ...]
+class _EnvExecutor:
+    """The loop core's executor in simulation: the Gymnasium env, which executes at once."""
+
+    def __init__(self, env: gym.Env[Any, Any]) -> None:
+        self.env = env
+        self._outcome: Outcome | None = None
+
+    def execute(self, state: int, action: int) -> None:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._outcome = Outcome(int(obs), float(reward), bool(terminated), bool(truncated), info)
+
+    def poll(self, timeout: float) -> Outcome | None:
+        outcome, self._outcome = self._outcome, None
+        return outcome
 
 
-_LOOPS: weakref.WeakKeyDictionary[gym.Env[Any, Any], _Loop] = weakref.WeakKeyDictionary()
+class _StepFunction(Callback):
+    def __init__(self, fn: Callable[[int], None]) -> None:
+        self.fn = fn
+
+    def on_step(self, agent: Agent, transition: Transition) -> bool | None:
+        self.fn(transition.interaction)
+        return None
+
+
+class _EpisodeFunction(Callback):
+    def __init__(self, fn: Callable[[EpisodeRecord], None]) -> None:
+        self.fn = fn
+
+    def on_episode(self, agent: Agent, record: EpisodeRecord) -> bool | None:
+        self.fn(record)
+        return None
 
 
 def _env_clock(env: gym.Env[Any, Any]) -> tuple[Any, ...]:
-    """What changes when anyone steps or resets ``env``: the step counters of the time
-    limits in its wrapper chain, and the identity and state of the unwrapped env's
-    random generator (read without creating one)."""
-    marks: list[Any] = []
-    inner: Any = env
-    while isinstance(inner, gym.Wrapper):
-        if isinstance(inner, gym.wrappers.TimeLimit):
-            marks.append(getattr(inner, "_elapsed_steps", None))
-        inner = inner.env
-    rng = getattr(inner, "_np_random", None)
+    """What changes when anyone resets ``env`` with a seed or draws from its random
+    generator: the identity and state of ``env.unwrapped.np_random`` (public API)."""
+    rng = getattr(getattr(env, "unwrapped", env), "np_random", None)
     if isinstance(rng, np.random.Generator):
-        marks.append((id(rng), rng.bit_generator.state))
-    return tuple(marks)
+        return (id(rng), rng.bit_generator.state)
+    return ()
 
 
-def _loop_of(env: gym.Env[Any, Any]) -> _Loop | None:
-    try:
-        return _LOOPS.get(env)
-    except TypeError:  # an env that cannot be weakly referenced or hashed: never continued
-        return None
+class TrainingRun:
+    """The training loop of ``agent`` on ``env``, continued by each :meth:`train` call.
 
+    Parameters
+    ----------
+    agent, env:
+        A qorl agent and an env with ``Discrete`` observation and action spaces of the
+        agent's sizes (for continuous sensors see :func:`qorl.envs.discretize.discretize`).
+    seed:
+        Seed of the reset that starts the run (the env is reset once with it, at the
+        first interaction, and afterwards without a seed).
 
-def loop_state(agent: Agent, env: gym.Env[Any, Any]) -> LoopState | None:
-    """Where ``agent``'s training loop on ``env`` stands, or None if the next
-    :func:`train` call would start a new one."""
-    loop = _loop_of(env)
-    if loop is None or loop.agent() is not agent:
-        return None
-    return loop.state
+    See the module docstring for what continuing means and how outside use of the env
+    is detected.
+    """
 
+    def __init__(self, agent: Agent, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
+        _check_agent(agent, env)
+        if seed is not None:
+            check_nonnegative_int("seed", seed)
+        self.agent = agent
+        self.env = env
+        self.seed = None if seed is None else int(seed)
+        self._state: LoopState | None = None
+        self._clock: tuple[Any, ...] = ()
 
-def forget_loop(env: gym.Env[Any, Any]) -> None:
-    """Drop the loop kept for ``env``: the next :func:`train` call on it starts anew."""
-    if _loop_of(env) is not None:
-        del _LOOPS[env]
+    @property
+    def state(self) -> LoopState | None:
+        """Where the run stands, or None before its first interaction (or after a call
+        that raised: the next one starts anew)."""
+        return self._state
 
+    def last_on_env(self) -> bool:
+        """True if no other run has stepped the env since this one did."""
+        mark = _mark_of(self.env)
+        return mark is not None and mark() is self
 
-def _start_or_continue(
-    agent: Agent, env: gym.Env[Any, Any], seed: int | None, reset: bool
-) -> LoopState:
-    loop = _loop_of(env)
-    if not reset and loop is not None and loop.agent() is agent:
-        if seed is not None and seed != loop.state.seed:
-            raise ValueError(
-                f"this agent's training loop on this env started with seed {loop.state.seed} "
-                f"and would continue; pass reset=True to start a new one with seed {seed}"
-            )
-        if _env_clock(env) != loop.clock:
+    def train(
+        self,
+        interactions: int,
+        *,
+        max_updates_per_step: int | None = 2000,
+        callbacks: Callback | Sequence[Callback] | None = None,
+        on_episode: Callable[[EpisodeRecord], None] | None = None,
+        on_step: Callable[[int], None] | None = None,
+    ) -> list[EpisodeRecord]:
+        """Run ``interactions`` more real interactions; return the episodes that
+        finished during this call (parameters as :func:`train`). ValueError if the env
+        was used outside this run since its last call."""
+        n = check_nonnegative_int("interactions", interactions)
+        budget = _check_budget(max_updates_per_step)
+        hooks = callback_list(callbacks)
+        if on_step is not None:
+            hooks.append(_StepFunction(on_step))
+        if on_episode is not None:
+            hooks.append(_EpisodeFunction(on_episode))
+        records: list[EpisodeRecord] = []
+        if not n:
+            return records
+        agent, env = self.agent, self.env
+        state = self._state
+        if state is not None and (not self.last_on_env() or _env_clock(env) != self._clock):
             raise ValueError(
                 "the env was stepped or reset outside train since the last call, so its "
                 "episode cannot continue; evaluate on a separate env, or pass reset=True"
             )
-        return loop.state
-    forget_loop(env)
-    observation, _ = env.reset(seed=seed)
-    return LoopState(seed, int(observation), 0, 0, 0, 0.0, 0.0)
+        self._state = None  # kept again below only if this call completes
+        try:
+            _mark(env, self)
+            if state is None:
+                observation, _ = env.reset(seed=self.seed)
+                state = LoopState(self.seed, int(observation), 0, 0, 0, 0.0, 0.0)
+            core = LoopCore(
+                agent, _EnvExecutor(env), hooks, clock=time.perf_counter, max_updates=budget
+            )
+            core.start(env, state)
+            obs = state.observation
+            assert obs is not None
+            for _ in range(int(n)):
+                outcome, record = core.step(obs)
+                if record is not None:
+                    records.append(record)
+                    obs = int(env.reset()[0])
+                else:
+                    obs = outcome.obs
+                if core.stop:
+                    break
+            end = core.state(obs, self.seed)
+            core.end(end)
+        except BaseException:
+            _unmark(env, self)
+            raise
+        self._state = end
+        self._clock = _env_clock(env)
+        return records
+
+
+def _mark_of(env: gym.Env[Any, Any]) -> weakref.ref[TrainingRun] | None:
+    try:
+        mark = vars(getattr(env, "unwrapped", env)).get(RUN_MARK)
+    except TypeError:  # an env without a __dict__: never continued
+        return None
+    return mark if isinstance(mark, weakref.ref) else None
+
+
+def _mark(env: gym.Env[Any, Any], run: TrainingRun) -> None:
+    try:
+        vars(getattr(env, "unwrapped", env))[RUN_MARK] = weakref.ref(run)
+    except TypeError:
+        pass
+
+
+def _unmark(env: gym.Env[Any, Any], run: TrainingRun | None = None) -> None:
+    mark = _mark_of(env)
+    if mark is not None and (run is None or mark() is run):
+        del vars(getattr(env, "unwrapped", env))[RUN_MARK]
+
+
+class _Runs(weakref.WeakKeyDictionary[Any, TrainingRun]):
+    """An agent's runs, one per env. A copy or a pickle of the agent has none: its
+    next ``train`` call starts a new run."""
+
+    def __reduce__(self) -> tuple[type[_Runs], tuple[()]]:
+        return (_Runs, ())
+
+    def __copy__(self) -> _Runs:
+        return _Runs()
+
+    def __deepcopy__(self, memo: Any) -> _Runs:
+        return _Runs()
+
+
+def _runs_of(agent: Agent) -> _Runs | None:
+    """The agent's runs (created on first use; None if it cannot hold them)."""
+    try:
+        table = vars(agent).setdefault(_AGENT_RUNS, _Runs())
+    except TypeError:
+        return None
+    return table if isinstance(table, _Runs) else None
+
+
+def _run_of(agent: Agent, env: gym.Env[Any, Any]) -> TrainingRun | None:
+    runs = _runs_of(agent)
+    try:
+        return None if runs is None else runs.get(env)
+    except TypeError:  # an env that cannot be weakly referenced or hashed
+        return None
+
+
+def loop_state(agent: Agent, env: gym.Env[Any, Any]) -> LoopState | None:
+    """Where ``agent``'s training run on ``env`` stands, or None if the next
+    :func:`train` call would start a new one."""
+    run = _run_of(agent, env)
+    if run is None or not run.last_on_env():
+        return None
+    return run.state
+
+
+def forget_loop(env: gym.Env[Any, Any]) -> None:
+    """Make the next :func:`train` call on ``env`` (by any agent) start a new run."""
+    _unmark(env)
 
 
 def train(
@@ -278,9 +331,9 @@ def train(
         Planning budget after each step (the paper's 2000; None: plan until the planner
         stops by itself).
     seed:
-        Seed of the reset that starts a new loop (see the module docstring).
+        Seed of the reset that starts a new run (see the module docstring).
     reset:
-        Start a new loop even if ``agent`` has one on ``env`` to continue.
+        Start a new run even if ``agent`` has one on ``env`` to continue.
     callbacks:
         A :class:`Callback` or a sequence of them, called in order.
     on_step, on_episode:
@@ -288,105 +341,47 @@ def train(
         ``on_episode(record)`` after each finished episode (after the callbacks).
 
     An episode still running when the call ends is recorded by the call that ends it.
+    The run is kept on the agent (:class:`TrainingRun` is the same loop held by the
+    caller).
     """
     _check_agent(agent, env)
     n = check_nonnegative_int("interactions", interactions)
-    budget = (
-        None
-        if max_updates_per_step is None
-        else check_nonnegative_int("max_updates_per_step", max_updates_per_step)
-    )
+    _check_budget(max_updates_per_step)
     if seed is not None:
         check_nonnegative_int("seed", seed)
     check_bool("reset", reset)
-    hooks = _callback_list(callbacks)
-    records: list[EpisodeRecord] = []
+    callback_list(callbacks)
     if not n:
-        return records
-    state = _start_or_continue(agent, env, None if seed is None else int(seed), reset)
-    forget_loop(env)  # stored again below only if this call completes
-    observation = state.observation
-    episode, actions, total_reward = state.episode, state.episode_actions, state.episode_reward
-    t = state.interactions
-    callback_seconds = 0.0
-    start = time.perf_counter()
-    if hooks:
-        for hook in hooks:
-            hook.on_training_start(agent, env, state)
-        callback_seconds += time.perf_counter() - start
-    for _ in range(int(n)):
-        t += 1
-        action = agent.act(observation)
-        next_obs, reward, terminated, truncated, info = env.step(action)
-        next_state = int(next_obs)
-        actions += 1
-        total_reward += float(reward)
-        agent.observe(observation, action, float(reward), next_state, bool(terminated))
-        plan_start = time.perf_counter()
-        updates = agent.plan(max_updates=budget)
-        plan_end = time.perf_counter()
-        stop = False
-        if hooks:
-            transition = Transition(
-                observation,
-                int(action),
-                float(reward),
-                next_state,
-                bool(terminated),
-                bool(truncated),
-                info,
-                t,
-                episode,
-                int(updates),
-                plan_end - plan_start,
+        return []
+    run = None if reset else _run_of(agent, env)
+    if run is not None and run.state is not None and run.last_on_env():
+        if seed is not None and seed != run.seed:
+            raise ValueError(
+                f"this agent's training loop on this env started with seed {run.seed} "
+                f"and would continue; pass reset=True to start a new one with seed {seed}"
             )
-            for hook in hooks:
-                stop |= hook.on_step(agent, transition) is False
-        if on_step is not None:
-            on_step(t)
-        if hooks or on_step is not None:
-            callback_seconds += time.perf_counter() - plan_end
-        if terminated or truncated:
-            ended = time.perf_counter()
-            record = EpisodeRecord(
-                episode,
-                t,
-                actions,
-                total_reward,
-                bool(terminated),
-                bool(truncated),
-                agent.updates,
-                state.wall_seconds + (ended - start - callback_seconds),
-            )
-            records.append(record)
-            if hooks or on_episode is not None:
-                for hook in hooks:
-                    stop |= hook.on_episode(agent, record) is False
-                if on_episode is not None:
-                    on_episode(record)
-                callback_seconds += time.perf_counter() - ended
-            episode += 1
-            actions = 0
-            total_reward = 0.0
-            observation = int(env.reset()[0])
-        else:
-            observation = next_state
-        if stop:
-            break
-    wall = state.wall_seconds + (time.perf_counter() - start - callback_seconds)
-    state = LoopState(state.seed, observation, t, episode, actions, total_reward, wall)
-    if hooks:
-        for hook in hooks:
-            hook.on_training_end(agent, state)
-    with contextlib.suppress(TypeError):
-        _LOOPS[env] = _Loop(weakref.ref(agent), state, _env_clock(env))
-    return records
+    else:
+        run = TrainingRun(agent, env, seed=seed)
+        runs = _runs_of(agent)
+        if runs is not None:
+            try:
+                runs[env] = run
+            except TypeError:
+                pass
+    return run.train(
+        n,
+        max_updates_per_step=max_updates_per_step,
+        callbacks=callbacks,
+        on_episode=on_episode,
+        on_step=on_step,
+    )
 
 
 __all__ = [
     "Callback",
     "EpisodeRecord",
     "LoopState",
+    "TrainingRun",
     "Transition",
     "check_discrete_env",
     "forget_loop",

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 import qorl
+from qorl.loop.callbacks import MetricsLog
+from qorl.loop.steps import Callback, Transition
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import (
-    MetricsLog,
     RealTimeConfig,
     RealTimeLearner,
-    StepMetrics,
     replay_into,
     resume_agent,
 )
@@ -124,9 +124,11 @@ def test_learner_memory_is_flat_over_a_long_run(tmp_path: Path) -> None:
     robot = SimulatedRobot(frozen_lake(), action_time=0.4, time_scale=4000.0, seed=0)
     marks: dict[int, int] = {}
 
-    def measure(m: StepMetrics) -> None:
-        if m.step in (1000, 4000):
-            marks[m.step] = tracemalloc.get_traced_memory()[0]
+    class Measure(Callback):
+        def on_step(self, agent: Any, transition: Transition) -> bool | None:
+            if transition.interaction - 1 in (1000, 4000):
+                marks[transition.interaction - 1] = tracemalloc.get_traced_memory()[0]
+            return None
 
     with ExperienceLog(tmp_path) as log, MetricsLog(tmp_path) as metrics:
         learner = RealTimeLearner(
@@ -134,8 +136,7 @@ def test_learner_memory_is_flat_over_a_long_run(tmp_path: Path) -> None:
             _agent(),
             log,
             RealTimeConfig(interactions=4001, checkpoint_every=1000),
-            on_step=measure,
-            metrics_file=metrics,
+            callbacks=[metrics, Measure()],
         )
         tracemalloc.start()
         try:

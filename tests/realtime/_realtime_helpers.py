@@ -15,6 +15,8 @@ from typing import Any, TextIO
 import gymnasium
 import zmq
 
+from qorl.agents.base import Agent
+from qorl.loop.steps import Callback, StepMetrics, Transition
 from qorl.realtime.experience_log import Experience
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_port
 from qorl.realtime.sim_server import SimServer
@@ -23,6 +25,22 @@ PYTHON = sys.executable
 
 
 free_port = free_loopback_port
+
+
+class StepCollector(Callback):
+    """Keeps the step metrics of every interaction the learner reports."""
+
+    def __init__(self, each: Callable[[StepMetrics], None] | None = None) -> None:
+        self.metrics: list[StepMetrics] = []
+        self.each = each
+
+    def on_step(self, agent: Agent, transition: Transition) -> bool | None:
+        assert transition.metrics is not None
+        if self.each is None:
+            self.metrics.append(transition.metrics)
+        else:
+            self.each(transition.metrics)
+        return None
 
 
 def frozen_lake() -> Any:

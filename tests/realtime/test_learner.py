@@ -14,12 +14,11 @@ from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import (
     RealTimeConfig,
     RealTimeLearner,
-    StepMetrics,
     resume_agent,
 )
 from qorl.realtime.robot import SimulatedRobot
 
-from ._realtime_helpers import check_chained
+from ._realtime_helpers import StepCollector, check_chained
 
 
 def _agent(seed: int = 0) -> Any:
@@ -30,13 +29,14 @@ def test_learning_proceeds_and_everything_is_logged(tmp_path: Path) -> None:
     robot = SimulatedRobot("qorl/CupFinder-v0", action_time=0.4, time_scale=40.0, seed=1)
     log = ExperienceLog(tmp_path)
     agent = _agent()
-    metrics: list[StepMetrics] = []
+    collect = StepCollector()
+    metrics = collect.metrics
     learner = RealTimeLearner(
         robot,
         agent,
         log,
         RealTimeConfig(interactions=80, checkpoint_every=30),
-        on_step=metrics.append,
+        callbacks=collect,
     )
     summary = learner.run()
     assert summary.interactions == 80 and log.count() == 80 and log.intent() is None
@@ -71,14 +71,15 @@ def test_learning_proceeds_and_everything_is_logged(tmp_path: Path) -> None:
 
 def test_backup_cap_is_respected(tmp_path: Path) -> None:
     robot = SimulatedRobot("qorl/CupFinder-v0", action_time=0.4, time_scale=40.0, seed=2)
-    metrics: list[StepMetrics] = []
+    collect = StepCollector()
+    metrics = collect.metrics
     with ExperienceLog(tmp_path) as log:
         RealTimeLearner(
             robot,
             _agent(),
             log,
             RealTimeConfig(interactions=30, max_backups_per_action=3),
-            on_step=metrics.append,
+            callbacks=collect,
         ).run()
     assert max(m.backups for m in metrics) <= 3
     assert sum(m.backups for m in metrics) > 0

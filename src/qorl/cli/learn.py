@@ -15,11 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections import deque
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from qorl.cli import CliError
 
@@ -173,64 +170,6 @@ def _make_agent(
     return make_agent(method, n_states, n_actions, **kwargs)
 
 
-class _Display:
-    """Live progress: latency p50/p99, backups per action, idle-time utilisation."""
-
-    def __init__(self, mode: str, total: int, initial: int) -> None:
-        if mode == "auto":
-            mode = "bar" if sys.stderr.isatty() else "lines"
-        self.mode = mode
-        # the display shows recent windows only: bounded, whatever the run's length
-        self.latencies: deque[float] = deque(maxlen=500)
-        self.backups: deque[int] = deque(maxlen=100)
-        self.util: deque[float] = deque(maxlen=100)
-        self.count = initial
-        self.bar: Any = None
-        self._last = 0.0
-        if mode == "bar":
-            from tqdm import tqdm
-
-            self.bar = tqdm(
-                total=total, initial=initial, unit="act", file=sys.stderr, dynamic_ncols=True
-            )
-
-    def text(self) -> str:
-        lat = np.asarray(self.latencies) * 1e3
-        lat_s = (
-            f"lat p50 {np.percentile(lat, 50):.2f} p99 {np.percentile(lat, 99):.2f} ms"
-            if lat.size
-            else "lat -"
-        )
-        bpa = float(np.mean(self.backups)) if self.backups else 0.0
-        util = float(np.mean(self.util)) if self.util else 0.0
-        return f"{lat_s} | {bpa:.0f} backups/act | idle used {util:.0%}"
-
-    def __call__(self, m: Any) -> None:
-        self.count += 1
-        if m.latency is not None:
-            self.latencies.append(m.latency)
-        self.backups.append(m.backups)
-        self.util.append(m.utilisation)
-        now = time.monotonic()
-        if self.bar is not None:
-            self.bar.update(1)
-            if now - self._last > 0.25:
-                self.bar.set_postfix_str(
-                    f"ep {m.episode} | {self.text()} | {m.updates} updates", refresh=False
-                )
-                self._last = now
-        elif self.mode == "lines" and self.count % 100 == 0:
-            print(
-                f"[learn] step {m.step + 1} ep {m.episode} | {self.text()} | {m.updates} updates",
-                file=sys.stderr,
-                flush=True,
-            )
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
 def _robot_failure(exc: Exception, log: Any) -> str:
     """One line for a robot failure that ended the run, with what happens on --resume."""
     from qorl.realtime.robot import RobotRefused, RobotUnusable
@@ -269,6 +208,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _learn(args: argparse.Namespace) -> int:
+    from qorl.loop.callbacks import ProgressDisplay
     from qorl.realtime.experience_log import ExperienceLog
     from qorl.realtime.learner import (
         RealTimeConfig,
@@ -295,7 +235,7 @@ def _learn(args: argparse.Namespace) -> int:
         raise CliError(f"--retries must be >= 0, got {args.retries}")
     if args.tensorboard is not None:
         from qorl.cli.reproduce import tensorboard_available
-        from qorl.tensorboard import RealTimeTensorBoard
+        from qorl.tensorboard import TensorBoardCallback
 
         tensorboard_available()
     config = RealTimeConfig(
@@ -313,7 +253,7 @@ def _learn(args: argparse.Namespace) -> int:
         print(f"[learn] {text}", file=sys.stderr, flush=True)
 
     robot: RemoteRobot | None = None
-    display: _Display | None = None
+    display: ProgressDisplay | None = None
     board: Any = None
     try:
         meta = log.meta()
@@ -420,15 +360,12 @@ def _learn(args: argparse.Namespace) -> int:
             robot.n_observations,
             robot.n_actions,
         )
-        display = _Display(args.progress, args.interactions, log.count())
-        on_step: Any = display
+        display = ProgressDisplay(args.progress, args.interactions, log.count())
         if args.tensorboard is not None:
-            board = RealTimeTensorBoard(args.tensorboard)
-            on_step = lambda m: (display(m), board(m))  # noqa: E731
+            board = TensorBoardCallback(args.tensorboard)
         with open_metrics(args.log, say=say) as metrics:
-            learner = RealTimeLearner(
-                robot, agent, log, config, on_step=on_step, metrics_file=metrics, say=say
-            )
+            callbacks = [metrics, display] if board is None else [metrics, display, board]
+            learner = RealTimeLearner(robot, agent, log, config, callbacks=callbacks, say=say)
             try:
                 summary = learner.run()
             except RobotError as exc:

@@ -1,12 +1,14 @@
 """The quasi-online real-time loop: plan in the robot's idle time, decide the moment it reports.
 
 This is the paper's Algorithm 1 against a real clock (Sect. III; "parallel anytime
-Prioritized Sweeping ... using all idle time"):
+Prioritized Sweeping ... using all idle time"), a thin driver of the loop core
+(:class:`qorl.loop.core.LoopCore`) whose executor is the robot link and the log:
 
     loop
       a <- agent.act(s)                         # exploration; PS promotes (s, a)
       log.begin_step(k, s, a)  (commit)         # intent: what the robot may be doing
       robot.send_action(k, a)                   # the robot moves for ~0.4 s
+      ... idle time: hooks of step k-1, book-keeping ...
       while robot.poll(0) is None:              # idle time:
           agent.plan(deadline=now + slice)      #   anytime planning in short slices
       log.complete_step(k, r, s2)  (commit)     # durable before anything uses it
@@ -15,9 +17,12 @@ Prioritized Sweeping ... using all idle time"):
 
 Per interaction it records the **decision latency** (observation received -> next
 action sent, ``time.perf_counter``), the **backups** done while the action ran, and the
-**idle-time utilisation** (time inside ``plan`` / time from send to observation).
-Book-keeping that is not needed to choose the action (metrics file, progress display,
-checkpoints) is done after the action is sent, inside the idle time.
+**idle-time utilisation** (time inside ``plan`` / time from send to observation), as a
+:class:`~qorl.loop.steps.StepMetrics` on each step's
+:class:`~qorl.loop.steps.Transition`. Callbacks (:class:`qorl.loop.steps.Callback`,
+the same as :func:`qorl.training.train` takes: the metrics file, the progress display,
+TensorBoard) run in the idle time of the next action, off the decision path; the run's
+:class:`~qorl.loop.callbacks.RunSummary` is one of them.
 
 Resume (:func:`resume_agent`): load the newest checkpoint that loads and matches its
 checksum (or build a fresh agent), replay the logged interactions and voided intents
@@ -37,24 +42,22 @@ robot's ``welcome``.
 
 Memory stays flat over any run length: the summary keeps running totals and a
 fixed-size latency histogram, and the metrics file is rotated
-(:class:`MetricsLog`).
+(:class:`~qorl.loop.callbacks.MetricsLog`).
 """
 
 from __future__ import annotations
 
 import gc
-import json
-import math
-import os
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
-
-import numpy as np
+from typing import Any
 
 from qorl.agents.base import Agent
+from qorl.loop.callbacks import LatencyHistogram, MetricsLog, RunSummary
+from qorl.loop.core import NO_INFO, LoopCore, Outcome, PendingStep, plan_until
+from qorl.loop.steps import Callback, LoopState, StepMetrics, callback_list
 from qorl.realtime.experience_log import (
     Checkpoint,
     ExperienceLog,
@@ -68,9 +71,6 @@ from qorl.realtime.robot import (
     RobotUnusable,
     StepResult,
 )
-
-#: Longest single blocking wait on the robot when the planner has nothing to do (s).
-_IDLE_WAIT = 0.05
 
 
 class LostSteps(RuntimeError):
@@ -153,168 +153,54 @@ class RealTimeConfig:
             )
 
 
-@dataclass(frozen=True)
-class StepMetrics:
-    """Timing of one interaction (times in seconds).
+class _RobotLink:
+    """The loop core's executor in real time: the intent is committed to the log, the
+    action sent; the outcome is committed when it arrives. It keeps the clock marks
+    that split the decision latency."""
 
-    ``latency`` is the decision latency that *followed this step's observation*: from
-    its arrival to the next action being sent (None when an episode ended -- a reset
-    came next -- or for the last step of a run). It splits into ``log_time`` (the two
-    commits: this outcome, the next intent), ``agent_time`` (``observe`` + ``act``) and
-    ``send_time``. ``backups`` and ``planning`` count what the planner did while this
-    step's action ran (``action`` seconds from send to observation). ``delivery`` is
-    robot send -> learner receipt of the observation (same host only).
-    """
+    def __init__(self, learner: RealTimeLearner) -> None:
+        self.learner = learner
+        self.robot = learner.robot
+        self.log = learner.log
+        self.step = 0
+        self.resending = False
+        #: the last decision followed directly from the last observation
+        self.chained = False
+        self.t_acted = self.t_intent = self.sent = self.t_logged = 0.0
+        self.action_seconds = 0.0
+        self.result: StepResult | None = None
 
-    step: int
-    episode: int
-    latency: float | None
-    backups: int
-    planning: float
-    action: float
-    utilisation: float
-    delivery: float | None
-    updates: int
-    reward: float
-    log_time: float | None = None
-    agent_time: float | None = None
-    send_time: float | None = None
+    def execute(self, state: int, action: int) -> None:
+        clock = time.perf_counter
+        self.t_acted = clock()
+        if self.resending:  # the intent is in the log already
+            self.resending = False
+            self.t_intent = self.t_acted
+        else:
+            learner = self.learner
+            self.log.begin_step(
+                self.step,
+                learner._episode,
+                state,
+                action,
+                boot=learner._robot_ctx[0],
+                robot_episode=learner._robot_ctx[1],
+            )
+            self.t_intent = clock()
+        self.robot.send_action(self.step, action)
+        self.sent = clock()
 
-
-class LatencyHistogram:
-    """Decision latencies in fixed log-spaced bins: percentiles to within 0.5 %, in
-    constant memory (1 us to 100 s; values outside are clamped into the end bins)."""
-
-    LOW = 1e-6
-    HIGH = 100.0
-    RATIO = 1.01
-
-    def __init__(self) -> None:
-        self._log_ratio = math.log(self.RATIO)
-        n_bins = int(math.ceil(math.log(self.HIGH / self.LOW) / self._log_ratio)) + 1
-        self.counts = np.zeros(n_bins, dtype=np.int64)
-        self.count = 0
-        self.max = 0.0
-
-    def add(self, seconds: float) -> None:
-        k = int(math.log(max(seconds, self.LOW) / self.LOW) / self._log_ratio)
-        self.counts[min(k, self.counts.size - 1)] += 1
-        self.count += 1
-        self.max = max(self.max, seconds)
-
-    def percentile(self, q: float) -> float | None:
-        """The ``q``-th percentile (0..100) in seconds (bin centre), None if empty."""
-        if self.count == 0:
+    def poll(self, timeout: float) -> Outcome | None:
+        result = self.robot.poll(timeout)
+        if result is None:
             return None
-        rank = max(1, int(math.ceil(q / 100.0 * self.count)))
-        k = int(np.searchsorted(np.cumsum(self.counts), rank))
-        return min(self.LOW * self.RATIO ** (k + 0.5), self.max)
-
-
-@dataclass
-class RunSummary:
-    """What a call to :meth:`RealTimeLearner.run` did (running totals: constant memory)."""
-
-    interactions: int = 0
-    total_interactions: int = 0
-    episodes: int = 0
-    targets: int = 0
-    updates: int = 0
-    backups: int = 0
-    voided: int = 0
-    resent: int = 0
-    ignored: int = 0
-    robot_restarts: int = 0
-    bad_replies: int = 0
-    #: backups done while actions ran (the sum over this run's interactions)
-    action_backups: int = 0
-    utilisation_sum: float = 0.0
-    latency: LatencyHistogram = field(default_factory=LatencyHistogram)
-
-    def percentile_latency(self, q: float) -> float | None:
-        return self.latency.percentile(q)
-
-    def describe(self) -> str:
-        p50, p99 = self.percentile_latency(50), self.percentile_latency(99)
-        lat = (
-            "n/a"
-            if p50 is None or p99 is None
-            else f"p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms"
+        self.log.complete_step(
+            self.step, result.reward, result.obs, result.terminated, result.truncated
         )
-        bpa = self.action_backups / self.interactions if self.interactions else 0.0
-        util = self.utilisation_sum / self.interactions if self.interactions else 0.0
-        return (
-            f"{self.interactions} interactions this run ({self.total_interactions} in the log), "
-            f"{self.episodes} episodes ended, {self.targets} reached the target; "
-            f"decision latency {lat}; {bpa:.0f} backups/action, idle-time utilisation {util:.0%}; "
-            f"{self.updates} value updates in total; {self.voided} voided intents; "
-            f"{self.resent} requests re-sent, {self.ignored} late or duplicate replies ignored, "
-            f"{self.bad_replies} bad replies dropped, {self.robot_restarts} robot restarts"
-        )
-
-
-class MetricsLog:
-    """``DIR/metrics.jsonl``, one compact JSON object per interaction, rotated.
-
-    When the file exceeds ``max_bytes`` it becomes ``metrics.jsonl.1`` (replacing the
-    previous one) and a new file starts, so the metrics of a run of any length take at
-    most about ``2 * max_bytes`` on disk. Metrics are best effort: if the file cannot
-    be written (a full disk), one notice goes to ``say`` and writing stops; the
-    experience log, which the run depends on, reports its own errors.
-    """
-
-    def __init__(
-        self,
-        directory: Path,
-        *,
-        max_bytes: int = 32 << 20,
-        say: Callable[[str], None] | None = None,
-    ) -> None:
-        if isinstance(max_bytes, bool) or not isinstance(max_bytes, int) or max_bytes < 1024:
-            raise ValueError(f"max_bytes must be an int >= 1024, got {max_bytes!r}")
-        self.path = Path(directory) / "metrics.jsonl"
-        self.max_bytes = max_bytes
-        self._say = say
-        self._fh: TextIO | None = open(self.path, "a", encoding="utf-8")
-        self._size = self._fh.tell()
-        self.rotations = 0
-
-    def write(self, line: str) -> None:
-        fh = self._fh
-        if fh is None:
-            return
-        try:
-            fh.write(line)
-            fh.write("\n")
-            fh.flush()
-            self._size += len(line) + 1
-            if self._size >= self.max_bytes:
-                fh.close()
-                os.replace(self.path, self.path.with_name(self.path.name + ".1"))
-                self._fh = open(self.path, "a", encoding="utf-8")
-                self._size = 0
-                self.rotations += 1
-        except OSError as exc:
-            self.close()
-            if self._say is not None:
-                self._say(
-                    f"cannot write {self.path} any more ({exc.strerror or exc}); "
-                    "metrics stopped, learning goes on"
-                )
-
-    def close(self) -> None:
-        if self._fh is not None:
-            try:
-                self._fh.close()
-            except OSError:
-                pass
-            self._fh = None
-
-    def __enter__(self) -> MetricsLog:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        self.t_logged = time.perf_counter()
+        self.result = result
+        self.action_seconds = result.received - self.sent
+        return Outcome(result.obs, result.reward, result.terminated, result.truncated, NO_INFO)
 
 
 class RealTimeLearner:
@@ -326,9 +212,10 @@ class RealTimeLearner:
             resuming, see :func:`resume_agent`).
         log: the run's :class:`~qorl.realtime.experience_log.ExperienceLog`.
         config: loop settings.
-        on_step: called with each :class:`StepMetrics` (in the idle time).
-        metrics_file: optional :class:`MetricsLog` (or text stream) receiving one JSON
-            line per interaction.
+        callbacks: :class:`qorl.loop.steps.Callback` hooks, called in the idle time;
+            each step's transition carries its :class:`~qorl.loop.steps.StepMetrics`.
+            The run's :class:`~qorl.loop.callbacks.RunSummary` (``self.summary``) is
+            called first.
         say: receives one-line notices (resend, voided step, new episode).
     """
 
@@ -339,8 +226,7 @@ class RealTimeLearner:
         log: ExperienceLog,
         config: RealTimeConfig,
         *,
-        on_step: Callable[[StepMetrics], None] | None = None,
-        metrics_file: MetricsLog | TextIO | None = None,
+        callbacks: Callback | Sequence[Callback] | None = None,
         say: Callable[[str], None] | None = None,
     ) -> None:
         if robot.n_observations != agent.n_states or robot.n_actions != agent.n_actions:
@@ -352,44 +238,69 @@ class RealTimeLearner:
         self.agent = agent
         self.log = log
         self.config = config
-        self.on_step = on_step
-        self.metrics_file = metrics_file
         self._say = say or (lambda text: None)
         self.summary = RunSummary()
         self._episode = -1
         self._robot_ctx: tuple[str, int] = ("", 0)
+        self._last_ckpt = 0
+        self._link = _RobotLink(self)
+        self._core = LoopCore(
+            agent,
+            self._link,
+            [self.summary, *callback_list(callbacks)],
+            plan_after_observe=False,
+            plan_slice=config.plan_slice,
+            max_backups=config.max_backups_per_action,
+            measure=self._measure,
+            on_idle=self._book_keeping,
+        )
 
     # ------------------------------------------------------------------ idle time
-    def _plan_until_result(self) -> tuple[StepResult, int, float]:
-        """Plan in slices until the robot's result arrives; return (result, backups, planning s)."""
-        robot, agent, slice_s = self.robot, self.agent, self.config.plan_slice
-        cap = self.config.max_backups_per_action
-        backups = 0
-        planning = 0.0
-        clock = time.perf_counter
-        while True:
-            result = robot.poll(0.0)
-            if result is not None:
-                return result, backups, planning
-            budget = None if cap is None else cap - backups
-            if budget is not None and budget <= 0:
-                done = 0
-            else:
-                t0 = clock()
-                done = agent.plan(max_updates=budget, deadline=t0 + slice_s)
-                if done == 0:
-                    # 0 can also mean "the deadline passed before the first chunk" (the
-                    # process was preempted); one unbounded backup tells them apart
-                    done = agent.plan(max_updates=1)
-                planning += clock() - t0
-                backups += done
-            if done == 0:
-                # Nothing to plan (queue empty or budget used) and no new work can appear
-                # before the observation: block on the robot, which wakes the moment the
-                # observation arrives (fewer wake-ups than polling in slices).
-                result = robot.poll(_IDLE_WAIT)
-                if result is not None:
-                    return result, backups, planning
+    def _book_keeping(self) -> None:
+        """What the idle time does before planning: nothing here influences the choice."""
+        log, cfg, step = self.log, self.config, self._link.step
+        if step % 500 == 0:
+            log.maintain()  # WAL checkpoint (fsyncs), off the decision path
+        if cfg.manage_gc and step % cfg.gc_every == 0:
+            gc.collect()
+        if step - self._last_ckpt >= cfg.checkpoint_every:
+            log.save_checkpoint(self.agent, step, acted=True)  # observed < step, acted for step
+            log.prune_checkpoints(cfg.keep_checkpoints)
+            self._last_ckpt = step
+
+    def _measure(self, pending: PendingStep, followed: bool) -> StepMetrics:
+        """The metrics of ``pending``, the step whose hooks run in this idle time
+        (``followed``: the next action has been sent)."""
+        link, core = self._link, self._core
+        assert link.result is not None
+        result = link.result
+        if followed and link.chained:
+            received = result.received
+            latency: float | None = link.sent - received
+            log_s: float | None = (link.t_logged - received) + (link.t_intent - link.t_acted)
+            agent_s: float | None = (core.t_observed - link.t_logged) + (
+                link.t_acted - core.t_observed
+            )
+            send_s: float | None = link.sent - link.t_intent
+        else:
+            latency = log_s = agent_s = send_s = None
+        action_s = link.action_seconds
+        planning = pending.planning
+        return StepMetrics(
+            pending.interaction - 1,
+            pending.episode,
+            latency,
+            pending.backups,
+            planning,
+            action_s,
+            planning / action_s if action_s > 0 else 0.0,
+            None if result.robot_sent is None else result.received - result.robot_sent,
+            int(self.agent.updates),
+            result.reward,
+            log_s,
+            agent_s,
+            send_s,
+        )
 
     def _plan_for(self, seconds: float) -> None:
         """Use ``seconds`` of waiting (a backoff) for planning, then sleep the rest."""
@@ -401,10 +312,17 @@ class RealTimeLearner:
 
     def _reset(self) -> int:
         self.robot.start_reset()
-        result, backups, planning = self._plan_until_result()
+        result, backups, _ = plan_until(
+            self.agent,
+            self.robot.poll,
+            plan_slice=self.config.plan_slice,
+            max_backups=self.config.max_backups_per_action,
+        )
         self.summary.backups += backups
         self._episode += 1
+        self._core.new_episode(self._episode)
         self._robot_ctx = (result.boot, result.episode)
+        self._link.chained = False
         return result.obs
 
     # ------------------------------------------------------------------ the loop
@@ -446,90 +364,41 @@ class RealTimeLearner:
 
     def _run(self) -> RunSummary:
         log, robot, agent, cfg = self.log, self.robot, self.agent, self.config
-        summary = self.summary
+        core, link, summary = self._core, self._link, self.summary
         robot.run_id = log.run_id()
         state, resend, self._episode = self._reconcile()
         step = log.next_step()
-        last_ckpt = max([c.step for c in log.checkpoints()], default=0)
+        self._last_ckpt = max([c.step for c in log.checkpoints()], default=0)
         completed = log.count()
         failures = 0  # acts in a row the robot could not use
-        prev_received: float | None = None
-        prev: tuple[Any, ...] | None = (
-            None  # the last interaction, turned into metrics in idle time
-        )
-        t_logged = t_observed = 0.0
-        clock = time.perf_counter
-        while completed < cfg.interactions:
+        core.start(robot, LoopState(None, state, step, self._episode, 0, 0.0, 0.0))
+        while completed < cfg.interactions and not core.stop:
+            action: int | None = None
             if resend is not None:
                 step, action, state = resend.step, resend.a, resend.s
                 resend = None
-                prev_received = None
-                t_acted = t_intent = clock()
-            else:
-                if state is None:
-                    state = self._reset()
-                    prev_received = None
-                action = agent.act(state)
-                t_acted = clock()
-                log.begin_step(
-                    step,
-                    self._episode,
-                    state,
-                    action,
-                    boot=self._robot_ctx[0],
-                    robot_episode=self._robot_ctx[1],
-                )
-                t_intent = clock()
-            robot.send_action(step, action)
-            sent = clock()
-            # ---- idle time: book-keeping first, then planning until the result ----
-            if prev is not None:
-                if prev_received is None:
-                    timing: tuple[float | None, ...] = (None, None, None, None)
-                else:
-                    timing = (
-                        sent - prev_received,
-                        (t_logged - prev_received) + (t_intent - t_acted),
-                        (t_observed - t_logged) + (t_acted - t_observed),
-                        sent - t_intent,
-                    )
-                self._emit(self._metrics(prev, timing))
-                prev = None
-            if step % 500 == 0:
-                log.maintain()  # WAL checkpoint (fsyncs), off the decision path
-            if cfg.manage_gc and step % cfg.gc_every == 0:
-                gc.collect()
-            if step - last_ckpt >= cfg.checkpoint_every:
-                log.save_checkpoint(agent, step, acted=True)  # observed < step, acted for step
-                log.prune_checkpoints(cfg.keep_checkpoints)
-                last_ckpt = step
+                link.resending, link.chained = True, False
+            elif state is None:
+                state = self._reset()
+            core.interaction = link.step = step
             try:
-                result, backups, planning = self._plan_until_result()
+                outcome, _ = core.step(state, action)
             except RobotNeedsReset as exc:
                 failures += 1
                 self._failed_act(step, exc, failures)
-                state, prev_received = None, None
+                state, link.chained = None, False
                 continue
-            # ---- the observation is here: commit, learn, decide (the latency path) ----
-            log.complete_step(step, result.reward, result.obs, result.terminated, result.truncated)
-            t_logged = clock()
-            agent.observe(state, action, result.reward, result.obs, result.terminated)
-            t_observed = clock()
             failures = 0
-            prev_received = result.received
+            result = link.result
+            assert result is not None
             self._robot_ctx = (result.boot, result.episode)
             completed += 1
-            prev = (step, self._episode, backups, planning, result.received - sent, result)
-            if result.terminated or result.truncated:
-                summary.episodes += 1
-                summary.targets += int(result.terminated and result.reward > 0)
-                state = None
-                prev_received = None
+            if outcome.terminated or outcome.truncated:
+                state, link.chained = None, False
             else:
-                state = result.obs
+                state, link.chained = outcome.obs, True
             step += 1
-        if prev is not None:
-            self._emit(self._metrics(prev, (None, None, None, None)))
+        core.flush()
         log.save_checkpoint(agent, step, acted=False)
         log.prune_checkpoints(cfg.keep_checkpoints)
         summary.total_interactions = log.count()
@@ -538,49 +407,8 @@ class RealTimeLearner:
         summary.ignored = int(getattr(robot, "ignored", 0))
         summary.robot_restarts = int(getattr(robot, "restarts", 0))
         summary.bad_replies = int(getattr(robot, "bad_replies", 0))
+        core.end(core.state(state, None))
         return summary
-
-    def _metrics(self, prev: tuple[Any, ...], timing: tuple[float | None, ...]) -> StepMetrics:
-        step, episode, backups, planning, action_s, result = prev
-        latency, log_s, agent_s, send_s = timing
-        m = StepMetrics(
-            step=step,
-            episode=episode,
-            latency=latency,
-            backups=backups,
-            planning=planning,
-            action=action_s,
-            utilisation=planning / action_s if action_s > 0 else 0.0,
-            delivery=None if result.robot_sent is None else result.received - result.robot_sent,
-            updates=int(self.agent.updates),
-            reward=result.reward,
-            log_time=log_s,
-            agent_time=agent_s,
-            send_time=send_s,
-        )
-        summary = self.summary
-        summary.interactions += 1
-        summary.backups += backups
-        summary.action_backups += backups
-        summary.utilisation_sum += m.utilisation
-        if latency is not None:
-            summary.latency.add(latency)
-        return m
-
-    def _emit(self, metrics: StepMetrics) -> None:
-        out = self.metrics_file
-        if out is not None:
-            line = json.dumps(
-                {k: round(v, 9) if isinstance(v, float) else v for k, v in asdict(metrics).items()},
-                separators=(",", ":"),
-            )
-            if isinstance(out, MetricsLog):
-                out.write(line)
-            else:
-                out.write(line + "\n")
-                out.flush()
-        if self.on_step is not None:
-            self.on_step(metrics)
 
     # ------------------------------------------------------------------ resume
     def _check_lost_steps(self, status: Any, intent: Intent | None) -> None:
@@ -783,3 +611,19 @@ def open_metrics(directory: Path, *, say: Callable[[str], None] | None = None) -
         raise ExperienceLogError(
             f"cannot open {str(Path(directory) / 'metrics.jsonl')!r}: {exc.strerror or exc}"
         ) from None
+
+
+__all__ = [
+    "LatencyHistogram",
+    "LostSteps",
+    "MetricsLog",
+    "RealTimeConfig",
+    "RealTimeLearner",
+    "RunSummary",
+    "StepMetrics",
+    "load_checkpoint",
+    "open_metrics",
+    "replay_into",
+    "resume_agent",
+    "warm_up",
+]
