@@ -208,6 +208,16 @@ def test_the_layer_map_is_in_the_architecture_doc() -> None:
         assert set(next(x for x in layers if x.name == lower).may_import) <= {"base"}
     assert set(next(x for x in layers if x.name == "planning").may_import) == {"base", "model"}
     assert not next(x for x in layers if x.name == "base").may_import
+    # the agent contract and the loop core sit low; the real-time learner needs them,
+    # not the model, the planners or the agents' parts
+    by_name = {x.name: x for x in layers}
+    assert set(by_name["contract"].may_import) == {"base"}
+    assert set(by_name["loop"].may_import) <= {"base", "contract"}
+    assert {"contract", "loop"} <= set(by_name["realtime"].may_import)
+    forbidden = {"model", "planning", "exploration", "shaping", "agents", "training"}
+    assert not forbidden & set(by_name["realtime"].may_import)
+    assert place("qorl.agents.base", layers) == "contract"
+    assert place("qorl.agents.registry", layers) == "agents"
 
 
 def test_layers_hold_in_src_qorl() -> None:
