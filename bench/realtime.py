@@ -40,8 +40,8 @@ import numpy as np
 
 import qorl
 from qorl.envs.cupfinder.observation import potential_table
-from qorl.realtime.experience_log import ExperienceLog
 from qorl.loop.steps import Callback, StepMetrics, Transition
+from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, resume_agent
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
 from qorl.realtime.zmq_robot import RemoteRobot
