@@ -143,20 +143,11 @@ def _env_clock(env: gym.Env[Any, Any]) -> tuple[Any, ...]:
 
 
 class TrainingRun:
-    """The training loop of ``agent`` on ``env``, continued by each :meth:`train` call.
-
-    Parameters
-    ----------
-    agent, env:
-        A qorl agent and an env with ``Discrete`` observation and action spaces of the
-        agent's sizes (for continuous sensors see :func:`qorl.envs.discretize.discretize`).
-    seed:
-        Seed of the reset that starts the run (the env is reset once with it, at the
-        first interaction, and afterwards without a seed).
-
-    See the module docstring for what continuing means and how outside use of the env
-    is detected.
-    """
+    """The training loop of ``agent`` on ``env`` (checked as in :func:`train`),
+    continued by each :meth:`train` call; ``seed`` seeds the reset that starts it (the
+    env is reset once with it, at the first interaction, and afterwards without a
+    seed). See the module docstring for what continuing means and how outside use of
+    the env is detected."""
 
     def __init__(self, agent: Agent, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
         _check_agent(agent, env)
