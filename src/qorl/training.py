@@ -178,11 +178,15 @@ class TrainingRun:
         callbacks: Callback | Sequence[Callback] | None = None,
         on_episode: Callable[[EpisodeRecord], None] | None = None,
         on_step: Callable[[int], None] | None = None,
+        reset: bool = False,
     ) -> list[EpisodeRecord]:
         """Run ``interactions`` more real interactions; return the episodes that
-        finished during this call (parameters as :func:`train`). ValueError if the env
-        was used outside this run since its last call."""
+        finished during this call (parameters as :func:`train`; ``reset``: start the
+        run anew, with a reset seeded by its seed). ValueError if the env was used
+        outside this run since its last call."""
         n = check_nonnegative_int("interactions", interactions)
+        if check_bool("reset", reset):
+            self._state = None
         budget = _check_budget(max_updates_per_step)
         hooks = callback_list(callbacks)
         if on_step is not None:

@@ -16,6 +16,7 @@ from qorl.training import (
     Callback,
     EpisodeRecord,
     LoopState,
+    TrainingRun,
     Transition,
     check_discrete_env,
     forget_loop,
@@ -324,3 +325,42 @@ def test_bad_callbacks_and_flags() -> None:
     with pytest.raises(ValueError, match="seed must be a non-negative integer"):
         train(agent, env, interactions=1, seed=-2)
     assert train(agent, env, interactions=0) == [] and env.resets == 0
+
+
+def test_a_run_held_by_the_caller_continues_and_agents_keep_their_own_runs() -> None:
+    whole_env, env = _lake(), _lake()
+    whole = make_agent("ps+de", 16, 4, seed=3)
+    records = train(whole, whole_env, interactions=300, seed=5, max_updates_per_step=50)
+    run = TrainingRun(make_agent("ps+de", 16, 4, seed=3), env, seed=5)
+    assert run.state is None
+    pieces: list[EpisodeRecord] = []
+    for _ in range(3):
+        pieces += run.train(100, max_updates_per_step=50)
+    assert env.steps == whole_env.steps and _without_wall(pieces) == _without_wall(records)
+    assert run.state is not None and run.state.interactions == 300 and run.state.seed == 5
+    # another agent's run on the same env leaves this run's state alone, and this run
+    # then refuses to continue an episode the env no longer holds
+    before = run.state
+    other = TrainingRun(make_agent("q", 16, 4, seed=0), env, seed=1)
+    other.train(10)
+    assert run.state == before and other.state is not None and other.state.interactions == 10
+    with pytest.raises(ValueError, match="outside train"):
+        run.train(10)
+    assert run.state == before
+    resets = env.resets
+    ended = run.train(10, reset=True)
+    assert env.resets == resets + 1 + len(ended) and run.state.interactions == 10
+    with pytest.raises(ValueError, match="outside train"):
+        other.train(1)
+
+
+def test_train_keeps_the_run_on_the_agent() -> None:
+    env = _lake()
+    first, second = make_agent("q", 16, 4, seed=1), make_agent("q", 16, 4, seed=1)
+    train(first, env, interactions=5, seed=0)
+    assert loop_state(first, env) is not None and loop_state(second, env) is None
+    assert vars(training).keys().isdisjoint({"_LOOPS"})  # no table of loops in the module
+    import copy
+
+    twin = copy.deepcopy(first)  # a copy of the agent has no run: it starts anew
+    assert loop_state(twin, env) is None
