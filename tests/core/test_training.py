@@ -364,3 +364,28 @@ def test_train_keeps_the_run_on_the_agent() -> None:
 
     twin = copy.deepcopy(first)  # a copy of the agent has no run: it starts anew
     assert loop_state(twin, env) is None
+
+
+def test_the_loop_callbacks_work_in_the_simulated_loop(
+    tmp_path: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    from qorl.loop.callbacks import MetricsLog, ProgressDisplay, RunSummary
+
+    env = _lake()
+    agent = make_agent("ps", 16, 4, seed=1)
+    summary, display = RunSummary(), ProgressDisplay("lines", total=250, prefix="[train]")
+    with MetricsLog(tmp_path) as metrics:
+        records = train(agent, env, interactions=250, seed=2, callbacks=[summary, metrics, display])
+    lines = [json.loads(x) for x in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert [x["interaction"] for x in lines] == list(range(1, 251))
+    assert [(x["state"], x["action"], x["next_state"]) for x in lines] == [
+        (s, a, s2) for s, a, _, s2, _, _ in env.steps
+    ]
+    assert summary.interactions == summary.total_interactions == 250
+    assert summary.episodes == len(records) and summary.action_backups == agent.updates
+    assert summary.targets == sum(r.total_reward > 0 for r in records)
+    assert summary.latency.count == 0  # no robot, no decision latency
+    err = capsys.readouterr().err.splitlines()
+    assert [line.split(" ep ")[0] for line in err] == ["[train] step 100", "[train] step 200"]
