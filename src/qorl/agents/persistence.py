@@ -7,12 +7,11 @@ VI's sweep position, exploration counters, step and update counters, the tabulat
 potential. Loading uses only the persistence contract declared on
 :class:`~qorl.agents.base.Agent`: ``cls(n_states, n_actions, **config)``, then
 ``load_state_dict``, then the rng; a loaded agent continues bit-identically to the
-original.
+original. A file of an older qorl is read through :mod:`qorl.agents.compat` first.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -22,15 +21,23 @@ import numpy as np
 from qorl._validation import check_discrete_env
 from qorl.agents.agent_file import AgentFile, read_agent_file
 from qorl.agents.base import Agent
+from qorl.agents.compat import (
+    EPSILON_PER_SCALE_0_3_0,
+    upgrade_agent_file,
+    with_recorded_epsilon_factor,
+)
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
-from qorl.agents.scale_free import is_auto
+
+__all__ = [
+    "AGENT_CLASSES",
+    "EPSILON_PER_SCALE_0_3_0",  # re-exported from qorl.agents.compat
+    "agent_file_info",
+    "load_agent",
+    "with_recorded_epsilon_factor",  # re-exported from qorl.agents.compat
+]
 
 _BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
-
-#: The factor qorl 0.2.0 and 0.3.0 used for every agent's ``epsilon="auto"`` (files and
-#: logs of those versions record no factor and are read with this one).
-EPSILON_PER_SCALE_0_3_0: float = 0.05
 
 #: The agent classes an agent file may name.
 AGENT_CLASSES: dict[str, type[QLearningAgent] | type[ModelBasedAgent]] = {
@@ -73,38 +80,6 @@ def _generator(rng_state: dict[str, Any]) -> np.random.Generator:
     return np.random.Generator(bit_gen)
 
 
-def with_recorded_epsilon_factor(config: Mapping[str, Any]) -> dict[str, Any]:
-    """An agent config with the bonus factor its ``"auto"`` epsilon ran with.
-
-    Configs written before the factor was recorded (qorl 0.2.0, 0.3.0: saved agent
-    files and ``qorl learn`` logs) had one factor for every agent,
-    :data:`EPSILON_PER_SCALE_0_3_0`; a config that records its
-    factor, or has a numeric epsilon, is returned unchanged (as a new dict).
-    """
-    upgraded = dict(config)
-    if is_auto(upgraded.get("epsilon")) and "epsilon_per_scale" not in upgraded:
-        upgraded["epsilon_per_scale"] = EPSILON_PER_SCALE_0_3_0
-    return upgraded
-
-
-def _upgraded(file: AgentFile) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """The saved config and arrays, with what older files left out set to what they ran
-    with: no ``q_init`` (qorl 0.1.0): every value was a number, Q started at 0; a
-    Q-learning agent without ``alpha_schedule`` (qorl 0.1.0, 0.2.0): a constant step,
-    its ``q_init="auto"`` meant 0, and its reward scale held no optimistic value; an
-    ``"auto"`` epsilon without its factor (0.2.0, 0.3.0): 0.05 S."""
-    config = with_recorded_epsilon_factor({"q_init": 0.0, **file.config})
-    arrays = dict(file.arrays)
-    if file.agent_class == "QLearningAgent" and "alpha_schedule" not in config:
-        config["alpha_schedule"] = "constant"
-        if config["q_init"] == "auto":
-            config["q_init"] = 0.0
-        scale = arrays.get("reward_scale")
-        if scale is not None and np.shape(scale) == (4,):
-            arrays["reward_scale"] = np.append(scale, 0.0)
-    return config, arrays
-
-
 def load_agent(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Agent:
     """Load an agent saved by ``agent.save(path)``.
 
@@ -125,7 +100,7 @@ def load_agent(path: str | Path, env: gym.Env[Any, Any] | None = None) -> Agent:
         _check_env(file, env)
     try:
         potential = file.arrays.get("potential")
-        config, arrays = _upgraded(file)
+        config, arrays = upgrade_agent_file(file)  # what older versions left out
         agent = cls(file.n_states, file.n_actions, potential=potential, seed=0, **config)
         agent.load_state_dict(arrays)
         agent.rng = _generator(file.rng_state)

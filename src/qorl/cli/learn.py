@@ -128,32 +128,22 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
-#: What ``--settings library`` gave Q-learning before its optimism and unbiased step
-#: (qorl 0.2.0): the settings of a logged run that does not record its agent's config.
-_Q_LIBRARY_0_2_0: dict[str, Any] = {
-    "exploration": "boltzmann",
-    "alpha_schedule": "constant",
-    "q_init": 0.0,
-}
-
-
 def _agent_settings(method: str, settings: str, meta: dict[str, Any]) -> dict[str, Any]:
     """The agent keywords of a run: the ones its log records (``agent_config``), or for
     a new run (or one logged before the config was recorded) those of ``settings``.
     A logged run's ``"auto"`` epsilon keeps the factor it ran with."""
-    from qorl.agents.persistence import with_recorded_epsilon_factor
+    from qorl.agents import compat
 
-    if "agent_config" in meta:
-        return with_recorded_epsilon_factor(meta["agent_config"])
+    logged = compat.logged_agent_settings(meta)
+    if logged is not None:
+        return logged
     if settings == "paper":
         from qorl.experiments.config import paper_agent_kwargs
 
         return paper_agent_kwargs(method)
     if not meta:
         return {}
-    # logged by qorl 0.2.0: that version's library defaults
-    old = dict(_Q_LIBRARY_0_2_0) if method == "q" else {"epsilon": "auto"}
-    return with_recorded_epsilon_factor(old)
+    return compat.library_settings_0_2_0(method)  # logged by qorl 0.2.0
 
 
 def _make_agent(
