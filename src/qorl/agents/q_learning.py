@@ -176,6 +176,11 @@ class QLearningAgent(c.ExploringAgent):
         self._q[s, a] += step * (target - self._q[s, a])
         self._updates += 1
 
+    @property
+    def updates(self) -> int:
+        """One per :meth:`observe`."""
+        return self._updates
+
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
         check_budget(max_updates, deadline)
         return 0
@@ -191,10 +196,6 @@ class QLearningAgent(c.ExploringAgent):
     @property
     def q(self) -> FloatArray:
         return self._q_view
-
-    @property
-    def updates(self) -> int:
-        return self._updates
 
     # ---------------------------------------------------------------- persistence
     def get_config(self) -> dict[str, Any]:

@@ -21,14 +21,21 @@ def scaled_gap(value: float, m: float, tau: float) -> float:
     return value / tau - m / tau
 
 
-@numba.njit(cache=True)
-def boltzmann_into(values: np.ndarray, tau: float, out: np.ndarray) -> None:
-    """out[a] = exp((values[a] - max) / tau) / sum: the max is subtracted first, so the
-    largest weight is exactly 1 and nothing overflows for any tau > 0 or value scale."""
+@numba.njit(cache=True, inline="always")
+def largest(values: np.ndarray) -> float:
+    """max(values) of a non-empty array."""
     m = values[0]
     for i in range(1, values.shape[0]):
         if values[i] > m:
             m = values[i]
+    return m
+
+
+@numba.njit(cache=True)
+def boltzmann_into(values: np.ndarray, tau: float, out: np.ndarray) -> None:
+    """out[a] = exp((values[a] - max) / tau) / sum: the max is subtracted first, so the
+    largest weight is exactly 1 and nothing overflows for any tau > 0 or value scale."""
+    m = largest(values)
     total = 0.0
     for i in range(values.shape[0]):
         w = math.exp(scaled_gap(values[i], m, tau))
@@ -41,10 +48,7 @@ def boltzmann_into(values: np.ndarray, tau: float, out: np.ndarray) -> None:
 @numba.njit(cache=True)
 def boltzmann_sample(values: np.ndarray, tau: float, u: float) -> int:
     """Draw an index with probability proportional to exp(values / tau), u ~ U[0, 1)."""
-    m = values[0]
-    for i in range(1, values.shape[0]):
-        if values[i] > m:
-            m = values[i]
+    m = largest(values)
     total = 0.0
     for i in range(values.shape[0]):
         total += math.exp(scaled_gap(values[i], m, tau))

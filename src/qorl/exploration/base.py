@@ -38,3 +38,17 @@ class Exploration(Protocol):
     def state_dict(self) -> dict[str, np.ndarray]: ...
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None: ...
+
+
+class WithoutCounters:
+    """What a strategy that keeps no counters shares (a mixin): nothing to record, to
+    save or to restore."""
+
+    def record(self, state: int, action: int) -> None:
+        """Nothing to count."""
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Nothing to restore."""

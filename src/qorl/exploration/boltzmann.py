@@ -14,6 +14,7 @@ from qorl._types import FloatArray
 from qorl._validation import check_q_row, check_q_table, check_tau
 from qorl.exploration import DEFAULT_TAU
 from qorl.exploration import _kernels as k
+from qorl.exploration.base import WithoutCounters
 
 
 def boltzmann_probabilities(q_row: FloatArray, tau: float) -> FloatArray:
@@ -30,7 +31,7 @@ def boltzmann_probabilities(q_row: FloatArray, tau: float) -> FloatArray:
     return out
 
 
-class BoltzmannExploration:
+class BoltzmannExploration(WithoutCounters):
     """Undirected Boltzmann exploration over Q (used by Q-learning, Dyna and PS).
 
     Parameters
@@ -52,9 +53,6 @@ class BoltzmannExploration:
         """
         return int(k.boltzmann_sample(q_row, self.tau, rng.random()))
 
-    def record(self, state: int, action: int) -> None:
-        """Nothing to count."""
-
     def probabilities(self, q: FloatArray) -> FloatArray:
         """p(a | s) = exp(Q(s, a) / tau) / sum_b exp(Q(s, b) / tau) for every s (a new array)."""
         values = check_q_table(q)
@@ -64,12 +62,6 @@ class BoltzmannExploration:
 
     def get_config(self) -> dict[str, Any]:
         return {"tau": self.tau}
-
-    def state_dict(self) -> dict[str, np.ndarray]:
-        return {}
-
-    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
-        """Nothing to restore."""
 
     def __repr__(self) -> str:
         return f"BoltzmannExploration(tau={self.tau})"

@@ -8,9 +8,10 @@ import numpy as np
 
 from qorl._types import FloatArray
 from qorl._validation import check_q_table, check_real
+from qorl.exploration.base import WithoutCounters
 
 
-class EpsilonGreedy:
+class EpsilonGreedy(WithoutCounters):
     """With probability epsilon a uniformly random action, else argmax_a Q(s, a).
 
     Ties in the argmax go to the lowest index. Each :meth:`select` draws one
@@ -31,9 +32,6 @@ class EpsilonGreedy:
             return int(rng.integers(q_row.shape[0]))
         return int(np.argmax(q_row))
 
-    def record(self, state: int, action: int) -> None:
-        """Nothing to count."""
-
     def probabilities(self, q: FloatArray) -> FloatArray:
         """epsilon / n_actions everywhere, plus 1 - epsilon on the greedy action (a new array)."""
         values = check_q_table(q)
@@ -43,12 +41,6 @@ class EpsilonGreedy:
 
     def get_config(self) -> dict[str, Any]:
         return {"epsilon": self.epsilon}
-
-    def state_dict(self) -> dict[str, np.ndarray]:
-        return {}
-
-    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
-        """Nothing to restore."""
 
     def __repr__(self) -> str:
         return f"EpsilonGreedy(epsilon={self.epsilon})"

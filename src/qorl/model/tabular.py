@@ -52,6 +52,13 @@ _STATE_KEYS = (
 )
 
 
+#: The model's twelve arrays, in the order the update kernel takes them.
+_KernelArrays = tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+]  # fmt: skip
+
+
 class ModelView(NamedTuple):
     """What a planner may read of a :class:`TabularModel`: read-only arrays and sizes.
 
@@ -192,7 +199,9 @@ class TabularModel:
         """Bytes held by the model's arrays (including unused edge capacity)."""
         return int(sum(a.nbytes for a in self._arrays()))
 
-    def _arrays(self) -> tuple[np.ndarray, ...]:
+    def _arrays(self) -> _KernelArrays:
+        """The model's arrays, in the order :func:`~qorl.model._kernels.add_experiences`
+        takes them."""
         return (
             self._edges,
             self._edge_reward_sum,
@@ -275,25 +284,7 @@ class TabularModel:
         i = 0
         while True:
             i = k.add_experiences(
-                self._edges,
-                self._edge_reward_sum,
-                self._succ_head,
-                self._pred_head,
-                self._sa_count,
-                self._sa_reward_sum,
-                self._observed,
-                self._pred_ptr,
-                self._pred_sa,
-                self._pred_prob,
-                self._edge_slot,
-                self._sizes,
-                states,
-                actions,
-                rewards,
-                nexts,
-                terminals,
-                self.n_actions,
-                i,
+                *self._arrays(), states, actions, rewards, nexts, terminals, self.n_actions, i
             )
             if i >= states.shape[0]:
                 return

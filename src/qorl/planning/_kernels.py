@@ -20,26 +20,6 @@ import numpy as np
 from qorl.model._kernels import COUNT, NEXT, PRED, SA, SUCC, TERM
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def expected_backup(
-    sa: int,
-    v: np.ndarray,
-    edges: np.ndarray,
-    sa_count: np.ndarray,
-    sa_reward_sum: np.ndarray,
-    succ_head: np.ndarray,
-    gamma: float,
-) -> float:
-    """One full expected backup of pair ``sa`` (which must have n(s, a) > 0)."""
-    acc = 0.0
-    e = succ_head[sa]
-    while e >= 0:
-        if edges[e, TERM] == 0:
-            acc += edges[e, COUNT] * v[edges[e, NEXT]]
-        e = edges[e, SUCC]
-    return (sa_reward_sum[sa] + gamma * acc) / sa_count[sa]
-
-
 @numba.njit(cache=True, error_model="numpy")
 def row_max(q: np.ndarray, s: int) -> float:
     """max_a q[s, a]."""
@@ -64,12 +44,51 @@ def value_after_write(q: np.ndarray, s: int, q_new: float, q_old: float, v_old: 
     return row_max(q, s)
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def backup_in_place(
+    sa: int,
+    q: np.ndarray,
+    v: np.ndarray,
+    edges: np.ndarray,
+    sa_count: np.ndarray,
+    sa_reward_sum: np.ndarray,
+    succ_head: np.ndarray,
+    gamma: float,
+) -> tuple[int, float, float]:
+    """One full expected backup of pair ``sa`` (which must have n(s, a) > 0), written
+    into ``q`` and the cached ``v``; returns (s, new Q, old Q)."""
+    acc = 0.0
+    e = succ_head[sa]
+    while e >= 0:
+        if edges[e, TERM] == 0:
+            acc += edges[e, COUNT] * v[edges[e, NEXT]]
+        e = edges[e, SUCC]
+    q_new = (sa_reward_sum[sa] + gamma * acc) / sa_count[sa]
+    n_actions = q.shape[1]
+    s = sa // n_actions
+    a = sa - s * n_actions
+    q_old = q[s, a]
+    q[s, a] = q_new
+    v[s] = value_after_write(q, s, q_new, q_old, v[s])
+    return s, q_new, q_old
+
+
 # ---------------------------------------------------------------- priority queue
 # An indexed 4-ary max-heap: heap_sa[i] is the pair at position i, heap_key[i] its
 # priority, pos[sa] its position or -1, sa_key[sa] its priority or 0 if not queued.
 # Priorities are > 0, so one random read of sa_key decides most promotions. The
 # children of i are 4i+1 .. 4i+4: shallower than a binary heap, about 20% faster pops
 # on the robot-sized model.
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def place(
+    heap_sa: np.ndarray, heap_key: np.ndarray, pos: np.ndarray, i: int, sa: int, key: float
+) -> None:
+    """Put ``sa`` with ``key`` at position ``i``."""
+    heap_sa[i] = sa
+    heap_key[i] = key
+    pos[sa] = i
+
+
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def sift_up(
     heap_sa: np.ndarray,
@@ -86,14 +105,9 @@ def sift_up(
         pk = heap_key[parent]
         if pk > key or (pk == key and not above_equal):
             break
-        psa = heap_sa[parent]
-        heap_sa[i] = psa
-        heap_key[i] = pk
-        pos[psa] = i
+        place(heap_sa, heap_key, pos, i, heap_sa[parent], pk)
         i = parent
-    heap_sa[i] = sa
-    heap_key[i] = key
-    pos[sa] = i
+    place(heap_sa, heap_key, pos, i, sa, key)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -121,14 +135,9 @@ def sift_down(
                 ck = kc
         if ck <= key:
             break
-        csa = heap_sa[child]
-        heap_sa[i] = csa
-        heap_key[i] = ck
-        pos[csa] = i
+        place(heap_sa, heap_key, pos, i, heap_sa[child], ck)
         i = child
-    heap_sa[i] = sa
-    heap_key[i] = key
-    pos[sa] = i
+    place(heap_sa, heap_key, pos, i, sa, key)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -188,7 +197,6 @@ def prioritized_sweeping(
     See :class:`qorl.planning.prioritized_sweeping.PrioritizedSweeping` for the
     propagation rule.
     """
-    n_actions = q.shape[1]
     size = size_arr[0]
     done = 0
     while done < max_updates and size > 0:
@@ -203,14 +211,9 @@ def prioritized_sweeping(
         if n == 0:
             continue
         done += 1
-        sp = sa // n_actions
-        ap = sa - sp * n_actions
-        qp = expected_backup(sa, v, edges, sa_count, sa_reward_sum, succ_head, gamma)
-        q_old = q[sp, ap]
-        q[sp, ap] = qp
+        sp, qp, q_old = backup_in_place(sa, q, v, edges, sa_count, sa_reward_sum, succ_head, gamma)
         delta = abs(qp - q_old)
-        v_new = value_after_write(q, sp, qp, q_old, v[sp])
-        v[sp] = v_new
+        v_new = v[sp]
         if qp == v_new and delta > theta:
             change = delta  # the paper's max-condition
         else:
@@ -261,17 +264,12 @@ def value_iteration_chunk(
     gamma: float,
 ) -> float:
     """Back up ``observed[start:start+count]`` in order (Gauss-Seidel); return max |change|."""
-    n_actions = q.shape[1]
     max_change = 0.0
     for i in range(start, start + count):
-        sa = observed[i]
-        sp = sa // n_actions
-        ap = sa - sp * n_actions
-        qp = expected_backup(sa, v, edges, sa_count, sa_reward_sum, succ_head, gamma)
-        q_old = q[sp, ap]
-        q[sp, ap] = qp
-        d = abs(qp - q_old)
+        _, q_new, q_old = backup_in_place(
+            observed[i], q, v, edges, sa_count, sa_reward_sum, succ_head, gamma
+        )
+        d = abs(q_new - q_old)
         if d > max_change:
             max_change = d
-        v[sp] = value_after_write(q, sp, qp, q_old, v[sp])
     return max_change

@@ -50,23 +50,16 @@ class Planner(abc.ABC):
 
     Holds what every planner shares: the model, gamma, theta, the Q table with its
     cached state values V(s) = max_a Q(s, a), and the backup counter. Subclasses
-    implement :meth:`plan`, :meth:`state_dict` and :meth:`load_state_dict`, and
+    implement :meth:`_init_search` (their own state, set up by the constructor),
+    :meth:`plan`, :meth:`state_dict`, :meth:`load_state_dict` and
     :meth:`_unobserved_q_changed`; :meth:`promote` is a no-op unless overridden.
 
-    Parameters
-    ----------
-    model:
-        The learned model; read (through
-        :meth:`~qorl.model.tabular.TabularModel.view`) at every :meth:`plan` call.
-    gamma:
-        Discount factor in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`).
-    theta:
-        Threshold >= 0 of the planner's stopping rule (default
-        :data:`qorl.planning.DEFAULT_THETA`).
-    q_init:
-        Initial Q: a scalar (default :data:`qorl.planning.DEFAULT_Q_INIT`, 0), a
-        per-state array or a full table (see :func:`qorl._validation.check_q_init`);
-        never-tried pairs keep it.
+    The constructor takes ``(model, gamma, theta, q_init)``, checked here once: the
+    learned model (read through :meth:`~qorl.model.tabular.TabularModel.view` at every
+    :meth:`plan` call), the discount in [0, 1], the threshold >= 0 of the planner's
+    stopping rule, and the initial Q (a scalar, a per-state array or a full table; see
+    :func:`qorl._validation.check_q_init`), which never-tried pairs keep. Each planner's
+    docstring says what they mean for it.
     """
 
     def __init__(
@@ -85,6 +78,12 @@ class Planner(abc.ABC):
         self._q_view = read_only(self._q)
         self._v: FloatArray = self._q.max(axis=1)
         self._updates = 0
+        self._init_search()
+
+    @abc.abstractmethod
+    def _init_search(self) -> None:
+        """Set up the planner's own state (a queue, a sweep position), at construction,
+        after the shared part above."""
 
     @property
     def q(self) -> FloatArray:

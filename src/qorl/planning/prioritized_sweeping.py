@@ -9,12 +9,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import numpy.typing as npt
 
 from qorl._types import FloatArray, Int32Array
-from qorl._validation import DEFAULT_GAMMA, check_budget, check_index
-from qorl.model.tabular import ModelView, TabularModel
-from qorl.planning import DEADLINE_CHUNK, DEFAULT_Q_INIT, DEFAULT_THETA
+from qorl._validation import check_budget, check_index
+from qorl.model.tabular import ModelView
+from qorl.planning import DEADLINE_CHUNK
 from qorl.planning import _kernels as k
 from qorl.planning.base import Planner
 
@@ -90,15 +89,9 @@ class PrioritizedSweeping(Planner):
         Cumulative number of full expected backups.
     """
 
-    def __init__(
-        self,
-        model: TabularModel,
-        gamma: float = DEFAULT_GAMMA,
-        theta: float = DEFAULT_THETA,
-        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
-    ) -> None:
-        super().__init__(model, gamma, theta, q_init)
-        n_s, n_a = model.n_states, model.n_actions
+    def _init_search(self) -> None:
+        """The priority queue, with every pair already observed."""
+        n_s, n_a = self.model.n_states, self.model.n_actions
         self._v_ref: FloatArray = self._v.copy()
         self._heap_sa: Int32Array = np.zeros(n_s * n_a, dtype=np.int32)
         self._heap_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
@@ -106,7 +99,7 @@ class PrioritizedSweeping(Planner):
         self._sa_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
         self._size = np.zeros(1, dtype=np.int64)
         # queue every pair already observed, in first-seen order (equal keys form a heap)
-        view = model.view()
+        view = self.model.view()
         observed = view.observed[: view.n_observed]
         n_obs = observed.shape[0]
         self._heap_sa[:n_obs] = observed

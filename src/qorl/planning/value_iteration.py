@@ -9,11 +9,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import numpy.typing as npt
 
-from qorl._validation import DEFAULT_GAMMA, check_budget
-from qorl.model.tabular import ModelView, TabularModel
-from qorl.planning import DEADLINE_CHUNK, DEFAULT_Q_INIT, DEFAULT_THETA
+from qorl._validation import check_budget
+from qorl.model.tabular import ModelView
+from qorl.planning import DEADLINE_CHUNK
 from qorl.planning import _kernels as k
 from qorl.planning.base import Planner
 
@@ -61,14 +60,7 @@ class ValueIteration(Planner):
         never-tried pairs keep it.
     """
 
-    def __init__(
-        self,
-        model: TabularModel,
-        gamma: float = DEFAULT_GAMMA,
-        theta: float = DEFAULT_THETA,
-        q_init: float | npt.ArrayLike = DEFAULT_Q_INIT,
-    ) -> None:
-        super().__init__(model, gamma, theta, q_init)
+    def _init_search(self) -> None:
         self._pos = 0  # next index into model.observed
         self._sweep_max = 0.0  # largest change in the current sweep so far
         self._sweep_version = -1  # model version the current sweep started on
