@@ -30,6 +30,7 @@ def test_every_registered_planner_keeps_the_interface(name: str) -> None:
     assert isinstance(planner, {"vi": ValueIteration, "ps": PrioritizedSweeping}[name])
     assert (planner.gamma, planner.theta, planner.updates) == (0.9, 1e-6, 0)
     planner.promote(0, 0)
+    planner.set_reward_scale(2.0)
     done = planner.plan(max_updates=100)
     assert done == planner.updates > 0
     assert planner.q[2, 0] == 2.0  # terminal record: its reward only
@@ -71,6 +72,10 @@ class _Counting(PrioritizedSweeping):
     ) -> None:
         super().__init__(model, gamma, theta, q_init)
         self.promoted: list[tuple[int, int]] = []
+        self.scales: list[float] = []
+
+    def set_reward_scale(self, scale: float) -> None:
+        self.scales.append(scale)
 
     def promote(self, s: int, a: int) -> None:
         self.promoted.append((s, a))
@@ -93,6 +98,7 @@ def test_an_agent_uses_a_new_planner_through_the_interface_only(
             agent_.plan(max_updates=5)
             s = 0 if s2 == 3 else s2
     assert len(agent.planner.promoted) == 60  # one per act, one per observe
+    assert agent.planner.scales == [1.0]  # the reward range grew once, from 0 to [0, 1]
     np.testing.assert_array_equal(agent.q, reference.q)
     assert agent.get_config()["planner"] == "counting"
     assert "counting" in PLANNERS

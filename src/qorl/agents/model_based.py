@@ -163,6 +163,7 @@ class ModelBasedAgent(c.ExploringAgent):
         super()._rescale()
         if self.auto["theta"]:
             self.planner.theta = self.reward_scale.per_scale(THETA_PER_SCALE)
+        self.planner.set_reward_scale(self.reward_scale.scale)
 
     def _set_untried(self, value: float) -> None:
         """Q of never-tried pairs: ``value`` (shaped: max(value, Phi(s)) - Phi(s))."""

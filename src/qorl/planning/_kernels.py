@@ -20,6 +20,26 @@ import numpy as np
 from qorl.model._kernels import COUNT, NEXT, PRED, SA, SUCC, TERM
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def expected_backup(
+    sa: int,
+    v: np.ndarray,
+    edges: np.ndarray,
+    sa_count: np.ndarray,
+    sa_reward_sum: np.ndarray,
+    succ_head: np.ndarray,
+    gamma: float,
+) -> float:
+    """One full expected backup of pair ``sa`` (which must have n(s, a) > 0)."""
+    acc = 0.0
+    e = succ_head[sa]
+    while e >= 0:
+        if edges[e, TERM] == 0:
+            acc += edges[e, COUNT] * v[edges[e, NEXT]]
+        e = edges[e, SUCC]
+    return (sa_reward_sum[sa] + gamma * acc) / sa_count[sa]
+
+
 @numba.njit(cache=True, error_model="numpy")
 def row_max(q: np.ndarray, s: int) -> float:
     """max_a q[s, a]."""
@@ -55,15 +75,9 @@ def backup_in_place(
     succ_head: np.ndarray,
     gamma: float,
 ) -> tuple[int, float, float]:
-    """One full expected backup of pair ``sa`` (which must have n(s, a) > 0), written
-    into ``q`` and the cached ``v``; returns (s, new Q, old Q)."""
-    acc = 0.0
-    e = succ_head[sa]
-    while e >= 0:
-        if edges[e, TERM] == 0:
-            acc += edges[e, COUNT] * v[edges[e, NEXT]]
-        e = edges[e, SUCC]
-    q_new = (sa_reward_sum[sa] + gamma * acc) / sa_count[sa]
+    """:func:`expected_backup` of pair ``sa`` written into ``q`` and the cached ``v``;
+    returns (s, new Q, old Q)."""
+    q_new = expected_backup(sa, v, edges, sa_count, sa_reward_sum, succ_head, gamma)
     n_actions = q.shape[1]
     s = sa // n_actions
     a = sa - s * n_actions
@@ -197,6 +211,7 @@ def prioritized_sweeping(
     See :class:`qorl.planning.prioritized_sweeping.PrioritizedSweeping` for the
     propagation rule.
     """
+    n_actions = q.shape[1]
     size = size_arr[0]
     done = 0
     while done < max_updates and size > 0:
@@ -211,9 +226,15 @@ def prioritized_sweeping(
         if n == 0:
             continue
         done += 1
-        sp, qp, q_old = backup_in_place(sa, q, v, edges, sa_count, sa_reward_sum, succ_head, gamma)
+        # backup_in_place written out: called here it measured ~3% fewer agent steps/s
+        sp = sa // n_actions
+        ap = sa - sp * n_actions
+        qp = expected_backup(sa, v, edges, sa_count, sa_reward_sum, succ_head, gamma)
+        q_old = q[sp, ap]
+        q[sp, ap] = qp
         delta = abs(qp - q_old)
-        v_new = v[sp]
+        v_new = value_after_write(q, sp, qp, q_old, v[sp])
+        v[sp] = v_new
         if qp == v_new and delta > theta:
             change = delta  # the paper's max-condition
         else:

@@ -20,6 +20,9 @@ planner only through :class:`Planner`, never through its class:
 * ``set_unobserved_q(q_init)``: the value of the pairs the model has never observed
   (scale-free optimism, :mod:`qorl.agents.scale_free`); the planner carries the new
   values to every pair that leads to them.
+* ``set_reward_scale(scale)``: the range S of the rewards seen, whenever it grows
+  (agents with ``"auto"`` settings); a no-op unless a planner has settings in units
+  of S.
 * ``q`` (read-only live view), ``updates`` (cumulative backups), ``gamma`` and
   ``theta`` (which an agent may reset between calls: the ``"auto"`` threshold).
 * ``state_dict()`` / ``load_state_dict(state)``: every array that, with the model,
@@ -28,8 +31,10 @@ planner only through :class:`Planner`, never through its class:
 A planner whose backups carry an exploration bonus (R-MAX, MBIE-EB: a bonus that
 decreases with the visit count n(s, a) read from the model's view) fits the same
 contract: its ``q`` holds the optimistic values the agent acts on, ``promote`` after
-a model update re-queues the pair whose count changed, and it is built by name
-through :mod:`qorl.planning.registry`, so no agent changes.
+a model update re-queues the pair whose count changed, ``set_reward_scale`` puts a
+scale-free bonus in units of the rewards seen, ``set_unobserved_q`` gives the value
+of the unknown, and it is built by name through :mod:`qorl.planning.registry`, so no
+agent changes.
 """
 
 from __future__ import annotations
@@ -103,6 +108,12 @@ class Planner(abc.ABC):
     def promote(self, s: int, a: int) -> None:  # noqa: B027 (a no-op unless overridden)
         """(s, a) was just chosen or its model changed: back it up first, if this
         planner orders its backups (here: nothing to do)."""
+
+    def set_reward_scale(self, scale: float) -> None:  # noqa: B027 (a no-op unless overridden)
+        """The range S >= 0 of the rewards seen so far (:mod:`qorl.agents.scale_free`),
+        given by an agent with ``"auto"`` settings whenever it grows: a planner whose
+        settings are in units of S (an exploration bonus) sets them here (here:
+        nothing to do; the agent itself sets an ``"auto"`` ``theta``)."""
 
     def set_unobserved_q(self, q_init: float | npt.ArrayLike) -> None:
         """Give every pair the model has never observed the Q of ``q_init`` (a scalar, a
