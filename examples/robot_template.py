@@ -1,10 +1,16 @@
 """Robot-side template: a real CupFinder robot speaking the qorl wire protocol.
 
-Run this on the robot (or on the computer wired to it); run the learner anywhere::
+Run this on the robot (or on the computer wired to it); run the learner anywhere,
+with the keys of ``qorl robot keys KEYS`` (copy ``KEYS/robot`` to the robot and
+``KEYS/learner`` to the learner's machine; the link is then authenticated and
+encrypted, docs/hardware.md)::
 
-    python examples/robot_template.py --bind tcp://0.0.0.0:5555 --camera 0
-    qorl learn --robot tcp://ROBOT-IP:5555 --method ps+de+tr --interactions 4000 \
-        --log runs/robot1 --reset-timeout 300
+    python examples/robot_template.py --bind tcp://ROBOT-IP:5555 --keys KEYS/robot --camera 0
+    qorl learn --robot tcp://ROBOT-IP:5555 --keys KEYS/learner --method ps+de+tr \
+        --interactions 4000 --log runs/robot1 --reset-timeout 300
+
+Without ``--keys`` the robot binds only a loopback address (the default,
+``tcp://127.0.0.1:5555``: learner and robot on one computer).
 
 Fill in the four hardware hooks of :class:`Hardware` (``read_sonar``, ``grab_frame``,
 ``execute`` and ``bumped``) for your robot; everything else -- the protocol
@@ -14,7 +20,7 @@ to try the link without a robot. See docs/hardware.md.
 
 The protocol's limits (docs/protocol.md, "Limits") apply to what this robot says:
 ``--action-time`` in (0, 60] s, rewards within +-10^6 (here -1, 0, +1), one ``boot``
-id per process. The server side comes from :class:`qorl.realtime.sim_server.SimServer`:
+id per process. The server side comes from :class:`qorl.realtime.robot_server.RobotServer`:
 every request is bounded before it is parsed, and a request it cannot handle (or a
 hardware hook that raises) gets an ``error`` reply while the robot keeps serving.
 """
@@ -38,7 +44,8 @@ from qorl.envs.cupfinder.observation import (
     encode,
 )
 from qorl.envs.discretize import BoxEncoder
-from qorl.realtime.sim_server import SimServer, main_print
+from qorl.realtime.robot_server import RobotServer, main_print
+from qorl.realtime.transport import load_robot_keys, require_keys_off_loopback
 from qorl.vision import NOT_SEEN, YELLOW, ColourRange, frame_to_cell
 
 #: Sonar thresholds of the paper (metres, measured from the robot's surface).
@@ -217,7 +224,10 @@ class MemoryRobotEnv(gymnasium.Wrapper):  # type: ignore[type-arg]
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--bind", default="tcp://0.0.0.0:5555")
+    parser.add_argument("--bind", default="tcp://127.0.0.1:5555")
+    parser.add_argument(
+        "--keys", default=None, help="robot key folder of 'qorl robot keys' (KEYS/robot)"
+    )
     parser.add_argument("--camera", default="0", help="OpenCV capture index or URL")
     parser.add_argument(
         "--action-time",
@@ -230,6 +240,12 @@ def main() -> int:
         "--memory", type=int, default=0, help="observation memory K (0 = off, 189 states)"
     )
     args = parser.parse_args()
+    try:
+        keys = None if args.keys is None else load_robot_keys(args.keys)
+        require_keys_off_loopback(args.bind, keys, "--bind")
+    except ValueError as exc:
+        print(f"robot_template: error: {exc}", file=sys.stderr)
+        return 2
     camera: int | str = int(args.camera) if args.camera.isdigit() else args.camera
     hardware = FakeHardware(camera) if args.fake else Hardware(camera)
     # The server loop, caches and idempotency are the simulator's; the env's step
@@ -237,13 +253,14 @@ def main() -> int:
     env: Any = RobotEnv(hardware)
     if args.memory > 0:
         env = MemoryRobotEnv(env, args.memory)  # 216 observations
-    server = SimServer(
+    server = RobotServer(
         args.bind,
         env=env,
         action_time=args.action_time,
         simulate_delay=False,
         name="cupfinder-robot",
         log=main_print,
+        keys=keys,
     )
     try:
         server.serve()

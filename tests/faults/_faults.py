@@ -23,7 +23,7 @@ import gymnasium
 import zmq
 
 from qorl.realtime.protocol import Act, Hello, decode_request, encode
-from qorl.realtime.robot import EnvRobot
+from qorl.realtime.robot_server import EnvRobot
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_port
 
 PYTHON = sys.executable
@@ -152,7 +152,14 @@ class ServeSim(SimRobotProcess):
     """``qorl robot serve-sim`` as a child process on a free loopback port, tracing
     every request into ``tmp`` and writing its stderr beside the trace."""
 
-    def __init__(self, tmp: Path, *, env: str = "FrozenLake-v1", time_scale: float = 100.0) -> None:
+    def __init__(
+        self,
+        tmp: Path,
+        *,
+        env: str = "FrozenLake-v1",
+        time_scale: float = 100.0,
+        keys: Path | None = None,
+    ) -> None:
         port = free_loopback_port()
         trace = tmp / f"trace-{port}.jsonl"
         super().__init__(
@@ -162,6 +169,7 @@ class ServeSim(SimRobotProcess):
             seed=0,
             trace=trace,
             stderr=trace.with_suffix(".stderr"),
+            keys=keys,
         )
 
     def traced(self) -> list[dict[str, Any]]:

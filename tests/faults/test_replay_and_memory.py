@@ -22,7 +22,7 @@ from qorl.realtime.learner import (
     replay_into,
     resume_agent,
 )
-from qorl.realtime.robot import SimulatedRobot
+from qorl.realtime.simulated_robot import SimulatedRobot
 from qorl.realtime.zmq_robot import RemoteRobot
 
 from ._faults import ScriptedRobot, frozen_lake, needs_reset

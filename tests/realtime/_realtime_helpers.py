@@ -16,8 +16,8 @@ import gymnasium
 import zmq
 
 from qorl.realtime.experience_log import Experience
+from qorl.realtime.robot_server import RobotServer
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_port
-from qorl.realtime.sim_server import SimServer
 
 PYTHON = sys.executable
 
@@ -31,13 +31,13 @@ def frozen_lake() -> Any:
 
 
 class ThreadServer:
-    """A SimServer running in a background thread of the test process."""
+    """A RobotServer running in a background thread of the test process."""
 
     def __init__(
         self, env: Any, *, time_scale: float = 40.0, seed: int = 0, trace: TextIO | None = None
     ) -> None:
         self.address = f"tcp://127.0.0.1:{free_port()}"
-        self.server = SimServer(
+        self.server = RobotServer(
             self.address, env=env, time_scale=time_scale, seed=seed, trace=trace
         )
         self._stop = False

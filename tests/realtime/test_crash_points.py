@@ -5,7 +5,7 @@ signal lands; this test makes the moment deterministic. It raises a ``BaseExcept
 (nothing in the loop catches it, as nothing survives a ``kill -9``) just before or just
 after each statement that commits to the log, talks to the robot, or checkpoints, then
 drops the learner's robot connection and log handle like a dead process would, and
-resumes with a fresh connection, log handle and agent. The robot (a ``SimServer`` in a
+resumes with a fresh connection, log handle and agent. The robot (a ``RobotServer`` in a
 thread) keeps running and records what it executed; the log must equal that record.
 """
 

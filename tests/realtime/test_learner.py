@@ -17,7 +17,7 @@ from qorl.realtime.learner import (
     StepMetrics,
     resume_agent,
 )
-from qorl.realtime.robot import SimulatedRobot
+from qorl.realtime.simulated_robot import SimulatedRobot
 
 from ._realtime_helpers import check_chained
 

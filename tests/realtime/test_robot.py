@@ -17,9 +17,9 @@ from qorl.realtime.robot import (
     RobotNeedsReset,
     RobotRefused,
     RobotTimeout,
-    SimulatedRobot,
     StepResult,
 )
+from qorl.realtime.simulated_robot import SimulatedRobot
 from qorl.realtime.zmq_robot import RemoteRobot, RobotProtocolError, validate_address
 
 from ._realtime_helpers import FakeRobot, ThreadServer, free_port, frozen_lake
@@ -285,7 +285,7 @@ def test_late_and_duplicate_replies_are_ignored_and_retries_recover(
 
 def test_steps_are_scoped_to_a_run() -> None:
     from qorl.realtime.protocol import ProtocolError
-    from qorl.realtime.robot import EnvRobot
+    from qorl.realtime.robot_server import EnvRobot
 
     core = EnvRobot(frozen_lake(), seed=0)
     core.reset(0)

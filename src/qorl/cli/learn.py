@@ -41,6 +41,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="robot endpoint, e.g. tcp://127.0.0.1:5555",
     )
     p.add_argument(
+        "--keys",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="the learner's key folder made by 'qorl robot keys' (KEYS/learner); needed "
+        "for a robot off loopback",
+    )
+    p.add_argument(
         "--method",
         default=None,
         choices=_METHODS,
@@ -279,9 +287,12 @@ def _learn(args: argparse.Namespace) -> int:
     )
     from qorl.realtime.protocol import PROTOCOL_VERSION
     from qorl.realtime.robot import RobotError
+    from qorl.realtime.transport import load_learner_keys, require_keys_off_loopback
     from qorl.realtime.zmq_robot import RemoteRobot, validate_address
 
     validate_address(args.robot)
+    keys = None if args.keys is None else load_learner_keys(args.keys)
+    require_keys_off_loopback(args.robot, keys, "--robot")
     if str(args.log).strip() in ("", "."):
         raise CliError(f"--log must name a run directory, got {str(args.log)!r}")
     if args.interactions < 0:
@@ -352,6 +363,7 @@ def _learn(args: argparse.Namespace) -> int:
                 retries=args.retries,
                 notify=say,
                 reset_timeout=args.reset_timeout,
+                keys=keys,
             )
         except RobotError as exc:
             raise CliError(str(exc)) from None

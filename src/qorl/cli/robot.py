@@ -1,9 +1,13 @@
-"""`qorl robot serve-sim`: serve the CupFinder simulator as a robot over the wire protocol.
+"""`qorl robot`: serve the CupFinder simulator as a robot; make the link's keys.
 
     qorl robot serve-sim --bind tcp://127.0.0.1:5555 --action-time 0.4 --time-scale 1 --seed 0
+    qorl robot keys KEYS      # KEYS/robot (for the robot), KEYS/learner (for the learner)
+    qorl robot serve-sim --bind tcp://192.168.1.20:5555 --keys KEYS/robot
 
 Each action takes ``--action-time / --time-scale`` seconds of wall time; the robot
 acts only on command (see ``docs/protocol.md``). Stop it with Ctrl-C or SIGTERM.
+A bind address other than loopback needs ``--keys`` (CURVE: only the listed learners
+connect, and the link is encrypted; :mod:`qorl.realtime.transport`).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``qorl robot`` (with its ``serve-sim`` sub-command) to ``sub``."""
     parser = sub.add_parser(
         "robot",
-        help="robots for real-time learning (serve-sim)",
+        help="robots for real-time learning (serve-sim, keys)",
         description="Robots for quasi-online real-time learning.",
     )
     robot_sub = parser.add_subparsers(
@@ -75,14 +79,57 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="FILE",
         help="append one JSON line per executed action to FILE (audit trail)",
     )
+    serve.add_argument(
+        "--keys",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="the robot's key folder made by 'qorl robot keys' (KEYS/robot): only learners "
+        "whose public key is in DIR/allowed connect; needed off loopback",
+    )
+    serve.add_argument(
+        "--max-peers",
+        type=int,
+        default=None,
+        help="most clients served at a time (default: 16)",
+    )
+    serve.add_argument(
+        "--max-rate",
+        type=float,
+        default=None,
+        help="most requests per second from one client (default: 20 times what a "
+        "learner needs at this action time, at least 100)",
+    )
     serve.add_argument("--quiet", action="store_true", help="do not log events to stderr")
     serve.set_defaults(func=run)
+    keys = robot_sub.add_parser(
+        "keys",
+        help="make the CURVE key pairs of a robot and a learner",
+        description="Write a robot and a learner key pair (ZeroMQ CURVE certificates) into "
+        "DIR/robot (the robot's secret key, the learner's public key in allowed/) and "
+        "DIR/learner (the learner's secret key, the robot's public key). Copy each folder "
+        "to its machine; serve with --keys DIR/robot, learn with --keys DIR/learner.",
+    )
+    keys.add_argument("dir", type=Path, metavar="DIR", help="folder to write the keys into")
+    keys.set_defaults(func=run_keys)
+
+
+def run_keys(args: argparse.Namespace) -> int:
+    """Run ``qorl robot keys``."""
+    from qorl.realtime.transport import make_keys
+
+    robot_dir, learner_dir = make_keys(args.dir)
+    print(f"robot keys:   {robot_dir}  (serve with --keys {robot_dir})")
+    print(f"learner keys: {learner_dir}  (learn with --keys {learner_dir})")
+    print("the *.key_secret files are secret: copy each folder only to its own machine")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``qorl robot serve-sim``."""
     from qorl.realtime.protocol import MAX_ACTION_TIME
-    from qorl.realtime.sim_server import SimServer, main_print
+    from qorl.realtime.robot_server import RobotServer, main_print
+    from qorl.realtime.transport import load_robot_keys, require_keys_off_loopback
 
     if not 0 < args.action_time <= MAX_ACTION_TIME:  # also refuses nan
         raise CliError(
@@ -94,6 +141,12 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--seed must be >= 0, got {args.seed}")
     if args.duration is not None and args.duration <= 0:
         raise CliError(f"--duration must be > 0, got {args.duration}")
+    if args.max_peers is not None and args.max_peers < 1:
+        raise CliError(f"--max-peers must be >= 1, got {args.max_peers}")
+    if args.max_rate is not None and not 0 < args.max_rate < float("inf"):
+        raise CliError(f"--max-rate must be > 0, got {args.max_rate}")
+    keys = None if args.keys is None else load_robot_keys(args.keys)
+    require_keys_off_loopback(args.bind, keys, "--bind")
     try:
         import gymnasium
 
@@ -102,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--env {args.env!r}: {exc}") from None
     trace = None if args.trace is None else open(args.trace, "a", encoding="utf-8")
     try:
-        server = SimServer(
+        server = RobotServer(
             args.bind,
             env=env,
             action_time=args.action_time,
@@ -110,6 +163,9 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             log=None if args.quiet else main_print,
             trace=trace,
+            keys=keys,
+            max_peers=args.max_peers or 0,
+            max_rate=args.max_rate,
         )
     except BaseException:
         if trace is not None:

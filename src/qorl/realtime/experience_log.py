@@ -162,13 +162,20 @@ def _guarded(method: Callable[_P, _R]) -> Callable[_P, _R]:
 
 
 @dataclass(frozen=True)
-class Experience:
-    """One completed interaction ``(s, a, r, s2)`` of the log (``episode``: the learner's)."""
+class _Choice:
+    """Action ``a`` chosen in state ``s`` as interaction ``step`` of the learner's
+    ``episode``."""
 
     step: int
     episode: int
     s: int
     a: int
+
+
+@dataclass(frozen=True)
+class Experience(_Choice):
+    """One completed interaction ``(s, a, r, s2)`` of the log (``episode``: the learner's)."""
+
     r: float
     s2: int
     terminated: bool
@@ -178,17 +185,13 @@ class Experience:
 
 
 @dataclass(frozen=True)
-class Intent:
+class Intent(_Choice):
     """An action that was (maybe) sent but whose outcome is not in the log yet.
 
     ``boot`` and ``robot_episode`` identify the robot process and its episode in which
     ``s`` was observed.
     """
 
-    step: int
-    episode: int
-    s: int
-    a: int
     boot: str = ""
     robot_episode: int = 0
 

@@ -16,7 +16,7 @@ cached observation instead of moving twice. The full description with examples i
 ``docs/protocol.md``.
 
 This module is pure (bytes in, dataclasses out); the transport is
-:mod:`qorl.realtime.zmq_robot` (client) and :mod:`qorl.realtime.sim_server` (server).
+:mod:`qorl.realtime.zmq_robot` (client) and :mod:`qorl.realtime.robot_server` (server).
 """
 
 from __future__ import annotations
@@ -41,6 +41,8 @@ ERROR_CODES: tuple[str, ...] = (
     "step_conflict",  # act.step equals the last executed step but with another action
     "busy",  # another act/reset is still being executed
     "internal",  # the robot failed while executing
+    "too_many_peers",  # the robot serves as many clients as it may (a new one must wait)
+    "rate_limited",  # this client sent more requests per second than the robot serves
     "obs_out_of_range",  # (learner side) an observation outside the robot's space
     "out_of_range",  # (learner side) a size, time or reward outside the documented limits
 )
@@ -74,12 +76,16 @@ MAX_ACTION_TIME = 60.0
 MAX_ROBOT_REWARD = 1e6
 
 
-class ProtocolError(ValueError):
-    """A message that violates the protocol; ``code`` is one of :data:`ERROR_CODES`."""
+class CodedError(Exception):
+    """An error that carries a protocol error ``code`` (one of :data:`ERROR_CODES`)."""
 
     def __init__(self, code: str, message: str) -> None:
         super().__init__(message)
         self.code = code
+
+
+class ProtocolError(CodedError, ValueError):
+    """A message that violates the protocol; ``code`` is one of :data:`ERROR_CODES`."""
 
 
 # ----------------------------------------------------------------------------- requests

@@ -18,7 +18,6 @@ import socket
 import subprocess
 import sys
 from pathlib import Path
-from types import TracebackType
 from typing import Literal, Self
 
 
@@ -53,6 +52,8 @@ class SimRobotProcess:
     stderr:
         A file for the child's stderr, ``"inherit"`` (this process's), or None
         (discarded).
+    keys:
+        ``--keys`` (the robot's key folder of ``qorl robot keys``), or None (open).
     """
 
     def __init__(
@@ -66,6 +67,7 @@ class SimRobotProcess:
         trace: Path | None = None,
         quiet: bool = False,
         stderr: Path | Literal["inherit"] | None = None,
+        keys: Path | None = None,
     ) -> None:
         self.address = address
         self.trace = trace
@@ -78,6 +80,8 @@ class SimRobotProcess:
         self.command += ["--time-scale", str(time_scale), "--seed", str(seed)]
         if trace is not None:
             self.command += ["--trace", str(trace)]
+        if keys is not None:
+            self.command += ["--keys", str(keys)]
         if quiet:
             self.command.append("--quiet")
         self.proc: subprocess.Popen[bytes] | None = None
@@ -118,10 +122,5 @@ class SimRobotProcess:
     def __enter__(self) -> Self:
         return self.start()
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def __exit__(self, *exc_info: object) -> None:
         self.stop()

@@ -33,10 +33,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import zmq
+from zmq.utils.monitor import recv_monitor_message
 
 from qorl.realtime.protocol import (
-    MAX_TRANSPORT_BYTES,
     Act,
+    CodedError,
     Error,
     Hello,
     Observation,
@@ -56,8 +57,15 @@ from qorl.realtime.robot import (
     RobotTimeout,
     StepResult,
 )
+from qorl.realtime.transport import LearnerKeys, open_socket, require_keys_off_loopback
 
 _SCHEMES = ("tcp://", "ipc://", "inproc://")
+#: Socket events of a failed security handshake (libzmq >= 4.3).
+_HANDSHAKE_FAILED = (
+    zmq.EVENT_HANDSHAKE_FAILED_NO_DETAIL
+    | zmq.EVENT_HANDSHAKE_FAILED_PROTOCOL
+    | zmq.EVENT_HANDSHAKE_FAILED_AUTH
+)
 #: First wait before re-sending a request whose reply was unusable (s); doubles.
 _BAD_REPLY_BACKOFF = 0.1
 #: Most frames read in one receive call (a flood of late replies cannot starve the
@@ -65,12 +73,8 @@ _BAD_REPLY_BACKOFF = 0.1
 _MAX_FRAMES_PER_RECEIVE = 100
 
 
-class RobotProtocolError(RobotError, ValueError):
+class RobotProtocolError(CodedError, RobotError, ValueError):
     """The robot sent a message that violates the protocol (``code`` says how)."""
-
-    def __init__(self, code: str, message: str) -> None:
-        super().__init__(message)
-        self.code = code
 
 
 @dataclass
@@ -114,6 +118,10 @@ class RemoteRobot(Robot):
         reset_timeout: seconds to wait for the answer to a ``reset``, per attempt (None:
             ``timeout``). A real robot may answer a reset only once an operator has
             placed it (``examples/robot_template.py``), which can take minutes.
+        keys: the learner's CURVE keys and the robot's public key
+            (:func:`~qorl.realtime.transport.load_learner_keys`): the link is then
+            encrypted and only the holder of the robot's secret key is talked to.
+            None: an open link, refused on any but a loopback address.
     """
 
     def __init__(
@@ -125,8 +133,10 @@ class RemoteRobot(Robot):
         context: zmq.Context[Any] | None = None,
         notify: Callable[[str], None] | None = None,
         reset_timeout: float | None = None,
+        keys: LearnerKeys | None = None,
     ) -> None:
         self.address = validate_address(address)
+        require_keys_off_loopback(self.address, keys, "robot address")
         if not (isinstance(timeout, (int, float)) and timeout > 0):
             raise ValueError(f"timeout must be a number > 0, got {timeout!r}")
         if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
@@ -140,14 +150,11 @@ class RemoteRobot(Robot):
         self.retries = retries
         self._notify = notify
         self._ctx = context or zmq.Context.instance()
-        self._sock = self._ctx.socket(zmq.DEALER)
-        self._sock.setsockopt(zmq.LINGER, 0)
-        self._sock.setsockopt(zmq.MAXMSGSIZE, MAX_TRANSPORT_BYTES)
-        try:
-            self._sock.connect(address)
-        except zmq.ZMQError as exc:
-            self._sock.close()
-            raise ValueError(f"cannot connect to robot address {address!r}: {exc}") from None
+        self.keys = keys
+        self._sock = open_socket(self._ctx, zmq.DEALER, address, bind=False, learner_keys=keys)
+        self._monitor: zmq.Socket[Any] | None = None
+        if keys is not None:  # to tell a refused handshake from a robot that is not there
+            self._monitor = self._sock.get_monitor_socket(_HANDSHAKE_FAILED)
         self._seq = 0
         self._out: _Outstanding | None = None
         self.ignored = 0
@@ -161,7 +168,7 @@ class RemoteRobot(Robot):
         try:
             welcome = self.status()
         except BaseException:
-            self._sock.close()
+            self.close()
             raise
         self.robot_name = welcome.robot
         self.n_observations = welcome.n_observations
@@ -285,7 +292,7 @@ class RemoteRobot(Robot):
                         )
                     raise RobotTimeout(
                         f"{self._describe(out)} after {out.attempts} attempts "
-                        f"({now - out.first_sent:.1f} s); is it running at that address?"
+                        f"({now - out.first_sent:.1f} s); {self._why_silent()}"
                     )
                 self._send(out.frame)  # same frame, same seq: idempotent retry
                 out.attempts += 1
@@ -344,19 +351,26 @@ class RemoteRobot(Robot):
         if self._out is None:
             raise RobotError("poll() without an outstanding request")
         reply = self._wait_reply(max(0.0, timeout))
-        if reply is None:
-            return None
-        return StepResult(
-            obs=reply.obs,
-            reward=reply.reward,
-            terminated=reply.terminated,
-            truncated=reply.truncated,
-            step=reply.step,
-            episode=reply.episode,
-            received=time.perf_counter(),
-            robot_sent=reply.t_robot,
-            boot=reply.boot,
-        )
+        return None if reply is None else StepResult.of(reply, robot_sent=reply.t_robot)
+
+    def _why_silent(self) -> str:
+        """What a timeout most likely means: with keys, a failed CURVE handshake (the
+        robot does not list this learner's key, or the peer is not the robot of
+        ``robot.key``) is told apart from a robot that is not there."""
+        failed = False
+        while self._monitor is not None and self._monitor.poll(0):
+            event = recv_monitor_message(self._monitor)
+            failed = failed or bool(event["event"] & _HANDSHAKE_FAILED)
+        if failed:
+            return (
+                "the CURVE handshake failed: the robot does not allow this learner's key, or "
+                "the peer at that address is not the robot of robot.key (copy the keys made "
+                "by 'qorl robot keys' again)"
+            )
+        return "is it running at that address?"
 
     def close(self) -> None:
+        if self._monitor is not None:
+            self._sock.disable_monitor()
+            self._monitor.close()
         self._sock.close()
