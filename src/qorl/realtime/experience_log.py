@@ -7,9 +7,25 @@ written down before anything else happens with it. One log directory holds one r
     DIR/run.json              the run's id: the directory remembers that a run lives here
     DIR/checkpoints/step-N/   agent checkpoints (``agent.save``), N = first step not included
     DIR/metrics.jsonl         per-step timing metrics (best effort, not durable; rotated)
+    DIR/learner.lock          held (``flock``) by the one process that has the log open
 
-One process writes a log at a time (the learner); the next step and the open intent
+One process writes a log at a time (the learner): opening takes an exclusive
+``flock`` on ``DIR/learner.lock`` for as long as the log is open (the kernel releases
+it when the process ends, however it ends), so a second learner is refused at once,
+told the pid, host and start time of the holder. The next step and the open intent
 are cached in memory so the commits on the decision path are single statements.
+
+A log folder is untrusted input (it may have been altered, or come from elsewhere).
+SQLite runs with ``trusted_schema=OFF`` (no SQL functions or virtual tables run from
+the schema) and, where Python offers ``Connection.setconfig`` (3.12+), in defensive
+mode; a schema object qorl never makes (a trigger, a view, an index, another table,
+another column) is refused before anything is written. Paths are derived, never read:
+checkpoint ``N`` lives in ``checkpoints/step-N`` and a row naming anything else is
+refused, as is a ``checkpoints`` folder that is a link. The rows are checked as the
+live path checks what a robot reports: steps contiguous from 0, at most one open
+intent (the newest row), rewards finite within the robot's bound
+(:data:`~qorl.realtime.protocol.MAX_ROBOT_REWARD`), states and actions inside the
+run's spaces, voids and checkpoints within the steps the log reached.
 
 Schema (``steps``): one row per interaction, ``step`` the PRIMARY KEY (0, 1, 2, ...
 contiguous, so nothing can be stored twice). A row is written in two commits:
@@ -44,12 +60,14 @@ checkpoints, metrics) is refused, never silently started afresh.
 from __future__ import annotations
 
 import errno
+import fcntl
 import functools
 import hashlib
 import json
 import os
 import secrets
 import shutil
+import socket
 import sqlite3
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -60,6 +78,7 @@ from typing import Any, ParamSpec, TypeVar
 import numpy as np
 
 from qorl._types import BoolArray, FloatArray, IntArray
+from qorl.realtime.protocol import MAX_ROBOT_REWARD
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (
@@ -108,6 +127,19 @@ CREATE TABLE IF NOT EXISTS voids (
 _TABLES = ("meta", "steps", "checkpoints", "events", "voids")
 #: Columns added to ``checkpoints`` after the first release of the log format.
 _CHECKPOINT_COLUMNS = {"voids": "INTEGER NOT NULL DEFAULT 0", "sha256": "TEXT"}
+#: The columns of each table (``checkpoints`` of older logs lack the added ones).
+_COLUMNS = {
+    "meta": ("key", "value"),
+    "steps": (
+        "step", "episode", "s", "a", "r", "s2", "terminated", "truncated", "boot",
+        "robot_episode", "t_sent", "t_observed",
+    ),
+    "checkpoints": ("step", "path", "updates", "acted", "created", *_CHECKPOINT_COLUMNS),
+    "events": ("id", "t", "step", "kind", "detail"),
+    "voids": ("id", "step", "s", "a", "t"),
+}  # fmt: skip
+#: The lock file of the log's one writer.
+LOCK_FILE = "learner.lock"
 
 SYNCHRONOUS_MODES = ("NORMAL", "FULL")
 #: SQLite page cache of the log's connection (KiB).
@@ -224,6 +256,16 @@ class Checkpoint:
     sha256: str | None = None
 
 
+def _lock_holder(fd: int) -> str:
+    """Who holds a log's lock, from its lock file: ``pid P on host H since T``."""
+    try:
+        info = json.loads(os.pread(fd, 4096, 0))
+        since = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(float(info["started"])))
+        return f"pid {int(info['pid'])} on host {str(info['host'])[:64]} since {since}"
+    except (OSError, ValueError, TypeError, KeyError, OverflowError):
+        return "a process that did not say who it is"
+
+
 def file_sha256(path: Path) -> str:
     """SHA-256 of a file's content, hex."""
     digest = hashlib.sha256()
@@ -264,13 +306,57 @@ class ExperienceLog:
                 "no write permission); SQLite needs to write next to the log even to read it: "
                 "copy the folder somewhere writable, or choose another --log"
             )
-        self._db = self._open(mode)
+        self._lock_fd = self._lock()
         try:
+            self._db = self._open(mode)
+        except BaseException:
+            self._unlock()
+            raise
+        try:
+            self._check_rows()
             self._check_history()
             self._refresh()
         except BaseException:
             self._db.close()
+            self._unlock()
             raise
+
+    # ------------------------------------------------------------------ one writer
+    def _lock(self) -> int:
+        """Take the log's writer lock (``flock`` on ``DIR/learner.lock``), or refuse at
+        once naming its holder; the file then names this process."""
+        path = self.directory / LOCK_FILE
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise ExperienceLogError(f"cannot open {str(path)!r}: {_cause(exc)}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            holder = _lock_holder(fd)
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise ExperienceLogError(
+                    f"log folder {str(self.directory)!r} is in use by another learner "
+                    f"({holder}): one learner writes a log at a time; stop that one, or "
+                    "choose another --log"
+                ) from None
+            raise ExperienceLogError(
+                f"cannot lock {str(path)!r} ({exc.strerror}): the log needs a file system "
+                "with flock (not every network file system has it)"
+            ) from None
+        info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
+        try:  # best effort: the lock holds without it (a full disk may refuse the bytes)
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, (json.dumps(info) + "\n").encode(), 0)
+        except OSError:
+            pass
+        return fd
+
+    def _unlock(self) -> None:
+        if self._lock_fd >= 0:
+            os.close(self._lock_fd)  # releases the flock
+            self._lock_fd = -1
 
     @_guarded
     def _open(self, mode: str) -> sqlite3.Connection:
@@ -281,17 +367,14 @@ class ExperienceLog:
         except (sqlite3.Error, OSError) as exc:
             raise ExperienceLogError(f"experience log {str(self.path)!r}: {_cause(exc)}") from None
         try:
+            # nothing in the file may run code or rewrite what is stored: no SQL functions
+            # from the schema, no writes to sqlite_master (defensive, Python 3.12+)
+            db.execute("PRAGMA trusted_schema=OFF")
+            defensive = getattr(sqlite3, "SQLITE_DBCONFIG_DEFENSIVE", None)
+            if defensive is not None and hasattr(db, "setconfig"):
+                db.setconfig(defensive, True)
             if not fresh:
-                tables = {
-                    row[0]
-                    for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
-                }
-                if tables and "steps" not in tables:
-                    found = ", ".join(sorted(t for t in tables if not t.startswith("sqlite_")))
-                    raise ExperienceLogError(
-                        f"{str(self.path)!r} is not a usable experience log: it is another "
-                        f"SQLite database (tables: {found}); choose another --log"
-                    )
+                self._check_schema(db)
                 problems = [
                     " ".join(str(row[0]).split()) for row in db.execute("PRAGMA quick_check(3)")
                 ]
@@ -333,6 +416,137 @@ class ExperienceLog:
                 ) from None
             raise ExperienceLogError(f"experience log {str(self.path)!r}: {_cause(exc)}") from None
         return db
+
+    def _refuse(self, what: str) -> ExperienceLogError:
+        return ExperienceLogError(
+            f"{str(self.path)!r} is not a usable experience log: {what}; the log was altered "
+            "or damaged: restore its folder from a backup, or use another --log"
+        )
+
+    def _check_schema(self, db: sqlite3.Connection) -> None:
+        """Refuse a database holding anything a qorl log does not (see module docstring)."""
+        objects = db.execute("SELECT type, name, tbl_name FROM sqlite_master").fetchall()
+        tables = {name for kind, name, _ in objects if kind == "table"}
+        if tables and "steps" not in tables:
+            found = ", ".join(sorted(t for t in tables if not t.startswith("sqlite_")))
+            raise ExperienceLogError(
+                f"{str(self.path)!r} is not a usable experience log: it is another "
+                f"SQLite database (tables: {found}); choose another --log"
+            )
+        for kind, name, table in objects:
+            if kind == "table" and (name in _TABLES or name == "sqlite_sequence"):
+                continue
+            if kind == "index" and name.startswith("sqlite_autoindex_") and table in _TABLES:
+                continue  # the index of a PRIMARY KEY / UNIQUE constraint
+            raise self._refuse(
+                f"it holds an unexpected {kind} {name!r} (a qorl log holds only the tables "
+                f"{', '.join(_TABLES)})"
+            )
+        for table in sorted(tables & set(_TABLES)):
+            columns = [str(row[1]) for row in db.execute(f"PRAGMA table_xinfo({table})")]
+            expected = list(_COLUMNS[table])
+            if table == "checkpoints":  # older logs lack the columns added since
+                expected = expected[: max(5, len(columns))]
+            if columns != expected:
+                raise self._refuse(
+                    f"its table {table} has the columns {', '.join(columns)}, not "
+                    f"{', '.join(expected)}"
+                )
+
+    @_guarded
+    def _check_rows(self) -> None:
+        """Check the rows as the live path checks a robot's reports (module docstring)."""
+        if self.checkpoint_dir.is_symlink():
+            raise self._refuse(
+                f"its checkpoints folder {str(self.checkpoint_dir)!r} is a link (checkpoints "
+                "live inside the log folder)"
+            )
+        db = self._db
+        count, first, last = db.execute(
+            "SELECT COUNT(*), MIN(step), MAX(step) FROM steps"
+        ).fetchone()
+        if count and (first != 0 or last - first + 1 != count):
+            gap = db.execute(
+                "SELECT MIN(step) + 1 FROM steps AS s WHERE NOT EXISTS "
+                "(SELECT 1 FROM steps AS t WHERE t.step = s.step + 1) AND step < ?",
+                (last,),
+            ).fetchone()[0]
+            missing = 0 if first != 0 else gap
+            raise self._refuse(
+                f"its steps are not contiguous from 0: step {missing} is missing ({count} rows "
+                f"for steps {first}..{last})"
+            )
+        open_rows = db.execute(
+            "SELECT step FROM steps WHERE r IS NULL OR s2 IS NULL OR terminated IS NULL "
+            "OR truncated IS NULL ORDER BY step"
+        ).fetchall()
+        if open_rows and (len(open_rows) > 1 or open_rows[0][0] != last):
+            raise self._refuse(
+                f"step {open_rows[0][0]} is an open intent but not the newest row (step {last})"
+            )
+        bad = db.execute(
+            "SELECT step, r FROM steps WHERE r IS NOT NULL AND "
+            "(typeof(r) NOT IN ('real', 'integer') OR abs(r) > ?) LIMIT 1",
+            (MAX_ROBOT_REWARD,),
+        ).fetchone()
+        if bad is not None:
+            raise self._refuse(
+                f"step {bad[0]} has the reward {bad[1]!r}, outside the robot's bound "
+                f"[-{MAX_ROBOT_REWARD:g}, {MAX_ROBOT_REWARD:g}]"
+            )
+        meta = dict(db.execute("SELECT key, value FROM meta").fetchall())
+        try:
+            n_obs = int(json.loads(meta.get("n_observations", "null")) or 0) or None
+            n_act = int(json.loads(meta.get("n_actions", "null")) or 0) or None
+        except (ValueError, TypeError):
+            raise self._refuse(
+                "its stored sizes n_observations / n_actions are not numbers"
+            ) from None
+        inside = "typeof({c}) = 'integer' AND {c} >= 0 AND ({n} IS NULL OR {c} < {n})"
+        states = f"{inside.format(c='s', n=':n_obs')} AND {inside.format(c='a', n=':n_act')}"
+        flags = "typeof({c}) = 'integer' AND {c} IN (0, 1)"
+        outcome = (
+            f"r IS NULL OR ({inside.format(c='s2', n=':n_obs')} AND "
+            f"{flags.format(c='terminated')} AND {flags.format(c='truncated')})"
+        )
+        sizes = {"n_obs": n_obs, "n_act": n_act}
+        bad = db.execute(
+            f"SELECT step FROM steps WHERE NOT ({states} AND ({outcome}) AND "
+            "typeof(episode) = 'integer' AND episode >= 0) LIMIT 1",
+            sizes,
+        ).fetchone()
+        if bad is not None:
+            raise self._refuse(
+                f"step {bad[0]} holds a state, action or flag outside the run's spaces "
+                f"({n_obs} observations, {n_act} actions)"
+            )
+        reach = 0 if last is None else last + 1
+        bad = db.execute(
+            f"SELECT id, step FROM voids WHERE NOT ({states} AND typeof(step) = 'integer' "
+            "AND step >= 0 AND step <= :reach) LIMIT 1",
+            {**sizes, "reach": reach},
+        ).fetchone()
+        if bad is not None:
+            raise self._refuse(
+                f"void {bad[0]} (step {bad[1]!r}) is not a choice of a step the log reached "
+                f"(0..{reach}) inside the run's spaces"
+            )
+        rows = db.execute("SELECT step, path FROM checkpoints").fetchall()
+        for step, name in rows:
+            if not isinstance(step, int) or not 0 <= step <= reach:
+                raise self._refuse(f"a checkpoint row names step {step!r}, outside 0..{reach}")
+            self._checkpoint_folder(step, name)
+
+    def _checkpoint_folder(self, step: int, name: object) -> Path:
+        """``checkpoints/step-N`` of checkpoint ``step``; a row naming anything else is
+        refused (a crafted row could otherwise have a folder outside the log deleted)."""
+        expected = f"step-{int(step):08d}"
+        if name != expected:
+            raise self._refuse(
+                f"the checkpoint row of step {step} names {name!r}, not {expected!r}: a "
+                "folder outside the log's checkpoints folder is never used"
+            )
+        return self.checkpoint_dir / expected
 
     # ------------------------------------------------------------------ history
     @property
@@ -646,7 +860,9 @@ class ExperienceLog:
             "SELECT step, path, updates, acted, voids, sha256 FROM checkpoints ORDER BY step"
         ).fetchall()
         return [
-            Checkpoint(int(s), self.checkpoint_dir / p / "agent.npz", int(u), bool(a), int(v), h)
+            Checkpoint(
+                int(s), self._checkpoint_folder(s, p) / "agent.npz", int(u), bool(a), int(v), h
+            )
             for s, p, u, a, v, h in rows
         ]
 
@@ -716,6 +932,7 @@ class ExperienceLog:
             pass
         finally:
             self._db.close()
+            self._unlock()
 
     def __enter__(self) -> ExperienceLog:
         return self

@@ -41,10 +41,10 @@ ERROR_CODES: tuple[str, ...] = (
     "step_conflict",  # act.step equals the last executed step but with another action
     "busy",  # another act/reset is still being executed
     "internal",  # the robot failed while executing
-    "too_many_peers",  # the robot serves as many clients as it may (a new one must wait)
-    "rate_limited",  # this client sent more requests per second than the robot serves
     "obs_out_of_range",  # (learner side) an observation outside the robot's space
     "out_of_range",  # (learner side) a size, time or reward outside the documented limits
+    "too_many_peers",  # the robot serves as many clients as it may (a new one must wait)
+    "rate_limited",  # this client sent more requests per second than the robot serves
 )
 
 # ------------------------------------------------------------------------------ limits
