@@ -3,6 +3,7 @@
 Usage::
 
     .venv/bin/python bench/realtime.py [--time-scale 20] [--short 300] [--long 4000] [--real 50]
+    .venv/bin/python bench/realtime.py --curve [--short 300]
 
 The simulated robot is ``qorl robot serve-sim`` in a separate process (real ZeroMQ
 transport on loopback), at the paper's 0.4 s per action divided by ``--time-scale``.
@@ -20,6 +21,11 @@ The learner is ``ps+de+tr`` with the durable SQLite log. In one run it measures:
    total number of value updates; then ``--real`` more interactions at the *unscaled*
    0.4 s per action continuing from the same agent (resume), to measure how many
    backups one real 0.4 s action affords with a model learned for ``--long`` steps.
+
+With ``--curve`` it measures instead the cost of an authenticated, encrypted link: the
+anytime loop over an open link, then over a CURVE link (``qorl robot keys``; the robot
+with ``--keys``, the learner with the learner keys), ``--short`` interactions each, in
+that order and then once more in the other order, and prints the p99 ratio.
 
 Decision latency = observation received -> next action sent (``time.perf_counter``).
 Benchmarks are not tests: nothing is asserted; every number printed is measured.
@@ -43,13 +49,14 @@ from qorl.envs.cupfinder.observation import potential_table
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, StepMetrics, resume_agent
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
+from qorl.realtime.transport import LearnerKeys, load_learner_keys, make_keys
 from qorl.realtime.zmq_robot import RemoteRobot
 
 
 class Server(SimRobotProcess):
     """The simulated CupFinder robot in its own process (the real robot's situation)."""
 
-    def __init__(self, time_scale: float, seed: int) -> None:
+    def __init__(self, time_scale: float, seed: int, keys: Path | None = None) -> None:
         super().__init__(
             free_loopback_address(),
             action_time=0.4,
@@ -57,6 +64,7 @@ class Server(SimRobotProcess):
             seed=seed,
             quiet=True,
             stderr="inherit",
+            keys=keys,
         )
         self.start()
 
@@ -134,8 +142,10 @@ def run_anytime(
     sync: str = "NORMAL",
     resume: bool = False,
     method: str = "ps+de+tr",
+    keys: LearnerKeys | None = None,
+    label: str | None = None,
 ) -> tuple[dict[str, float], Any, list[StepMetrics]]:
-    robot = RemoteRobot(address, timeout=2.0)
+    robot = RemoteRobot(address, timeout=2.0, keys=keys)
     switches = _SwitchCounter(robot)
     log = ExperienceLog(log_dir, synchronous=sync)
     agent, replayed, _ = resume_agent(log, lambda: _agent(seed, method), qorl.load_agent)
@@ -151,7 +161,8 @@ def run_anytime(
     wall = time.perf_counter() - t0
     robot.close()
     log.close()
-    label = f"anytime ({sync.lower()})" if method == "ps+de+tr" else f"anytime {method}"
+    if label is None:
+        label = f"anytime ({sync.lower()})" if method == "ps+de+tr" else f"anytime {method}"
     row = _stats(
         label,
         [m.latency for m in metrics if m.latency is not None],
@@ -243,6 +254,50 @@ def run_serial(
     return row
 
 
+def run_curve(args: argparse.Namespace, root: Path) -> None:
+    """Decision latency over an open and over a CURVE link, same robot settings."""
+    robot_keys, learner_keys = make_keys(root / "keys")
+    keys = load_learner_keys(learner_keys)
+    open_server = Server(args.time_scale, args.seed)
+    curve_server = Server(args.time_scale, args.seed, keys=robot_keys)
+    try:
+        RemoteRobot(open_server.address, timeout=5.0, retries=6).close()  # wait until up
+        RemoteRobot(curve_server.address, timeout=5.0, retries=6, keys=keys).close()
+        run_anytime(open_server.address, root / "warmup", 20, args.seed)
+        print(
+            f"\nCURVE: {args.short} interactions each, fresh agent, open then CURVE then "
+            "CURVE then open:"
+        )
+        rows: dict[str, list[dict[str, float]]] = {"open": [], "curve": []}
+        for k, kind in enumerate(("open", "curve", "curve", "open")):
+            address = curve_server.address if kind == "curve" else open_server.address
+            row, _, _ = run_anytime(
+                address,
+                root / f"{kind}-{k}",
+                args.short,
+                args.seed,
+                keys=keys if kind == "curve" else None,
+                label=f"anytime, {'CURVE' if kind == 'curve' else 'open'} link",
+            )
+            rows[kind].append(row)
+        p99 = {kind: float(np.mean([r["p99"] for r in got])) for kind, got in rows.items()}
+        p50 = {kind: float(np.mean([r["p50"] for r in got])) for kind, got in rows.items()}
+        clean = {
+            kind: float(np.mean([r.get("p99_clean", np.nan) for r in got]))
+            for kind, got in rows.items()
+        }
+        print(
+            f"  mean of two runs: p50 open {p50['open']:.3f} ms, CURVE {p50['curve']:.3f} ms; "
+            f"p99 open {p99['open']:.3f} ms, CURVE {p99['curve']:.3f} ms; "
+            f"p99 CURVE / open: {p99['curve'] / p99['open']:.2f}x; p99 of unpreempted "
+            f"decisions open {clean['open']:.3f} ms, CURVE {clean['curve']:.3f} ms "
+            f"({clean['curve'] / clean['open']:.2f}x)"
+        )
+    finally:
+        open_server.stop()
+        curve_server.stop()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--time-scale", type=float, default=20.0)
@@ -250,6 +305,9 @@ def main() -> None:
     parser.add_argument("--long", type=int, default=4000)
     parser.add_argument("--real", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--curve", action="store_true", help="measure only the open vs CURVE link latency"
+    )
     args = parser.parse_args()
     print(
         f"qorl realtime bench: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
@@ -264,6 +322,9 @@ def main() -> None:
     )
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
+        if args.curve:
+            run_curve(args, root)
+            return
         server = Server(args.time_scale, args.seed)
         try:
             RemoteRobot(server.address, timeout=5.0, retries=6).close()  # wait until up
