@@ -92,11 +92,11 @@ def _wait_serving(proc: SimRobotProcess, seconds: float = 60.0) -> None:
 class _Thread:
     """A RobotServer (FrozenLake) in a thread of this process."""
 
-    def __init__(self, address: str, **kw: Any) -> None:
+    def __init__(self, address: str, time_scale: float = 100.0, **kw: Any) -> None:
         import gymnasium
 
         env = gymnasium.make("FrozenLake-v1", is_slippery=False)
-        self.server = RobotServer(address, env=env, time_scale=100.0, seed=0, **kw)
+        self.server = RobotServer(address, env=env, time_scale=time_scale, seed=0, **kw)
         self._stop = threading.Event()
         self.thread = threading.Thread(
             target=self.server.serve, kwargs={"should_stop": self._stop.is_set}
@@ -127,10 +127,10 @@ def attack_link(root: Path, say: Callable[[str], None]) -> None:
         _wait_serving(robot)
         learner = RemoteRobot(robot.address, timeout=1.0, keys=load_learner_keys(learner_dir))
         learner.reset(timeout=5)
-        for step in range(5):
-            learner.send_action(step, 2)
-            learner.wait(5)
+        learner.send_action(0, 1)  # FrozenLake: down, from 0 to 4
+        learner.wait(5)
         boot = learner.boot
+        time.sleep(0.3)  # the robot writes its trace line just after the reply
         executed = len(trace.read_text().splitlines())
         for label, curve in (
             ("1. no keys", None),
@@ -159,12 +159,12 @@ def attack_link(root: Path, say: Callable[[str], None]) -> None:
             fake = _Thread(robot.address, keys=None if folder is None else load_robot_keys(folder))
             fake.server.robot.boot = boot or ""
             t0 = time.perf_counter()
-            learner.send_action(5, 2)
+            learner.send_action(1, 1)
             try:
                 learner.wait(10)
                 outcome = "the learner READ an observation from the impostor"
             except Exception as exc:
-                outcome = f"the learner read nothing: {type(exc).__name__}: {str(exc)[:150]}"
+                outcome = f"the learner read nothing: {type(exc).__name__}: {str(exc)[:200]}"
             fake.stop()
             say(
                 f"3. impostor with {label} on the robot's port, same boot id: {outcome} "
@@ -206,7 +206,7 @@ def attack_limits(say: Callable[[str], None]) -> None:
         srv.stop()
     time.sleep(0.2)
     address = free_loopback_address()
-    srv = _Thread(address)
+    srv = _Thread(address, time_scale=1.0)  # 0.4 s per action: the default limit is 100/s
     try:
         flood, good = _client(address), _client(address)
         rtts: list[float] = []
@@ -251,7 +251,7 @@ def _refusal(make: Callable[[], Any]) -> str:
     try:
         thing = make()
     except ValueError as exc:
-        return f"refused: {str(exc)[:170]}"
+        return f"refused: {str(exc)[:200]}"
     close = getattr(thing, "close", None)
     if close is not None:
         close()
@@ -312,13 +312,13 @@ def attack_files(root: Path, say: Callable[[str], None]) -> None:
     grew = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
     say(
         f"8a. an agent file of {bomb.stat().st_size / 1e6:.1f} MB inflating to 1.07 GB: "
-        f"{result[:120]} in {time.perf_counter() - t0:.3f} s, peak memory grew {grew:.0f} MB"
+        f"{result[:200]} in {time.perf_counter() - t0:.3f} s, peak memory grew {grew:.0f} MB"
     )
     fifo = root / "fifo.npz"
     os.mkfifo(fifo)
     t0 = time.perf_counter()
     result = _refusal(lambda: load_agent(fifo))
-    say(f"8b. a FIFO as an agent file: {result[:120]} in {time.perf_counter() - t0:.3f} s")
+    say(f"8b. a FIFO as an agent file: {result[:200]} in {time.perf_counter() - t0:.3f} s")
 
 
 def main() -> None:
