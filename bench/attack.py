@@ -33,6 +33,7 @@ import json
 import os
 import platform
 import resource
+import shutil
 import sqlite3
 import subprocess
 import sys
@@ -46,12 +47,17 @@ from typing import Any
 
 import numpy as np
 import zmq
-import zmq.auth
 
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.robot_server import RobotServer
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_address
-from qorl.realtime.transport import load_learner_keys, load_robot_keys, make_keys
+from qorl.realtime.transport import (
+    LearnerKeys,
+    load_learner_keys,
+    load_robot_keys,
+    make_keys,
+    open_socket,
+)
 from qorl.realtime.zmq_robot import RemoteRobot
 
 PYTHON = sys.executable
@@ -61,14 +67,8 @@ def _frame(kind: str, seq: int, **fields: Any) -> bytes:
     return json.dumps({"v": 1, "type": kind, "seq": seq, **fields}).encode()
 
 
-def _client(address: str, curve: tuple[Path, Path] | None = None) -> zmq.Socket[bytes]:
-    sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.DEALER)
-    sock.setsockopt(zmq.LINGER, 0)
-    if curve is not None:
-        sock.curve_publickey, sock.curve_secretkey = zmq.auth.load_certificate(curve[0])
-        sock.curve_serverkey, _ = zmq.auth.load_certificate(curve[1])
-    sock.connect(address)
-    return sock
+def _client(address: str, keys: LearnerKeys | None = None) -> zmq.Socket[Any]:
+    return open_socket(zmq.Context.instance(), zmq.DEALER, address, bind=False, learner_keys=keys)
 
 
 def _replies(sock: zmq.Socket[bytes], wait_ms: int) -> list[dict[str, Any]]:
@@ -112,8 +112,8 @@ class _Thread:
 def attack_link(root: Path, say: Callable[[str], None]) -> None:
     keys = root / "keys"
     robot_dir, learner_dir = make_keys(keys)
-    robot_public = learner_dir / "robot.key"
-    _, other_learner = make_keys(root / "other")
+    _, other_learner = make_keys(root / "other")  # a learner key pair the robot does not list
+    shutil.copy(learner_dir / "robot.key", other_learner / "robot.key")
     trace = root / "trace.jsonl"
     robot = SimRobotProcess(
         free_loopback_address(),
@@ -134,7 +134,7 @@ def attack_link(root: Path, say: Callable[[str], None]) -> None:
         executed = len(trace.read_text().splitlines())
         for label, curve in (
             ("1. no keys", None),
-            ("2. an unlisted key pair", (other_learner / "learner.key_secret", robot_public)),
+            ("2. an unlisted key pair", load_learner_keys(other_learner)),
         ):
             sock = _client(robot.address, curve)
             for k in range(50):

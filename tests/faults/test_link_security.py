@@ -7,6 +7,7 @@ refused in one line that says how to make keys.
 from __future__ import annotations
 
 import json
+import shutil
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -16,7 +17,8 @@ from typing import Any
 
 import pytest
 import zmq
-import zmq.auth
+
+from qorl.realtime.transport import LearnerKeys, load_learner_keys, open_socket
 
 from ._faults import (
     PYTHON,
@@ -58,15 +60,9 @@ def _server(address: str, **kw: Any) -> Iterator[Any]:
         server.close()
 
 
-def _dealer(address: str, curve: tuple[Path, Path] | None = None) -> zmq.Socket[bytes]:
-    """A raw client; ``curve``: (its own secret key file, the server's public key file)."""
-    sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.DEALER)
-    sock.setsockopt(zmq.LINGER, 0)
-    if curve is not None:
-        sock.curve_publickey, sock.curve_secretkey = zmq.auth.load_certificate(curve[0])
-        sock.curve_serverkey, _ = zmq.auth.load_certificate(curve[1])
-    sock.connect(address)
-    return sock
+def _dealer(address: str, keys: LearnerKeys | None = None) -> zmq.Socket[Any]:
+    """A raw client (no retries, no checks); with ``keys`` a CURVE client."""
+    return open_socket(zmq.Context.instance(), zmq.DEALER, address, bind=False, learner_keys=keys)
 
 
 def _answers(sock: zmq.Socket[bytes], frames: list[bytes], wait_ms: int = 1500) -> list[Any]:
@@ -122,8 +118,9 @@ def test_a_keyed_run_learns_and_a_foreign_peer_gets_nothing(
     assert len(rows(log)) == 15
     executed = len(robot.traced())
     # no keys at all, and a key pair the robot does not list: no welcome, no reset, no act
-    other = _keys(tmp_path, "other")
-    for curve in (None, (other / "learner" / "learner.key_secret", keys / "learner" / "robot.key")):
+    other = _keys(tmp_path, "other") / "learner"  # a learner key pair the robot does not list
+    shutil.copy(keys / "learner" / "robot.key", other / "robot.key")
+    for curve in (None, load_learner_keys(other)):
         sock = _dealer(robot.address, curve)
         act = {"v": 1, "type": "act", "seq": 3, "step": 15, "action": 1, "run": "x"}
         assert _answers(sock, [HELLO, RESET, json.dumps(act).encode()]) == []
@@ -139,7 +136,7 @@ def test_a_keyed_run_learns_and_a_foreign_peer_gets_nothing(
 
 def test_an_unlisted_learner_is_told_the_handshake_failed(tmp_path: Path) -> None:
     from qorl.realtime.robot import RobotTimeout
-    from qorl.realtime.transport import load_learner_keys, load_robot_keys
+    from qorl.realtime.transport import load_robot_keys
     from qorl.realtime.zmq_robot import RemoteRobot
 
     keys, other = _keys(tmp_path), _keys(tmp_path, "other")
@@ -155,7 +152,7 @@ def test_an_impostor_on_the_robots_port_is_not_believed(tmp_path: Path) -> None:
     and claims the robot's boot id: the learner, holding the robot's public key, never
     completes a handshake with it, so it reads no forged observation."""
     from qorl.realtime.robot import RobotTimeout
-    from qorl.realtime.transport import load_learner_keys, load_robot_keys
+    from qorl.realtime.transport import load_robot_keys
     from qorl.realtime.zmq_robot import RemoteRobot
 
     keys, impostor_keys = _keys(tmp_path), _keys(tmp_path, "impostor")
