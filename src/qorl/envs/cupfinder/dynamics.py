@@ -35,8 +35,8 @@ import numba
 import numpy as np
 
 from qorl._types import FloatArray
+from qorl.envs.cupfinder.codec import N_ACTIONS, memory_update, observe
 from qorl.envs.cupfinder.geometry import HIT_NONE, HIT_OBSTACLE, HIT_TARGET, cone_sweep, sweep
-from qorl.envs.cupfinder.memory import memory_observation, memory_update
 from qorl.envs.cupfinder.params import CupFinderParams
 from qorl.envs.cupfinder.sensors import camera_cell, quantize_sonar, sonar_reading
 
@@ -110,6 +110,64 @@ def wrap_angle(a: float) -> float:
 
 
 @numba.njit(cache=True)
+def _sonar(
+    pose: np.ndarray,
+    heading: float,
+    obstacles: np.ndarray,
+    target: np.ndarray,
+    p: np.ndarray,
+    include_target: bool,
+    unit_noise: float,
+) -> float:
+    """:func:`.sensors.sonar_reading` of the sonar at ``pose`` facing ``heading``."""
+    return sonar_reading(
+        pose[0],
+        pose[1],
+        heading,
+        p[P_CONE],
+        p[P_ROBOT_R],
+        p[P_ARENA],
+        obstacles,
+        target[0],
+        target[1],
+        p[P_TARGET_R],
+        include_target,
+        p[P_SONAR_NOISE],
+        unit_noise,
+    )
+
+
+@numba.njit(cache=True)
+def _cone_sweep(
+    pose: np.ndarray,
+    dx: float,
+    dy: float,
+    length: float,
+    obstacles: np.ndarray,
+    target: np.ndarray,
+    p: np.ndarray,
+    target_only: bool,
+    stop: float,
+) -> float:
+    """:func:`.geometry.cone_sweep` of the sonar facing the motion ``(dx, dy)``."""
+    return cone_sweep(
+        pose[0],
+        pose[1],
+        dx,
+        dy,
+        length,
+        p[P_CONE],
+        p[P_ARENA],
+        obstacles,
+        target[0],
+        target[1],
+        p[P_TARGET_R],
+        target_only,
+        stop,
+    )
+
+
+@numba.njit(cache=True)
 def sense(
     pose: np.ndarray,
     obstacles: np.ndarray,
@@ -125,49 +183,18 @@ def sense(
     ``noise[row, 2:6]`` are the unit normal draws; ``out = (front, back, cell)``;
     without the camera ``out[2]`` is left unchanged.
     """
-    x = pose[0]
-    y = pose[1]
-    h = pose[2]
     include = p[P_SONAR_TARGET] > 0.5
-    front = sonar_reading(
-        x,
-        y,
-        h,
-        p[P_CONE],
-        p[P_ROBOT_R],
-        p[P_ARENA],
-        obstacles,
-        target[0],
-        target[1],
-        p[P_TARGET_R],
-        include,
-        p[P_SONAR_NOISE],
-        noise[row, 2],
-    )
+    front = _sonar(pose, pose[2], obstacles, target, p, include, noise[row, 2])
     # the back sonar always echoes off the cup: with no camera behind, the cup is just
     # an object there, and reversing into it is a bump that this reading must show
-    back = sonar_reading(
-        x,
-        y,
-        h + math.pi,
-        p[P_CONE],
-        p[P_ROBOT_R],
-        p[P_ARENA],
-        obstacles,
-        target[0],
-        target[1],
-        p[P_TARGET_R],
-        True,
-        p[P_SONAR_NOISE],
-        noise[row, 3],
-    )
+    back = _sonar(pose, pose[2] + math.pi, obstacles, target, p, True, noise[row, 3])
     out[0] = quantize_sonar(front, p[P_BUMP], p[P_NEAR], p[P_RANGE])
     out[1] = quantize_sonar(back, p[P_BUMP], p[P_NEAR], p[P_RANGE])
     if with_camera:
         out[2] = camera_cell(
-            x,
-            y,
-            h,
+            pose[0],
+            pose[1],
+            pose[2],
             obstacles,
             target[0],
             target[1],
@@ -221,39 +248,11 @@ def move(
     )
     # 2. the sonar facing the motion stops it at the safety margin
     stop = p[P_ROBOT_R] + p[P_MARGIN]
-    t_scene = cone_sweep(
-        pose[0],
-        pose[1],
-        dx,
-        dy,
-        length,
-        p[P_CONE],
-        p[P_ARENA],
-        obstacles,
-        target[0],
-        target[1],
-        p[P_TARGET_R],
-        False,
-        stop,
-    )
+    t_scene = _cone_sweep(pose, dx, dy, length, obstacles, target, p, False, stop)
     if t_scene <= t:
         t, hit = t_scene, HIT_OBSTACLE
     # 3. the cup inside the cone at the margin: bumped (forward) or an obstacle (reversing)
-    t_cup = cone_sweep(
-        pose[0],
-        pose[1],
-        dx,
-        dy,
-        length,
-        p[P_CONE],
-        p[P_ARENA],
-        obstacles,
-        target[0],
-        target[1],
-        p[P_TARGET_R],
-        True,
-        stop,
-    )
+    t_cup = _cone_sweep(pose, dx, dy, length, obstacles, target, p, True, stop)
     cup_bumped = False
     if t_cup <= t:
         t = t_cup
@@ -305,8 +304,12 @@ def rollout_segment(
     rng: np.random.Generator,
     max_steps: int,
     total: float,
+    visited: np.ndarray,
+    taken: np.ndarray,
 ) -> tuple[int, float, bool, int]:
-    """Run a memoryless table policy from the current percept ``out`` (geometry perception).
+    """Run a table policy from the current percept ``out`` (geometry perception): the
+    compiled episode loop of :meth:`CupFinderEnv.rollout_table` and of the ceiling
+    search (:mod:`qorl.experiments.ceiling`).
 
     The policy is ``actions[obs]`` or, with ``stochastic``, the first index whose entry
     of ``cumulative[obs]`` exceeds ``rng.random() * cumulative[obs, -1]`` (one draw per
@@ -314,13 +317,16 @@ def rollout_segment(
     ``row + k``; the segment stops when the episode terminates, after ``max_steps``
     actions, or when ``noise`` has no rows left (the caller draws the next block and
     continues). ``pose``, ``out`` and the memory ``mem = [side, age]`` (see
-    :mod:`.memory`) are updated in place; rewards are added to ``total`` one by one.
+    :mod:`.codec`; ``memory_steps`` = 0: no memory) are updated in place; rewards are
+    added to ``total`` one by one. Unless ``visited`` is empty, step ``k``'s observation
+    and action are written to ``visited[k]`` and ``taken[k]``.
     Returns ``(actions taken, total, terminated, next row)``.
     """
     n_actions = cumulative.shape[1]
+    record = visited.shape[0] > 0
     k = 0
     while k < max_steps and row < noise.shape[0]:
-        obs = memory_observation(out, mem, memory_steps)
+        obs = observe(out, mem, memory_steps)
         if stochastic:
             cum = cumulative[obs]
             u = rng.random() * cum[n_actions - 1]
@@ -329,6 +335,9 @@ def rollout_segment(
                 a += 1
         else:
             a = actions[obs]
+        if record:
+            visited[k] = obs
+            taken[k] = a
         reward, terminated, _ = step_kernel(pose, a, obstacles, target, p, noise, row, True, out)
         row += 1
         k += 1
@@ -360,8 +369,12 @@ def transition(
     Geometry perception; ``state`` is not modified. The environment class calls the same
     kernels with a pre-drawn noise buffer (see :class:`qorl.envs.cupfinder.CupFinderEnv`).
     """
-    if isinstance(action, bool) or not isinstance(action, (int, np.integer)) or not 0 <= action < 6:
-        raise ValueError(f"action must be an int in [0, 6), got {action!r}")
+    if (
+        isinstance(action, bool)
+        or not isinstance(action, (int, np.integer))
+        or not 0 <= action < N_ACTIONS
+    ):
+        raise ValueError(f"action must be an int in [0, {N_ACTIONS}), got {action!r}")
     pose = np.array(state.pose, dtype=np.float64)
     noise = rng.standard_normal((1, NOISE_PER_STEP))
     out = np.zeros(3, dtype=np.int64)
