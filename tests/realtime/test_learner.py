@@ -16,7 +16,7 @@ from qorl.realtime.learner import (
     RealTimeLearner,
     resume_agent,
 )
-from qorl.realtime.robot import SimulatedRobot
+from qorl.realtime.simulated_robot import SimulatedRobot
 
 from ._realtime_helpers import StepCollector, check_chained
 
