@@ -1,10 +1,16 @@
 """Robot-side template: a real CupFinder robot speaking the qorl wire protocol.
 
-Run this on the robot (or on the computer wired to it); run the learner anywhere::
+Run this on the robot (or on the computer wired to it); run the learner anywhere,
+with the keys of ``qorl robot keys KEYS`` (copy ``KEYS/robot`` to the robot and
+``KEYS/learner`` to the learner's machine; the link is then authenticated and
+encrypted, docs/hardware.md)::
 
-    python examples/robot_template.py --bind tcp://0.0.0.0:5555 --camera 0
-    qorl learn --robot tcp://ROBOT-IP:5555 --method ps+de+tr --interactions 4000 \
-        --log runs/robot1 --reset-timeout 300
+    python examples/robot_template.py --bind tcp://ROBOT-IP:5555 --keys KEYS/robot --camera 0
+    qorl learn --robot tcp://ROBOT-IP:5555 --keys KEYS/learner --method ps+de+tr \
+        --interactions 4000 --log runs/robot1 --reset-timeout 300
+
+Without ``--keys`` the robot binds only a loopback address (the default,
+``tcp://127.0.0.1:5555``: learner and robot on one computer).
 
 Fill in the four hardware hooks of :class:`Hardware` (``read_sonar``, ``grab_frame``,
 ``execute`` and ``bumped``) for your robot; everything else -- the protocol
@@ -14,7 +20,7 @@ to try the link without a robot. See docs/hardware.md.
 
 The protocol's limits (docs/protocol.md, "Limits") apply to what this robot says:
 ``--action-time`` in (0, 60] s, rewards within +-10^6 (here -1, 0, +1), one ``boot``
-id per process. The server side comes from :class:`qorl.realtime.sim_server.SimServer`:
+id per process. The server side comes from :class:`qorl.realtime.robot_server.RobotServer`:
 every request is bounded before it is parsed, and a request it cannot handle (or a
 hardware hook that raises) gets an ``error`` reply while the robot keeps serving.
 """
@@ -30,22 +36,27 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from qorl.envs.cupfinder.observation import (
+from qorl.envs.cupfinder.codec import (
     ACTION_NAMES,
+    HORIZON,
     SONAR_BUMP,
     SONAR_FAR,
     SONAR_NEAR,
+    SightingMemory,
+    decode,
     encode,
+    task_spec,
 )
 from qorl.envs.discretize import BoxEncoder
-from qorl.realtime.sim_server import SimServer, main_print
+from qorl.realtime.robot_server import RobotServer, main_print
+from qorl.realtime.transport import load_robot_keys, require_keys_off_loopback
 from qorl.vision import NOT_SEEN, YELLOW, ColourRange, frame_to_cell
 
 #: Sonar thresholds of the paper (metres, measured from the robot's surface).
 BUMP_M = 0.16  # the 15 cm safety margin, counted as "bump" at the margin itself
 NEAR_M = 0.30
 #: Truncate an episode after this many actions (as the simulator does).
-MAX_ACTIONS = 500
+MAX_ACTIONS = HORIZON
 #: The cup's colour (OpenCV HSV box); tune it on your cup and lighting, docs/hardware.md.
 COLOUR: ColourRange = YELLOW
 
@@ -151,8 +162,9 @@ class RobotEnv(gymnasium.Env[Any, Any]):
 
     def __init__(self, hardware: Hardware) -> None:
         self.hw = hardware
-        self.observation_space = spaces.Discrete(189)
-        self.action_space = spaces.Discrete(6)
+        task = task_spec(memory=0)  # CupFinder's sizes, from the simulator's codec
+        self.observation_space = spaces.Discrete(task.n_observations)
+        self.action_space = spaces.Discrete(task.n_actions)
         self.actions = 0
 
     def _observe(self) -> int:
@@ -185,23 +197,16 @@ class MemoryRobotEnv(gymnasium.Wrapper):  # type: ignore[type-arg]
     """The robot with the simulator's observation memory (``memory=K``): while the cup
     is not in view, the observation tells on which side of the image it was last seen,
     if that was within the last K actions (216 observations; see
-    ``qorl.envs.cupfinder.memory``). The same :class:`SightingMemory` rule as in the
+    ``qorl.envs.cupfinder.codec``). The same :class:`SightingMemory` rule as in the
     simulator, applied to the robot's own percepts."""
 
     def __init__(self, env: RobotEnv, steps: int) -> None:
-        from qorl.envs.cupfinder.memory import N_MEMORY_STATES, SightingMemory
-
         super().__init__(env)
         self.memory = SightingMemory(steps)
-        self.observation_space = spaces.Discrete(N_MEMORY_STATES)
+        self.observation_space = spaces.Discrete(task_spec(memory=steps).n_observations)
 
     def _with_memory(self, obs: int, first: bool) -> int:
-        from qorl.envs.cupfinder.memory import N_MEMORY_CELLS
-        from qorl.envs.cupfinder.observation import decode
-
-        front, back, cell = decode(obs)
-        cell = self.memory.reset(cell) if first else self.memory.update(cell)
-        return (3 * front + back) * N_MEMORY_CELLS + cell
+        return self.memory.observe(*decode(obs), first=first)
 
     def reset(self, **kwargs: Any) -> tuple[int, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
@@ -217,7 +222,10 @@ class MemoryRobotEnv(gymnasium.Wrapper):  # type: ignore[type-arg]
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--bind", default="tcp://0.0.0.0:5555")
+    parser.add_argument("--bind", default="tcp://127.0.0.1:5555")
+    parser.add_argument(
+        "--keys", default=None, help="robot key folder of 'qorl robot keys' (KEYS/robot)"
+    )
     parser.add_argument("--camera", default="0", help="OpenCV capture index or URL")
     parser.add_argument(
         "--action-time",
@@ -230,6 +238,12 @@ def main() -> int:
         "--memory", type=int, default=0, help="observation memory K (0 = off, 189 states)"
     )
     args = parser.parse_args()
+    try:
+        keys = None if args.keys is None else load_robot_keys(args.keys)
+        require_keys_off_loopback(args.bind, keys, "--bind")
+    except ValueError as exc:
+        print(f"robot_template: error: {exc}", file=sys.stderr)
+        return 2
     camera: int | str = int(args.camera) if args.camera.isdigit() else args.camera
     hardware = FakeHardware(camera) if args.fake else Hardware(camera)
     # The server loop, caches and idempotency are the simulator's; the env's step
@@ -237,13 +251,14 @@ def main() -> int:
     env: Any = RobotEnv(hardware)
     if args.memory > 0:
         env = MemoryRobotEnv(env, args.memory)  # 216 observations
-    server = SimServer(
+    server = RobotServer(
         args.bind,
         env=env,
         action_time=args.action_time,
         simulate_delay=False,
         name="cupfinder-robot",
         log=main_print,
+        keys=keys,
     )
     try:
         server.serve()

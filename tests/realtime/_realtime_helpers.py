@@ -15,14 +15,32 @@ from typing import Any, TextIO
 import gymnasium
 import zmq
 
+from qorl.agents.base import Agent
+from qorl.loop.steps import Callback, StepMetrics, Transition
 from qorl.realtime.experience_log import Experience
+from qorl.realtime.robot_server import RobotServer
 from qorl.realtime.sim_process import SimRobotProcess, free_loopback_port
-from qorl.realtime.sim_server import SimServer
 
 PYTHON = sys.executable
 
 
 free_port = free_loopback_port
+
+
+class StepCollector(Callback):
+    """Keeps the step metrics of every interaction the learner reports."""
+
+    def __init__(self, each: Callable[[StepMetrics], None] | None = None) -> None:
+        self.metrics: list[StepMetrics] = []
+        self.each = each
+
+    def on_step(self, agent: Agent, transition: Transition) -> bool | None:
+        assert transition.metrics is not None
+        if self.each is None:
+            self.metrics.append(transition.metrics)
+        else:
+            self.each(transition.metrics)
+        return None
 
 
 def frozen_lake() -> Any:
@@ -31,13 +49,13 @@ def frozen_lake() -> Any:
 
 
 class ThreadServer:
-    """A SimServer running in a background thread of the test process."""
+    """A RobotServer running in a background thread of the test process."""
 
     def __init__(
         self, env: Any, *, time_scale: float = 40.0, seed: int = 0, trace: TextIO | None = None
     ) -> None:
         self.address = f"tcp://127.0.0.1:{free_port()}"
-        self.server = SimServer(
+        self.server = RobotServer(
             self.address, env=env, time_scale=time_scale, seed=seed, trace=trace
         )
         self._stop = False

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import qorl.envs  # noqa: F401 - registers qorl/CupFinder-v0
-from qorl.envs.cupfinder.observation import decode
+from qorl.envs.cupfinder.codec import decode
 from qorl.realtime.extras import EXTRAS_VERSION, check_extras, cupfinder_extras
 from qorl.realtime.protocol import Observation, ProtocolError, decode_reply, encode
 

@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 
 from _started import stopped_at_the_end
-from qorl.envs.cupfinder.observation import decode
+from qorl.envs.cupfinder.codec import decode
 from qorl.realtime.channels import SCHEMAS, TOPICS, step_message
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.live_view import Publisher

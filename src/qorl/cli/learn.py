@@ -15,11 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections import deque
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from qorl.cli import CliError
 
@@ -39,6 +36,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         required=True,
         metavar="ADDRESS",
         help="robot endpoint, e.g. tcp://127.0.0.1:5555",
+    )
+    p.add_argument(
+        "--keys",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="the learner's key folder made by 'qorl robot keys' (KEYS/learner); needed "
+        "for a robot off loopback",
     )
     p.add_argument(
         "--method",
@@ -143,32 +148,22 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
-#: What ``--settings library`` gave Q-learning before its optimism and unbiased step
-#: (qorl 0.2.0): the settings of a logged run that does not record its agent's config.
-_Q_LIBRARY_0_2_0: dict[str, Any] = {
-    "exploration": "boltzmann",
-    "alpha_schedule": "constant",
-    "q_init": 0.0,
-}
-
-
 def _agent_settings(method: str, settings: str, meta: dict[str, Any]) -> dict[str, Any]:
     """The agent keywords of a run: the ones its log records (``agent_config``), or for
     a new run (or one logged before the config was recorded) those of ``settings``.
     A logged run's ``"auto"`` epsilon keeps the factor it ran with."""
-    from qorl.agents.persistence import with_recorded_epsilon_factor
+    from qorl.agents import compat
 
-    if "agent_config" in meta:
-        return with_recorded_epsilon_factor(meta["agent_config"])
+    logged = compat.logged_agent_settings(meta)
+    if logged is not None:
+        return logged
     if settings == "paper":
         from qorl.experiments.config import paper_agent_kwargs
 
         return paper_agent_kwargs(method)
     if not meta:
         return {}
-    # logged by qorl 0.2.0: that version's library defaults
-    old = dict(_Q_LIBRARY_0_2_0) if method == "q" else {"epsilon": "auto"}
-    return with_recorded_epsilon_factor(old)
+    return compat.library_settings_0_2_0(method)  # logged by qorl 0.2.0
 
 
 def _make_agent(
@@ -178,72 +173,16 @@ def _make_agent(
 
     kwargs: dict[str, Any] = {"seed": seed, **settings}
     if method.endswith("+tr"):
-        if n_states != 189:
+        from qorl.envs.cupfinder.codec import task_spec
+
+        task = task_spec()
+        if n_states != task.n_observations:
             raise CliError(
-                f"--method {method} needs CupFinder's 189 observations (robot has {n_states})"
+                f"--method {method} needs CupFinder's {task.n_observations} observations "
+                f"(robot has {n_states})"
             )
-        from qorl.envs.cupfinder import potential_table
-
-        kwargs["potential"] = potential_table()
+        kwargs["potential"] = task.potential
     return make_agent(method, n_states, n_actions, **kwargs)
-
-
-class _Display:
-    """Live progress: latency p50/p99, backups per action, idle-time utilisation."""
-
-    def __init__(self, mode: str, total: int, initial: int) -> None:
-        if mode == "auto":
-            mode = "bar" if sys.stderr.isatty() else "lines"
-        self.mode = mode
-        # the display shows recent windows only: bounded, whatever the run's length
-        self.latencies: deque[float] = deque(maxlen=500)
-        self.backups: deque[int] = deque(maxlen=100)
-        self.util: deque[float] = deque(maxlen=100)
-        self.count = initial
-        self.bar: Any = None
-        self._last = 0.0
-        if mode == "bar":
-            from tqdm import tqdm
-
-            self.bar = tqdm(
-                total=total, initial=initial, unit="act", file=sys.stderr, dynamic_ncols=True
-            )
-
-    def text(self) -> str:
-        lat = np.asarray(self.latencies) * 1e3
-        lat_s = (
-            f"lat p50 {np.percentile(lat, 50):.2f} p99 {np.percentile(lat, 99):.2f} ms"
-            if lat.size
-            else "lat -"
-        )
-        bpa = float(np.mean(self.backups)) if self.backups else 0.0
-        util = float(np.mean(self.util)) if self.util else 0.0
-        return f"{lat_s} | {bpa:.0f} backups/act | idle used {util:.0%}"
-
-    def __call__(self, m: Any) -> None:
-        self.count += 1
-        if m.latency is not None:
-            self.latencies.append(m.latency)
-        self.backups.append(m.backups)
-        self.util.append(m.utilisation)
-        now = time.monotonic()
-        if self.bar is not None:
-            self.bar.update(1)
-            if now - self._last > 0.25:
-                self.bar.set_postfix_str(
-                    f"ep {m.episode} | {self.text()} | {m.updates} updates", refresh=False
-                )
-                self._last = now
-        elif self.mode == "lines" and self.count % 100 == 0:
-            print(
-                f"[learn] step {m.step + 1} ep {m.episode} | {self.text()} | {m.updates} updates",
-                file=sys.stderr,
-                flush=True,
-            )
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def _robot_failure(exc: Exception, log: Any) -> str:
@@ -284,6 +223,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _learn(args: argparse.Namespace) -> int:
+    from qorl.loop.callbacks import ProgressDisplay
     from qorl.realtime.experience_log import ExperienceLog
     from qorl.realtime.learner import (
         RealTimeConfig,
@@ -294,9 +234,12 @@ def _learn(args: argparse.Namespace) -> int:
     )
     from qorl.realtime.protocol import PROTOCOL_VERSION
     from qorl.realtime.robot import RobotError
+    from qorl.realtime.transport import load_learner_keys, require_keys_off_loopback
     from qorl.realtime.zmq_robot import RemoteRobot, validate_address
 
     validate_address(args.robot)
+    keys = None if args.keys is None else load_learner_keys(args.keys)
+    require_keys_off_loopback(args.robot, keys, "--robot")
     if str(args.log).strip() in ("", "."):
         raise CliError(f"--log must name a run directory, got {str(args.log)!r}")
     if args.interactions < 0:
@@ -310,7 +253,7 @@ def _learn(args: argparse.Namespace) -> int:
         raise CliError(f"--retries must be >= 0, got {args.retries}")
     if args.tensorboard is not None:
         from qorl.cli.reproduce import tensorboard_available
-        from qorl.tensorboard import RealTimeTensorBoard
+        from qorl.tensorboard import TensorBoardCallback
 
         tensorboard_available()
     sinks: Any = None
@@ -342,7 +285,7 @@ def _learn(args: argparse.Namespace) -> int:
         print(f"[learn] {text}", file=sys.stderr, flush=True)
 
     robot: RemoteRobot | None = None
-    display: _Display | None = None
+    display: ProgressDisplay | None = None
     board: Any = None
     view: Any = None
     try:
@@ -382,6 +325,7 @@ def _learn(args: argparse.Namespace) -> int:
                 retries=args.retries,
                 notify=say,
                 reset_timeout=args.reset_timeout,
+                keys=keys,
             )
         except RobotError as exc:
             raise CliError(str(exc)) from None
@@ -450,22 +394,19 @@ def _learn(args: argparse.Namespace) -> int:
             robot.n_observations,
             robot.n_actions,
         )
-        display = _Display(args.progress, args.interactions, log.count())
-        on_step: Any = display
+        display = ProgressDisplay(args.progress, args.interactions, log.count())
         if args.tensorboard is not None:
-            board = RealTimeTensorBoard(args.tensorboard)
-            on_step = lambda m: (display(m), board(m))  # noqa: E731
+            board = TensorBoardCallback(args.tensorboard)
         if sinks is not None:
             view = LiveView(Publisher(sinks, say=say), agent, log, say=say)
             view.start({**log.meta(), "run": log.run_id()})
-            view.watch(robot)
             if sinks.port is not None:
                 say(f"Foxglove view on ws://{sinks.host}:{sinks.port}")
-            shown, on_step = on_step, lambda m: (shown(m), view(m))  # noqa: E731
         with open_metrics(args.log, say=say) as metrics:
-            learner = RealTimeLearner(
-                robot, agent, log, config, on_step=on_step, metrics_file=metrics, say=say
-            )
+            callbacks = [metrics, display] if board is None else [metrics, display, board]
+            if view is not None:
+                callbacks.append(view)
+            learner = RealTimeLearner(robot, agent, log, config, callbacks=callbacks, say=say)
             try:
                 summary = learner.run()
             except RobotError as exc:

@@ -16,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from qorl.cli import CliError, command_group
+from qorl.cli._common import CliError, command_group
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]

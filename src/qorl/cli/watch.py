@@ -25,18 +25,20 @@ import uuid
 from pathlib import Path
 from typing import IO, Any
 
-from qorl.cli import CliError
+from qorl.cli._common import CliError, Subparsers, add_command, require_at_least
 
 MAX_GIF_FRAMES = 600
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: Subparsers) -> None:
     """Add the ``watch`` parser to ``sub``."""
-    parser = sub.add_parser(
+    parser = add_command(
+        sub,
         "watch",
         help="watch an agent learn CupFinder live (pygame window or GIF)",
         description="Train an agent on CupFinder and show the robot, its sensors and camera "
         "frame while it learns.",
+        func=run,
     )
     parser.add_argument(
         "--method",
@@ -76,7 +78,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         default=4,
         help=f"keep every n-th frame in the GIF, at most {MAX_GIF_FRAMES} (default %(default)s)",
     )
-    parser.set_defaults(func=run)
 
 
 def _pygame_window_available() -> bool:
@@ -183,16 +184,13 @@ def run(args: argparse.Namespace) -> int:
 
     import qorl.envs  # noqa: F401  (registers the env)
     from qorl.agents.registry import canonical_method, make_agent
-    from qorl.envs.cupfinder import N_ACTIONS, N_STATES, potential_table
+    from qorl.envs.cupfinder.codec import task_spec
     from qorl.experiments.config import paper_agent_kwargs
     from qorl.training import EpisodeRecord, train
 
-    if args.interactions < 1:
-        raise CliError(f"--interactions must be at least 1, got {args.interactions}")
-    if args.every < 1:
-        raise CliError(f"--every must be at least 1, got {args.every}")
-    if args.seed < 0:
-        raise CliError(f"--seed must be non-negative, got {args.seed}")
+    require_at_least("--interactions", args.interactions, 1)
+    require_at_least("--every", args.every, 1)
+    require_at_least("--seed", args.seed, 0)
     method = canonical_method(args.method)
     display = args.display
     if display == "auto":
@@ -209,9 +207,10 @@ def run(args: argparse.Namespace) -> int:
     # the paper's task with the paper experiment's settings (docs/defaults.md: on this
     # partially observable task they do better than the library's defaults)
     extra: dict[str, Any] = paper_agent_kwargs(method)
+    task = task_spec()
     if method == "ps+de+tr":
-        extra["potential"] = potential_table()
-    agent = make_agent(method, N_STATES, N_ACTIONS, seed=args.seed, **extra)
+        extra["potential"] = task.potential
+    agent = make_agent(method, task.n_observations, task.n_actions, seed=args.seed, **extra)
     env = gym.make("qorl/CupFinder-v0", render_mode="human" if display == "window" else "rgb_array")
     gif = GifStream(Path(args.output)) if display == "gif" else None
 

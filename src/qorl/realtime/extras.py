@@ -131,7 +131,7 @@ def cupfinder_extras(env: Any, obs: int, *, camera: bool = False, t: float | Non
     }
     if t is not None:
         extras["t"] = float(t)
-    from qorl.envs.cupfinder.observation import N_STATES, decode
+    from qorl.envs.cupfinder.codec import N_STATES, decode
 
     if getattr(core, "memory", 0) == 0 and 0 <= obs < N_STATES:
         front, back, cell = decode(obs)

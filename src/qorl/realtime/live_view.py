@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from qorl.exploration.boltzmann import boltzmann_probabilities
+from qorl.loop.steps import Callback
 from qorl.realtime.channels import (
     CAMERA,
     DECISION,
@@ -148,25 +148,22 @@ class Publisher:
 def policy_row(agent: Any, s: int) -> tuple[Any, Any | None, Any | None]:
     """``(Q(s, .), probabilities, bonus)`` of ``agent`` in state ``s`` now.
 
-    The probabilities are the distribution ``act`` draws from (Boltzmann over Q, or
-    over Q + epsilon*sqrt(m/n) with directed exploration); ``bonus`` is
-    epsilon*sqrt(m/n) per action (None without directed exploration).
+    The probabilities are the agent's behaviour policy in ``s``, the distribution
+    ``act`` draws from (``Agent.action_probabilities``; None for a table larger than
+    :data:`_FULL_POLICY_LIMIT` pairs, whose snapshot would cost too much idle time);
+    ``bonus`` is directed exploration's epsilon*sqrt(m/n) per action (None for an
+    explorer without one).
     """
     q_row = np.array(agent.q[s], dtype=np.float64)
-    explorer = getattr(agent, "explorer", None)
-    values_of = getattr(explorer, "exploration_values", None)
-    tau = getattr(explorer, "tau", None)
-    if callable(values_of) and tau is not None:
-        values = values_of(q_row, s)
-        return q_row, boltzmann_probabilities(values, tau), values - q_row
-    if type(explorer).__name__ == "BoltzmannExploration" and tau is not None:
-        return q_row, boltzmann_probabilities(q_row, tau), None
+    values_of = getattr(getattr(agent, "explorer", None), "exploration_values", None)
+    bonus = None if not callable(values_of) else values_of(q_row, s) - q_row
+    probabilities = None
     if agent.n_states * agent.n_actions <= _FULL_POLICY_LIMIT:
-        return q_row, agent.action_probabilities()[s], None
-    return q_row, None, None
+        probabilities = agent.action_probabilities()[s]
+    return q_row, probabilities, bonus
 
 
-class LiveView:
+class LiveView(Callback):
     """Publish a real-time run on the Foxglove channels (see the module docstring).
 
     Args:
@@ -177,9 +174,11 @@ class LiveView:
         say: receives one line if building the messages fails: the view then stops,
             learning goes on.
 
-    Call :meth:`start` once the run's settings are in the log, :meth:`watch` on the
-    robot to forward what it sends in ``extras``, then pass the view as the learner's
-    ``on_step`` hook.
+    A :class:`qorl.loop.steps.Callback` of the real-time learner: call :meth:`start`
+    once the run's settings are in the log and pass the view among the learner's
+    ``callbacks``. ``on_training_start`` watches the robot for what it sends in
+    ``extras`` (:meth:`watch`); ``on_step`` publishes the step (calling the view with a
+    step's ``StepMetrics`` does the same).
     """
 
     def __init__(
@@ -218,6 +217,16 @@ class LiveView:
         """Publish the run's settings (``/qorl/run``)."""
         self._updates = int(self.agent.updates)
         self.publisher.offer([(None, run_message(meta), time.time_ns())])
+
+    def on_training_start(self, agent: Any, env: Any, state: Any) -> None:
+        if callable(getattr(env, "poll", None)) and not getattr(env, "_qorl_watched", False):
+            self.watch(env)
+            env._qorl_watched = True
+
+    def on_step(self, agent: Any, transition: Any) -> bool | None:
+        if transition.metrics is not None:
+            self(transition.metrics)
+        return None
 
     def __call__(self, metrics: Any) -> None:
         if self.failed is not None:
