@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from qorl._validation import check_discrete_env
+from qorl.agents.actor_critic import ActorCriticAgent
 from qorl.agents.agent_file import AgentFile, read_agent_file
 from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
@@ -33,9 +34,10 @@ _BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
 EPSILON_PER_SCALE_0_3_0: float = 0.05
 
 #: The agent classes an agent file may name.
-AGENT_CLASSES: dict[str, type[QLearningAgent] | type[ModelBasedAgent]] = {
+AGENT_CLASSES: dict[str, type[QLearningAgent] | type[ModelBasedAgent] | type[ActorCriticAgent]] = {
     "QLearningAgent": QLearningAgent,
     "ModelBasedAgent": ModelBasedAgent,
+    "ActorCriticAgent": ActorCriticAgent,
 }
 
 
@@ -93,7 +95,8 @@ def _upgraded(file: AgentFile) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     Q-learning agent without ``alpha_schedule`` (qorl 0.1.0, 0.2.0): a constant step,
     its ``q_init="auto"`` meant 0, and its reward scale held no optimistic value; an
     ``"auto"`` epsilon without its factor (0.2.0, 0.3.0): 0.05 S."""
-    config = with_recorded_epsilon_factor({"q_init": 0.0, **file.config})
+    defaults = {} if file.agent_class == "ActorCriticAgent" else {"q_init": 0.0}
+    config = with_recorded_epsilon_factor({**defaults, **file.config})
     arrays = dict(file.arrays)
     if file.agent_class == "QLearningAgent" and "alpha_schedule" not in config:
         config["alpha_schedule"] = "constant"

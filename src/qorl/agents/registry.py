@@ -7,6 +7,8 @@
 | ``ps``       | model + Prioritized Sweeping (threshold theta), Boltzmann|
 | ``ps+de``    | PS + directed exploration (epsilon, nu)                  |
 | ``ps+de+tr`` | PS+DE + transformed reward (needs ``potential``)         |
+| ``ac-lambda``| beyond the paper: softmax actor-critic with eligibility  |
+|              | traces, a stochastic policy for aliased observations     |
 
 All share gamma and one Boltzmann temperature ``tau``. The paper's Q-learning used
 Boltzmann exploration and a constant step (``exploration="boltzmann",
@@ -32,6 +34,7 @@ import gymnasium as gym
 
 from qorl._types import SeedLike
 from qorl._validation import DEFAULT_GAMMA, check_discrete_env, check_gamma, time_limit
+from qorl.agents.actor_critic import ActorCriticAgent
 from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
@@ -39,10 +42,20 @@ from qorl.agents.scale_free import AUTO, is_auto
 from qorl.exploration import DEFAULT_TAU
 from qorl.shaping.potential import Potential
 
-__all__ = ["DEFAULT_TAU", "METHODS", "canonical_method", "gamma_for", "make_agent", "time_limit"]
+__all__ = [
+    "ALL_METHODS",
+    "DEFAULT_TAU",
+    "METHODS",
+    "canonical_method",
+    "gamma_for",
+    "make_agent",
+    "time_limit",
+]
 
 #: The methods of the paper, in the order of its Fig. 2 (each adds to the previous).
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
+#: Every method :func:`make_agent` builds: the paper's and those beyond it.
+ALL_METHODS: tuple[str, ...] = (*METHODS, "ac-lambda")
 
 _ALIASES: dict[str, str] = {
     "q": "q",
@@ -59,6 +72,8 @@ _ALIASES: dict[str, str] = {
     "ps-de": "ps+de",
     "ps+de+tr": "ps+de+tr",
     "ps-de-tr": "ps+de+tr",
+    "ac-lambda": "ac-lambda",
+    "actor-critic": "ac-lambda",
 }
 
 #: The keyword arguments of :func:`make_agent` itself (every method).
@@ -73,6 +88,7 @@ _Q_OVERRIDES = (
     "nu",
     "q_init",
 )
+_AC_OVERRIDES = ("lam", "alpha", "beta", "critic", "theta")
 _MB_OVERRIDES = (
     "theta",
     "planner",
@@ -85,10 +101,11 @@ _MB_OVERRIDES = (
 
 
 def canonical_method(method: str) -> str:
-    """The canonical name (one of :data:`METHODS`) of ``method`` or an alias, case-insensitive."""
+    """The canonical name (one of :data:`ALL_METHODS`) of ``method`` or an alias,
+    case-insensitive."""
     if not isinstance(method, str) or method.strip().lower() not in _ALIASES:
         raise ValueError(
-            f"method must be one of {', '.join(METHODS)} (or an alias such as "
+            f"method must be one of {', '.join(ALL_METHODS)} (or an alias such as "
             f"'q-learning'), got {method!r}"
         )
     return _ALIASES[method.strip().lower()]
@@ -138,7 +155,7 @@ def make_agent(
     potential: Potential | None = None,
     **overrides: Any,
 ) -> Agent:
-    """Create the learner ``method`` (see :data:`METHODS`) with the library's defaults.
+    """Create the learner ``method`` (see :data:`ALL_METHODS`) with the library's defaults.
 
     The defaults are scale-free and need no tuning for a task's reward unit or
     horizon (docs/defaults.md); every setting can also be given as a number (the
@@ -165,6 +182,13 @@ def make_agent(
         range seen so far (0.02 for the model-based methods, 0.005 for ``q``).
     potential:
         Phi over states: required by ``ps+de+tr``, refused by the other methods.
+    lam, alpha, beta, critic, theta (``ac-lambda``):
+        The actor-critic's trace decay lambda, critic step, actor step, critic
+        (``"td"`` or ``"model"``) and the model critic's planner threshold
+        (:class:`~qorl.agents.actor_critic.ActorCriticAgent`; ``theta`` is a number
+        there). Its policy is a softmax over learned preferences at temperature 1, so
+        ``tau`` is not used by ``ac-lambda`` (accepted, so that every method takes the
+        same keywords).
     alpha:
         Q-learning's learning rate (``q`` only; default
         :data:`qorl.agents.DEFAULT_ALPHA`, 0.3).
@@ -195,7 +219,7 @@ def make_agent(
     given. Unknown names or keywords raise ValueError (listing the accepted ones).
     """
     name = canonical_method(method)
-    allowed = _Q_OVERRIDES if name == "q" else _MB_OVERRIDES
+    allowed = {"q": _Q_OVERRIDES, "ac-lambda": _AC_OVERRIDES}.get(name, _MB_OVERRIDES)
     unknown = sorted(set(overrides) - set(allowed))
     if unknown:
         accepted = ", ".join(("method", *_KEYWORDS, *allowed))
@@ -215,6 +239,8 @@ def make_agent(
     elif isinstance(gamma, str):
         raise ValueError(f"gamma must be a number in [0, 1] or 'auto', got {gamma!r}")
     gamma = check_gamma(gamma)
+    if name == "ac-lambda":
+        return ActorCriticAgent(n_states, n_actions, gamma=gamma, seed=seed, **overrides)
     if name == "q":
         return QLearningAgent(n_states, n_actions, gamma=gamma, tau=tau, seed=seed, **overrides)
     settings: dict[str, Any] = {

@@ -5,16 +5,17 @@ from __future__ import annotations
 
 
 def register_envs() -> None:
-    """Register ``qorl/CupFinder-v0`` (idempotent; the env module loads lazily)."""
+    """Register ``qorl/CupFinder-v0`` and the small POMDPs ``qorl/FourByThree-v0``,
+    ``qorl/CheeseMaze-v0`` (idempotent; the env modules load lazily)."""
     import gymnasium
 
-    if "qorl/CupFinder-v0" in gymnasium.registry:
-        return
-    gymnasium.register(
-        id="qorl/CupFinder-v0",
-        entry_point="qorl.envs.cupfinder.env:CupFinderEnv",
-        max_episode_steps=500,
-    )
+    for env_id, entry_point, limit in (
+        ("qorl/CupFinder-v0", "qorl.envs.cupfinder.env:CupFinderEnv", 500),
+        ("qorl/FourByThree-v0", "qorl.envs.pomdp.four_by_three:FourByThreeEnv", 100),
+        ("qorl/CheeseMaze-v0", "qorl.envs.pomdp.cheese_maze:CheeseMazeEnv", 100),
+    ):
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=limit)
 
 
 register_envs()

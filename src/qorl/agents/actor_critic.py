@@ -1,0 +1,368 @@
+"""Actor-critic with eligibility traces: a stochastic memoryless policy for aliased observations.
+
+When the observation hides the state (CupFinder's 189 observations alias many robot
+poses), the best policy that maps the current observation to an action is in general
+*stochastic* (Singh, Jaakkola & Jordan, ICML 1994), and a maximum-likelihood model over
+observations averages over the hidden states, so planning on it yields a deterministic
+policy that can loop forever. This agent learns the stochastic policy directly, by
+the policy gradient on *observed* returns, which the aliasing does not bias
+(Jaakkola, Singh & Jordan, NIPS 1995; Williams & Singh, NIPS 1998: the gradient of a
+memoryless policy's return is ``sum_o d(o) sum_a grad pi(a | o) Q_pi(o, a)`` with the
+observation's values averaged over the hidden states the policy visits).
+
+Policy (actor): a softmax table over preferences ``h``,
+``pi(a | o) = exp h(o, a) / sum_b exp h(o, b)``, starting uniform (``h = 0``).
+
+Critic: the TD error of a state value,
+
+    delta_t = r_t + gamma V(o_{t+1}) - V(o_t)        (no future value after a terminal o'),
+
+with ``V`` learned by TD(lambda) with replacing traces (Singh & Sutton 1996),
+``e <- gamma lambda e; e(o_t) = 1; V <- V + alpha delta_t e`` (``critic="td"``), or
+taken from a learned model (``critic="model"``): ``V(o) = max_a Q(o, a)`` of
+Prioritized Sweeping on the maximum-likelihood model, planned in the idle time of
+:meth:`plan` (Moore & Atkeson 1993; the paper's planner). Either critic is only a
+baseline: the traces carry each TD error back over the last ``1 / (1 - gamma lambda)``
+steps, so with lambda near 1 the actor's update approaches the observed (Monte-Carlo)
+return, whatever the critic's bias in aliased observations (the lambda-return /
+generalized advantage estimate, Sutton & Barto 2018 sec. 13.5-13.6; Schulman et al.
+2016).
+
+Actor update with an accumulating eligibility trace of the score,
+
+    z <- gamma lambda z + grad_h log pi(a_t | o_t)     (row o_t: onehot(a_t) - pi(. | o_t)),
+    h <- h + beta delta_t / S z,
+
+with ``S`` the range of the rewards seen (:class:`~qorl.agents.scale_free.RewardScale`;
+no update while ``S = 0``), so that the policy's steps do not depend on the reward
+unit. Traces are cleared when an episode ends (a terminal ``o'``, or an ``act`` from an
+observation that is not the last one observed: the first of a new episode after a
+time-limit truncation).
+
+Hyperparameters and defaults (chosen on CupFinder by a rule fixed before measuring,
+docs/core.md "Actor-critic with eligibility traces"): ``lam`` (lambda) 0.97,
+``alpha`` 0.1, ``beta`` 0.2, ``critic`` ``"td"``. The agent's ``q`` is the preference
+table ``h`` (its argmax is the most probable action, the greedy policy), ``updates``
+counts one critic/actor update per observed experience plus the model critic's
+backups.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numba
+import numpy as np
+
+from qorl._types import FloatArray, SeedLike, as_generator, read_only
+from qorl._validation import (
+    DEFAULT_GAMMA,
+    check_budget,
+    check_experience,
+    check_gamma,
+    check_index,
+    check_positive_int,
+    check_real,
+    check_theta,
+)
+from qorl.agents import _common as c
+from qorl.agents.base import Agent
+from qorl.agents.scale_free import RewardScale
+from qorl.exploration.boltzmann import BoltzmannExploration
+from qorl.model.tabular import TabularModel
+from qorl.planning.prioritized_sweeping import PrioritizedSweeping
+from qorl.shaping.potential import Potential
+
+#: The critics the agent can be built with.
+CRITICS: tuple[str, ...] = ("td", "model")
+#: Defaults (docs/core.md: how they were chosen).
+DEFAULT_LAMBDA: float = 0.97
+DEFAULT_CRITIC_STEP: float = 0.1
+DEFAULT_ACTOR_STEP: float = 0.2
+#: The model critic's planner threshold (the paper's theta).
+DEFAULT_MODEL_THETA: float = 1e-4
+
+
+@numba.njit(cache=True)
+def trace_update(
+    h: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    e: np.ndarray,
+    s: int,
+    a: int,
+    probs: np.ndarray,
+    decay: float,
+    critic_step: float,
+    actor_step: float,
+) -> None:
+    """One step of the traces and the two updates, in place.
+
+    ``z <- decay z; z[s] -= probs; z[s, a] += 1; e <- decay e; e[s] = 1`` (replacing),
+    then ``V += critic_step e`` and ``h += actor_step z`` (the steps already carry
+    delta). ``critic_step = 0`` leaves ``V`` and ``e`` unused.
+    """
+    n_states, n_actions = h.shape
+    for i in range(n_states):
+        e[i] *= decay
+        for b in range(n_actions):
+            z[i, b] *= decay
+    e[s] = 1.0
+    for b in range(n_actions):
+        z[s, b] -= probs[b]
+    z[s, a] += 1.0
+    for i in range(n_states):
+        if critic_step != 0.0 and e[i] != 0.0:
+            v[i] += critic_step * e[i]
+        for b in range(n_actions):
+            if z[i, b] != 0.0:
+                h[i, b] += actor_step * z[i, b]
+
+
+class ActorCriticAgent(Agent):
+    """Tabular softmax actor-critic with eligibility traces (module docstring).
+
+    Parameters
+    ----------
+    n_states, n_actions:
+        Sizes of the discrete spaces (observations and actions).
+    gamma:
+        Discount in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`;
+        :func:`qorl.make_agent` with an env uses 1 - 1/H for a time limit H).
+    lam:
+        The traces' lambda in [0, 1] (default :data:`DEFAULT_LAMBDA`).
+    alpha:
+        The TD critic's step in (0, 1] (default :data:`DEFAULT_CRITIC_STEP`).
+    beta:
+        The actor's step >= 0 per unit of TD error / reward scale (default
+        :data:`DEFAULT_ACTOR_STEP`).
+    critic:
+        ``"td"`` (default: TD(lambda) state values) or ``"model"`` (max_a Q of
+        Prioritized Sweeping on the learned model, planned in :meth:`plan`).
+    theta:
+        The model critic's planner threshold >= 0 (default
+        :data:`DEFAULT_MODEL_THETA`); unused by ``"td"``.
+    potential:
+        Optional shaping potential Phi: the agent learns from r + gamma Phi(s') - Phi(s).
+    seed:
+        Seed or Generator of the action choices.
+    """
+
+    def __init__(
+        self,
+        n_states: int,
+        n_actions: int,
+        *,
+        gamma: float = DEFAULT_GAMMA,
+        lam: float = DEFAULT_LAMBDA,
+        alpha: float = DEFAULT_CRITIC_STEP,
+        beta: float = DEFAULT_ACTOR_STEP,
+        critic: str = "td",
+        theta: float = DEFAULT_MODEL_THETA,
+        potential: Potential | None = None,
+        seed: SeedLike = None,
+    ) -> None:
+        self.n_states = check_positive_int("n_states", n_states)
+        self.n_actions = check_positive_int("n_actions", n_actions)
+        self.gamma = check_gamma(gamma)
+        self.lam = check_real("lam", lam, low=0.0, high=1.0)
+        self.alpha = check_real("alpha", alpha, low=0.0, high=1.0, low_open=True)
+        self.beta = check_real("beta", beta, low=0.0, finite=True)
+        if critic not in CRITICS:
+            raise ValueError(f"critic must be one of {CRITICS}, got {critic!r}")
+        self.critic = critic
+        self.theta = check_theta(theta)
+        self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
+        self.rng = as_generator(seed)
+        #: The policy: softmax over the preferences h at temperature 1.
+        self.explorer = BoltzmannExploration(1.0)
+        shape = (self.n_states, self.n_actions)
+        self._h: FloatArray = np.zeros(shape)
+        self._h_view = read_only(self._h)
+        self._v: FloatArray = np.zeros(self.n_states)
+        self._z: FloatArray = np.zeros(shape)
+        self._e: FloatArray = np.zeros(self.n_states)
+        self._probs: FloatArray = np.empty(self.n_actions)
+        self.reward_scale = RewardScale()
+        self._steps = 0
+        self._updates = 0
+        self._last = -1  # the last observed next state of an unfinished episode
+        self.model: TabularModel | None = None
+        self.planner: PrioritizedSweeping | None = None
+        if critic == "model":
+            self.model = TabularModel(self.n_states, self.n_actions)
+            self.planner = PrioritizedSweeping(self.model, self.gamma, self.theta, 0.0)
+
+    # -------------------------------------------------------------- acting
+    def act(self, state: int) -> int:
+        s = check_index("state", state, self.n_states)
+        a = self.explorer.select(self._h[s], s, self.rng)
+        self._record(s, a)
+        return a
+
+    def record_action(self, state: int, action: int) -> None:
+        self._record(
+            check_index("state", state, self.n_states),
+            check_index("action", action, self.n_actions),
+        )
+
+    def _record(self, s: int, a: int) -> None:
+        if self._last >= 0 and s != self._last:  # a new episode after a truncation
+            self._clear_traces()
+        self._steps += 1
+        if self.planner is not None:
+            self.planner.promote(s, a)
+
+    def _clear_traces(self) -> None:
+        self._z[:] = 0.0
+        self._e[:] = 0.0
+        self._last = -1
+
+    def action_probabilities(self) -> FloatArray:
+        return self.explorer.probabilities(self._h)
+
+    def greedy_action(self, state: int) -> int:
+        return c.greedy(self._h[check_index("state", state, self.n_states)])
+
+    # -------------------------------------------------------------- learning
+    def _value(self, s: int) -> float:
+        if self.planner is None:
+            return float(self._v[s])
+        return float(self.planner.q[s].max())
+
+    def observe(
+        self, state: int, action: int, reward: float, next_state: int, terminated: bool
+    ) -> None:
+        """One TD error, the traces and both updates (module docstring)."""
+        s, a, r, s2, term = check_experience(
+            self.n_states, self.n_actions, state, action, reward, next_state, terminated
+        )
+        self.reward_scale.see(r)
+        if self.shaping is not None:
+            r = self.shaping.transform(r, s, s2, term)
+        delta = r + (0.0 if term else self.gamma * self._value(s2)) - self._value(s)
+        scale = self.reward_scale.scale
+        row = self._h[s]
+        np.exp(row - row.max(), out=self._probs)
+        self._probs /= self._probs.sum()
+        trace_update(
+            self._h,
+            self._v,
+            self._z,
+            self._e,
+            s,
+            a,
+            self._probs,
+            self.gamma * self.lam,
+            self.alpha * delta if self.planner is None else 0.0,
+            self.beta * delta / scale if scale > 0.0 else 0.0,
+        )
+        self._updates += 1
+        if self.model is not None and self.planner is not None:
+            self.model.update_unchecked(s, a, r, s2, term)
+            self.planner.promote(s, a)
+        if term:
+            self._clear_traces()
+        else:
+            self._last = s2
+
+    def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
+        if self.planner is None:
+            check_budget(max_updates, deadline)
+            return 0
+        done = self.planner.plan(max_updates=max_updates, deadline=deadline)
+        self._updates += done
+        return done
+
+    @property
+    def q(self) -> FloatArray:
+        """The policy's preferences h (a read-only live view): argmax is the greedy action."""
+        return self._h_view
+
+    @property
+    def values(self) -> FloatArray:
+        """The critic's state values V (a copy)."""
+        if self.planner is None:
+            return self._v.copy()
+        return np.asarray(self.planner.q).max(axis=1)
+
+    @property
+    def updates(self) -> int:
+        return self._updates
+
+    @property
+    def steps(self) -> int:
+        return self._steps
+
+    # ---------------------------------------------------------------- persistence
+    def get_config(self) -> dict[str, Any]:
+        return {
+            "gamma": self.gamma,
+            "lam": self.lam,
+            "alpha": self.alpha,
+            "beta": self.beta,
+            "critic": self.critic,
+            "theta": self.theta,
+        }
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        state: dict[str, np.ndarray] = {
+            "preferences": self._h.copy(),
+            "values": self._v.copy(),
+            "actor_trace": self._z.copy(),
+            "critic_trace": self._e.copy(),
+            "counters": np.array([self._steps, self._updates, self._last], dtype=np.int64),
+            "reward_scale": self.reward_scale.state(),
+        }
+        if self.model is not None and self.planner is not None:
+            state.update(c.with_prefix("model.", self.model.state_dict()))
+            state.update(c.with_prefix("planner.", self.planner.state_dict()))
+        if self.shaping is not None:
+            assert self.shaping.table is not None
+            state["potential"] = self.shaping.table.copy()
+        return state
+
+    def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
+        """Restore :meth:`state_dict` output; everything is checked first, so on a
+        ValueError this agent is unchanged."""
+        c.check_keys(state, self.state_dict())
+        c.check_potential(self.shaping, state)
+        shape = (self.n_states, self.n_actions)
+        arrays = {k: np.asarray(state[k], dtype=np.float64) for k in ("preferences", "actor_trace")}
+        vectors = {k: np.asarray(state[k], dtype=np.float64) for k in ("values", "critic_trace")}
+        counters = np.asarray(state["counters"])
+        if (
+            any(x.shape != shape or not np.isfinite(x).all() for x in arrays.values())
+            or any(
+                x.shape != (self.n_states,) or not np.isfinite(x).all() for x in vectors.values()
+            )
+            or counters.shape != (3,)
+            or counters[0] < 0
+            or counters[1] < 0
+            or not -1 <= counters[2] < self.n_states
+        ):
+            raise ValueError("actor-critic state has the wrong shapes or values")
+        scale = RewardScale()
+        scale.load(np.asarray(state["reward_scale"]))
+        model, planner = self.model, self.planner
+        if self.critic == "model":
+            model = TabularModel.from_state_dict(
+                self.n_states, self.n_actions, c.part("model.", state)
+            )
+            planner = PrioritizedSweeping(model, self.gamma, self.theta, 0.0)
+            planner.load_state_dict(c.part("planner.", state))
+        self._h[:] = arrays["preferences"]
+        self._z[:] = arrays["actor_trace"]
+        self._v[:] = vectors["values"]
+        self._e[:] = vectors["critic_trace"]
+        self._steps, self._updates, self._last = (int(x) for x in counters)
+        self.reward_scale = scale
+        self.model, self.planner = model, planner
+
+    def __repr__(self) -> str:
+        return (
+            f"ActorCriticAgent(n_states={self.n_states}, n_actions={self.n_actions}, "
+            f"gamma={self.gamma}, lam={self.lam}, alpha={self.alpha}, beta={self.beta}, "
+            f"critic={self.critic!r})"
+        )
