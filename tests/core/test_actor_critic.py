@@ -24,7 +24,7 @@ def test_two_steps_of_the_traces_by_hand() -> None:
     Step 3 in state 2, action 0, r = -1 (S = 2), terminal: delta = -1 - V(2) = -1;
     e = [0.0625, 0.25, 1]; V += 0.5 * -1 * e; z = 0.25 z + score(2, 0), h += 1 * -1/2 * z.
     """
-    agent = ActorCriticAgent(3, 2, gamma=0.5, lam=0.5, alpha=0.5, beta=1.0, seed=0)
+    agent = ActorCriticAgent(3, 2, gamma=0.5, lam=0.5, alpha=0.5, beta=1.0, prior=False, seed=0)
     agent.record_action(0, 1)
     agent.observe(0, 1, 1.0, 1, False)
     np.testing.assert_allclose(agent.values, [0.5, 0.0, 0.0])
@@ -46,6 +46,31 @@ def test_two_steps_of_the_traces_by_hand() -> None:
     assert not agent.state_dict()["critic_trace"].any()
 
 
+def test_the_model_prior_adds_planned_values_at_its_temperature() -> None:
+    """One experience (0, 1, r = 1, terminal): the model's Q(0, 1) = 1 after planning,
+    S = 1, so the logits of state 0 are h(0) + Q_E(0) / (0.05 * 1), with the directed
+    bonus 0.02 * sqrt(m / n) of one step: m = 1 for both actions, n = nu = 0.1 for the
+    untried action 0 and 1 for action 1; h moved by the actor's step
+    beta * delta / S * score (delta = 1), the score taken under the logits of the update
+    (Q still 0 there, the bonus already in: S = 1 once the reward is seen)."""
+    agent = ActorCriticAgent(2, 2, beta=1.0, prior_tau=0.05, prior_epsilon=0.02, seed=0)
+    agent.record_action(0, 1)
+    agent.observe(0, 1, 1.0, 1, True)
+    assert agent.plan(max_updates=10) >= 1
+    h = np.asarray(agent.preferences)
+    bonus = 0.02 * np.sqrt([1 / 0.1, 1.0])
+    p_then = np.exp(bonus / 0.05) / np.exp(bonus / 0.05).sum()
+    np.testing.assert_allclose(h[0], np.array([0.0, 1.0]) - p_then)
+    np.testing.assert_allclose(agent.q[0], h[0] + (np.array([0.0, 1.0]) + bonus) / 0.05)
+    p = agent.action_probabilities()[0]
+    np.testing.assert_allclose(p, np.exp(agent.q[0]) / np.exp(agent.q[0]).sum())
+    assert agent.greedy_action(0) == 1
+    without = ActorCriticAgent(2, 2, beta=1.0, prior=False, seed=0)
+    without.observe(0, 1, 1.0, 1, True)
+    assert without.plan(max_updates=10) == 0
+    np.testing.assert_allclose(without.q[0], [-0.5, 0.5])
+
+
 def test_a_new_episode_after_a_truncation_clears_the_traces() -> None:
     agent = ActorCriticAgent(4, 2, seed=0)
     agent.record_action(0, 0)
@@ -60,7 +85,7 @@ def test_a_new_episode_after_a_truncation_clears_the_traces() -> None:
 
 
 def test_behaviour_policy_is_the_softmax_of_the_preferences() -> None:
-    agent = ActorCriticAgent(2, 3, beta=1.0, seed=0)
+    agent = ActorCriticAgent(2, 3, beta=1.0, prior=False, seed=0)
     agent.observe(0, 2, 1.0, 1, True)
     p = agent.action_probabilities()
     h = np.asarray(agent.q)
@@ -69,11 +94,11 @@ def test_behaviour_policy_is_the_softmax_of_the_preferences() -> None:
     assert list(agent.greedy_policy()) == [2, 0]
 
 
-@pytest.mark.parametrize("critic", ["td", "model"])
-def test_same_seed_same_run(critic: str) -> None:
+@pytest.mark.parametrize(("critic", "prior"), [("td", True), ("td", False), ("model", False)])
+def test_same_seed_same_run(critic: str, prior: bool) -> None:
     def run() -> tuple[np.ndarray, int]:
         env = gym.make("qorl/CheeseMaze-v0")
-        agent = make_agent("ac-lambda", env=env, gamma=0.95, seed=3, critic=critic)
+        agent = make_agent("ac-lambda", env=env, gamma=0.95, seed=3, critic=critic, prior=prior)
         train(agent, env, interactions=1500, seed=7)
         return np.asarray(agent.q).copy(), agent.updates
 
@@ -82,10 +107,12 @@ def test_same_seed_same_run(critic: str) -> None:
     assert u1 == u2 > 0
 
 
-@pytest.mark.parametrize("critic", ["td", "model"])
-def test_save_and_load_continue_exactly(critic: str, tmp_path) -> None:
+@pytest.mark.parametrize(("critic", "prior"), [("td", True), ("td", False), ("model", True)])
+def test_save_and_load_continue_exactly(critic: str, prior: bool, tmp_path) -> None:
     env = gym.make("qorl/CheeseMaze-v0")
-    agent = make_agent("ac-lambda", env=env, gamma=0.95, seed=1, critic=critic, beta=0.5)
+    agent = make_agent(
+        "ac-lambda", env=env, gamma=0.95, seed=1, critic=critic, prior=prior, beta=0.5
+    )
     train(agent, env, interactions=777, seed=2)  # stops inside an episode: live traces
     path = tmp_path / "agent.npz"
     agent.save(path)
@@ -123,6 +150,8 @@ def test_a_state_that_does_not_fit_is_refused_and_changes_nothing() -> None:
         ({"alpha": 0.0}, "alpha"),
         ({"beta": -1.0}, "beta"),
         ({"critic": "mc"}, "critic"),
+        ({"prior_tau": 0.0}, "prior_tau"),
+        ({"prior": "yes"}, "prior"),
     ],
 )
 def test_bad_settings_get_one_line(kwargs: dict, message: str) -> None:

@@ -10,8 +10,16 @@ the policy gradient on *observed* returns, which the aliasing does not bias
 memoryless policy's return is ``sum_o d(o) sum_a grad pi(a | o) Q_pi(o, a)`` with the
 observation's values averaged over the hidden states the policy visits).
 
-Policy (actor): a softmax table over preferences ``h``,
-``pi(a | o) = exp h(o, a) / sum_b exp h(o, b)``, starting uniform (``h = 0``).
+Policy (actor): a softmax table over preferences ``h``, plus, with the model prior
+(``prior=True``, the default), the values of Prioritized Sweeping on the learned
+maximum-likelihood model at a temperature ``tau_p = prior_tau * S``:
+
+    pi(a | o) = exp(h(o, a) + Q_model(o, a) / tau_p) / sum_b exp(h(o, b) + Q_model(o, b) / tau_p),
+
+with ``h = 0`` at the start. The model gives the fast start of the paper's
+model-based methods (the agent first acts as Boltzmann exploration over planned values
+at a mild temperature); the preferences ``h``, learned from observed returns, correct
+what the aliasing biases in those values. Without the prior, ``pi`` starts uniform.
 
 Critic: the TD error of a state value,
 
@@ -39,12 +47,17 @@ unit. Traces are cleared when an episode ends (a terminal ``o'``, or an ``act`` 
 observation that is not the last one observed: the first of a new episode after a
 time-limit truncation).
 
+The gradient of ``log pi`` with respect to ``h`` is the same with or without the prior
+(the prior is a fixed offset of the logits at each step). The model is planned in
+:meth:`plan` (the robot's idle time), as in the paper's agents.
+
 Hyperparameters and defaults (chosen on CupFinder by a rule fixed before measuring,
-docs/core.md "Actor-critic with eligibility traces"): ``lam`` (lambda) 0.97,
-``alpha`` 0.1, ``beta`` 0.2, ``critic`` ``"td"``. The agent's ``q`` is the preference
-table ``h`` (its argmax is the most probable action, the greedy policy), ``updates``
-counts one critic/actor update per observed experience plus the model critic's
-backups.
+docs/experiments.md, "A stochastic policy for aliased observations"): ``lam``
+(lambda) 0.97, ``alpha`` 0.1, ``beta`` 0.6, ``critic`` ``"td"``, ``prior`` on with
+``prior_tau`` 0.01 and ``prior_epsilon`` 0.01 (on CupFinder's rewards, S = 2: the
+paper's PS+DE, tau = epsilon = 0.02, so that the agent starts as PS+DE acts). The agent's ``q`` is the table of logits (``h`` plus the prior;
+its argmax is the most probable action, the greedy policy); ``updates`` counts one
+critic/actor update per observed experience plus the planner's backups.
 """
 
 from __future__ import annotations
@@ -58,6 +71,7 @@ import numpy as np
 from qorl._types import FloatArray, SeedLike, as_generator, read_only
 from qorl._validation import (
     DEFAULT_GAMMA,
+    check_bool,
     check_budget,
     check_experience,
     check_gamma,
@@ -69,7 +83,9 @@ from qorl._validation import (
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
 from qorl.agents.scale_free import RewardScale
+from qorl.exploration import DEFAULT_NU
 from qorl.exploration.boltzmann import BoltzmannExploration
+from qorl.exploration.directed import DirectedExploration
 from qorl.model.tabular import TabularModel
 from qorl.planning.prioritized_sweeping import PrioritizedSweeping
 from qorl.shaping.potential import Potential
@@ -79,7 +95,11 @@ CRITICS: tuple[str, ...] = ("td", "model")
 #: Defaults (docs/core.md: how they were chosen).
 DEFAULT_LAMBDA: float = 0.97
 DEFAULT_CRITIC_STEP: float = 0.1
-DEFAULT_ACTOR_STEP: float = 0.2
+DEFAULT_ACTOR_STEP: float = 0.6
+#: The model prior's temperature per unit of reward scale.
+DEFAULT_PRIOR_TAU: float = 0.01
+#: The model prior's directed-exploration bonus per unit of reward scale.
+DEFAULT_PRIOR_EPSILON: float = 0.01
 #: The model critic's planner threshold (the paper's theta).
 DEFAULT_MODEL_THETA: float = 1e-4
 
@@ -140,9 +160,18 @@ class ActorCriticAgent(Agent):
     critic:
         ``"td"`` (default: TD(lambda) state values) or ``"model"`` (max_a Q of
         Prioritized Sweeping on the learned model, planned in :meth:`plan`).
+    prior:
+        Add the model's planned values to the logits (default True; module docstring).
+    prior_tau:
+        The prior's temperature per unit of reward scale, > 0 (default
+        :data:`DEFAULT_PRIOR_TAU`); unused without the prior.
+    prior_epsilon:
+        The prior's directed-exploration bonus per unit of reward scale, >= 0 (default
+        :data:`DEFAULT_PRIOR_EPSILON`): the prior's values are the paper's
+        ``Q + epsilon sqrt(m / n)`` with ``nu`` = :data:`qorl.exploration.DEFAULT_NU`.
     theta:
-        The model critic's planner threshold >= 0 (default
-        :data:`DEFAULT_MODEL_THETA`); unused by ``"td"``.
+        The planner's threshold >= 0 (default :data:`DEFAULT_MODEL_THETA`); unused
+        with neither the prior nor the model critic.
     potential:
         Optional shaping potential Phi: the agent learns from r + gamma Phi(s') - Phi(s).
     seed:
@@ -159,6 +188,9 @@ class ActorCriticAgent(Agent):
         alpha: float = DEFAULT_CRITIC_STEP,
         beta: float = DEFAULT_ACTOR_STEP,
         critic: str = "td",
+        prior: bool = True,
+        prior_tau: float = DEFAULT_PRIOR_TAU,
+        prior_epsilon: float = DEFAULT_PRIOR_EPSILON,
         theta: float = DEFAULT_MODEL_THETA,
         potential: Potential | None = None,
         seed: SeedLike = None,
@@ -172,6 +204,11 @@ class ActorCriticAgent(Agent):
         if critic not in CRITICS:
             raise ValueError(f"critic must be one of {CRITICS}, got {critic!r}")
         self.critic = critic
+        self.prior = check_bool("prior", prior)
+        self.prior_tau = check_real("prior_tau", prior_tau, low=0.0, low_open=True, finite=True)
+        self.prior_epsilon = check_real("prior_epsilon", prior_epsilon, low=0.0, finite=True)
+        #: The prior's recency/frequency counters (directed exploration's m and n).
+        self.directed = DirectedExploration(self.n_states, self.n_actions, 0.0, DEFAULT_NU)
         self.theta = check_theta(theta)
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
@@ -184,20 +221,43 @@ class ActorCriticAgent(Agent):
         self._z: FloatArray = np.zeros(shape)
         self._e: FloatArray = np.zeros(self.n_states)
         self._probs: FloatArray = np.empty(self.n_actions)
+        self._row: FloatArray = np.empty(self.n_actions)
         self.reward_scale = RewardScale()
         self._steps = 0
         self._updates = 0
         self._last = -1  # the last observed next state of an unfinished episode
         self.model: TabularModel | None = None
         self.planner: PrioritizedSweeping | None = None
-        if critic == "model":
+        if critic == "model" or self.prior:
             self.model = TabularModel(self.n_states, self.n_actions)
             self.planner = PrioritizedSweeping(self.model, self.gamma, self.theta, 0.0)
 
     # -------------------------------------------------------------- acting
+    def _logits_row(self, s: int) -> FloatArray:
+        """h(s, .) plus the model prior (a buffer, overwritten by the next call)."""
+        if not self.prior or self.planner is None:
+            return self._h[s]
+        scale = self.reward_scale.scale
+        np.copyto(self._row, self._h[s])
+        if scale > 0.0:
+            self.directed.epsilon = self.prior_epsilon * scale
+            values = self.directed.exploration_values(self.planner.q[s], s)
+            self._row += values / (self.prior_tau * scale)
+        return self._row
+
+    def logits(self) -> FloatArray:
+        """The policy's logits for every state, h plus the model prior (a new array)."""
+        scale = self.reward_scale.scale
+        if not self.prior or self.planner is None or scale == 0.0:
+            return self._h.copy()
+        self.directed.epsilon = self.prior_epsilon * scale
+        q = np.asarray(self.planner.q)
+        values = np.stack([self.directed.exploration_values(q[s], s) for s in range(self.n_states)])
+        return self._h + values / (self.prior_tau * scale)
+
     def act(self, state: int) -> int:
         s = check_index("state", state, self.n_states)
-        a = self.explorer.select(self._h[s], s, self.rng)
+        a = self.explorer.select(self._logits_row(s), s, self.rng)
         self._record(s, a)
         return a
 
@@ -211,6 +271,8 @@ class ActorCriticAgent(Agent):
         if self._last >= 0 and s != self._last:  # a new episode after a truncation
             self._clear_traces()
         self._steps += 1
+        if self.prior:
+            self.directed.record(s, a)
         if self.planner is not None:
             self.planner.promote(s, a)
 
@@ -220,14 +282,14 @@ class ActorCriticAgent(Agent):
         self._last = -1
 
     def action_probabilities(self) -> FloatArray:
-        return self.explorer.probabilities(self._h)
+        return self.explorer.probabilities(self.logits())
 
     def greedy_action(self, state: int) -> int:
-        return c.greedy(self._h[check_index("state", state, self.n_states)])
+        return c.greedy(self._logits_row(check_index("state", state, self.n_states)))
 
     # -------------------------------------------------------------- learning
     def _value(self, s: int) -> float:
-        if self.planner is None:
+        if self.critic == "td" or self.planner is None:
             return float(self._v[s])
         return float(self.planner.q[s].max())
 
@@ -243,7 +305,7 @@ class ActorCriticAgent(Agent):
             r = self.shaping.transform(r, s, s2, term)
         delta = r + (0.0 if term else self.gamma * self._value(s2)) - self._value(s)
         scale = self.reward_scale.scale
-        row = self._h[s]
+        row = self._logits_row(s)
         np.exp(row - row.max(), out=self._probs)
         self._probs /= self._probs.sum()
         trace_update(
@@ -255,7 +317,7 @@ class ActorCriticAgent(Agent):
             a,
             self._probs,
             self.gamma * self.lam,
-            self.alpha * delta if self.planner is None else 0.0,
+            self.alpha * delta if self.critic == "td" else 0.0,
             self.beta * delta / scale if scale > 0.0 else 0.0,
         )
         self._updates += 1
@@ -277,13 +339,21 @@ class ActorCriticAgent(Agent):
 
     @property
     def q(self) -> FloatArray:
-        """The policy's preferences h (a read-only live view): argmax is the greedy action."""
+        """The policy's logits: without the prior the preferences h (a read-only live
+        view), with it h plus the prior (a read-only snapshot). argmax: the greedy action."""
+        if not self.prior:
+            return self._h_view
+        return read_only(self.logits())
+
+    @property
+    def preferences(self) -> FloatArray:
+        """The learned preferences h (a read-only live view)."""
         return self._h_view
 
     @property
     def values(self) -> FloatArray:
         """The critic's state values V (a copy)."""
-        if self.planner is None:
+        if self.critic == "td" or self.planner is None:
             return self._v.copy()
         return np.asarray(self.planner.q).max(axis=1)
 
@@ -303,6 +373,9 @@ class ActorCriticAgent(Agent):
             "alpha": self.alpha,
             "beta": self.beta,
             "critic": self.critic,
+            "prior": self.prior,
+            "prior_tau": self.prior_tau,
+            "prior_epsilon": self.prior_epsilon,
             "theta": self.theta,
         }
 
@@ -315,6 +388,8 @@ class ActorCriticAgent(Agent):
             "counters": np.array([self._steps, self._updates, self._last], dtype=np.int64),
             "reward_scale": self.reward_scale.state(),
         }
+        if self.prior:
+            state.update(c.with_prefix("directed.", self.directed.state_dict()))
         if self.model is not None and self.planner is not None:
             state.update(c.with_prefix("model.", self.model.state_dict()))
             state.update(c.with_prefix("planner.", self.planner.state_dict()))
@@ -346,12 +421,15 @@ class ActorCriticAgent(Agent):
         scale = RewardScale()
         scale.load(np.asarray(state["reward_scale"]))
         model, planner = self.model, self.planner
-        if self.critic == "model":
+        if self.model is not None:
             model = TabularModel.from_state_dict(
                 self.n_states, self.n_actions, c.part("model.", state)
             )
             planner = PrioritizedSweeping(model, self.gamma, self.theta, 0.0)
             planner.load_state_dict(c.part("planner.", state))
+        directed = DirectedExploration(self.n_states, self.n_actions, 0.0, DEFAULT_NU)
+        if self.prior:
+            directed.load_state_dict(c.part("directed.", state))
         self._h[:] = arrays["preferences"]
         self._z[:] = arrays["actor_trace"]
         self._v[:] = vectors["values"]
@@ -359,10 +437,11 @@ class ActorCriticAgent(Agent):
         self._steps, self._updates, self._last = (int(x) for x in counters)
         self.reward_scale = scale
         self.model, self.planner = model, planner
+        self.directed = directed
 
     def __repr__(self) -> str:
         return (
             f"ActorCriticAgent(n_states={self.n_states}, n_actions={self.n_actions}, "
             f"gamma={self.gamma}, lam={self.lam}, alpha={self.alpha}, beta={self.beta}, "
-            f"critic={self.critic!r})"
+            f"critic={self.critic!r}, prior={self.prior})"
         )

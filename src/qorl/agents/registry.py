@@ -88,7 +88,7 @@ _Q_OVERRIDES = (
     "nu",
     "q_init",
 )
-_AC_OVERRIDES = ("lam", "alpha", "beta", "critic", "theta")
+_AC_OVERRIDES = ("lam", "alpha", "beta", "critic", "prior", "prior_tau", "prior_epsilon", "theta")
 _MB_OVERRIDES = (
     "theta",
     "planner",
@@ -182,13 +182,15 @@ def make_agent(
         range seen so far (0.02 for the model-based methods, 0.005 for ``q``).
     potential:
         Phi over states: required by ``ps+de+tr``, refused by the other methods.
-    lam, alpha, beta, critic, theta (``ac-lambda``):
+    lam, alpha, beta, critic, prior, prior_tau, prior_epsilon, theta (``ac-lambda``):
         The actor-critic's trace decay lambda, critic step, actor step, critic
-        (``"td"`` or ``"model"``) and the model critic's planner threshold
-        (:class:`~qorl.agents.actor_critic.ActorCriticAgent`; ``theta`` is a number
-        there). Its policy is a softmax over learned preferences at temperature 1, so
-        ``tau`` is not used by ``ac-lambda`` (accepted, so that every method takes the
-        same keywords).
+        (``"td"`` or ``"model"``), whether the model's planned values are a prior in
+        its logits, at which temperature and with which directed-exploration bonus
+        per unit of reward scale, and the
+        planner's threshold (:class:`~qorl.agents.actor_critic.ActorCriticAgent`;
+        ``theta`` is a number there). Its policy is a softmax over its learned
+        preferences and the prior, so ``tau`` is not used by ``ac-lambda`` (accepted,
+        so that every method takes the same keywords).
     alpha:
         Q-learning's learning rate (``q`` only; default
         :data:`qorl.agents.DEFAULT_ALPHA`, 0.3).

@@ -23,7 +23,7 @@ import numpy as np
 
 from qorl.cli import CliError
 
-_METHODS = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
+_METHODS = ("q", "dyna", "ps", "ps+de", "ps+de+tr", "ac-lambda")
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]

@@ -62,7 +62,7 @@ def positive_float(text: str, option: str) -> float:
 
 def parse_methods(text: str | None) -> list[str] | None:
     """``q,dyna`` -> ``["q", "dyna"]`` (None = all); unknown names -> CliError."""
-    from qorl.experiments.config import METHOD_ORDER
+    from qorl.experiments.config import KNOWN_METHODS
 
     if text is None:
         return None
@@ -70,8 +70,8 @@ def parse_methods(text: str | None) -> list[str] | None:
     if not names:
         raise CliError("--methods must name at least one method")
     for name in names:
-        if name not in METHOD_ORDER:
-            raise CliError(f"unknown method {name!r} (known: {', '.join(METHOD_ORDER)})")
+        if name not in KNOWN_METHODS:
+            raise CliError(f"unknown method {name!r} (known: {', '.join(KNOWN_METHODS)})")
     if len(set(names)) != len(names):
         raise CliError(f"--methods lists a method twice: {text!r}")
     return names
@@ -90,7 +90,7 @@ def add_common_options(parser: argparse.ArgumentParser, *, runs: int, out: str) 
     parser.add_argument(
         "--methods",
         default=None,
-        help="comma-separated subset of q,dyna,ps,ps+de,ps+de+tr (default: all five)",
+        help="comma-separated subset of q,dyna,ps,ps+de,ps+de+tr, or ac-lambda (default: the five)",
     )
     parser.add_argument(
         "--workers",

@@ -185,6 +185,33 @@ PAPER_METHODS: tuple[MethodSpec, ...] = (
 DEFAULT_INTERACTIONS: int = 30_000
 
 
+#: Methods beyond the paper that ``qorl reproduce --methods`` also runs by name (never
+#: by default), with every setting written out as for the paper's: ``ac-lambda``, the
+#: actor-critic with eligibility traces for aliased observations, with the model prior
+#: planned by PS (at most 2000 backups per step, as the paper's PS); its policy is a
+#: softmax over learned preferences and the prior, so the experiment's tau is unused
+#: (docs/core.md).
+BEYOND_PAPER_METHODS: tuple[MethodSpec, ...] = (
+    MethodSpec(
+        "ac-lambda",
+        "AC(lambda)",
+        2000,
+        (
+            ("alpha", 0.1),
+            ("beta", 0.6),
+            ("critic", "td"),
+            ("lam", 0.97),
+            ("prior", True),
+            ("prior_epsilon", 0.01),
+            ("prior_tau", 0.01),
+            ("theta", 1e-4),
+        ),
+    ),
+)
+#: Every method name ``--methods`` accepts: the paper's, then those beyond it.
+KNOWN_METHODS: tuple[str, ...] = METHOD_ORDER + tuple(m.name for m in BEYOND_PAPER_METHODS)
+
+
 def paper_method(name: str) -> MethodSpec:
     """The :data:`PAPER_METHODS` entry called ``name`` (``ValueError`` if unknown)."""
     for spec in PAPER_METHODS:
@@ -196,9 +223,10 @@ def paper_method(name: str) -> MethodSpec:
 
 def paper_agent_kwargs(name: str) -> dict[str, Any]:
     """The :func:`qorl.make_agent` keywords of the paper experiment's method ``name``:
-    its :data:`PAPER_METHODS` entry's, with :data:`PAPER_GAMMA` and :data:`PAPER_TAU`
-    (without the potential, which ``ps+de+tr`` needs as well)."""
-    return {"gamma": PAPER_GAMMA, "tau": PAPER_TAU, **paper_method(name).kwargs}
+    its :data:`PAPER_METHODS` (or :data:`BEYOND_PAPER_METHODS`) entry's, with
+    :data:`PAPER_GAMMA` and :data:`PAPER_TAU` (without the potential, which
+    ``ps+de+tr`` needs as well)."""
+    return {"gamma": PAPER_GAMMA, "tau": PAPER_TAU, **select_methods([name])[0].kwargs}
 
 
 @dataclass(frozen=True)
@@ -371,12 +399,14 @@ def code_fingerprint() -> str:
 
 
 def select_methods(names: Sequence[str] | None) -> tuple[MethodSpec, ...]:
-    """The :data:`PAPER_METHODS` specs for ``names`` in the given order (all if None)."""
+    """The :data:`PAPER_METHODS` (or :data:`BEYOND_PAPER_METHODS`) specs for ``names``
+    in the given order (all of the paper's if None)."""
     if names is None:
         return PAPER_METHODS
     if not names:
         raise ValueError("methods must not be empty")
-    return tuple(paper_method(n) for n in names)
+    beyond = {m.name: m for m in BEYOND_PAPER_METHODS}
+    return tuple(beyond[n] if n in beyond else paper_method(n) for n in names)
 
 
 def method_key(name: str) -> int:
