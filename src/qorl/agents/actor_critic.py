@@ -52,12 +52,13 @@ The gradient of ``log pi`` with respect to ``h`` is the same with or without the
 :meth:`plan` (the robot's idle time), as in the paper's agents.
 
 Hyperparameters and defaults (chosen on CupFinder by a rule fixed before measuring,
-docs/experiments.md, "A stochastic policy for aliased observations"): ``lam``
+in two rounds, docs/experiments.md, "A stochastic policy for aliased observations"): ``lam``
 (lambda) 0.97, ``alpha`` 0.1, ``beta`` 0.6, ``critic`` ``"td"``, ``prior`` on with
 ``prior_tau`` 0.01 and ``prior_epsilon`` 0.01 (on CupFinder's rewards, S = 2: the
-paper's PS+DE, tau = epsilon = 0.02, so that the agent starts as PS+DE acts). The agent's ``q`` is the table of logits (``h`` plus the prior;
-its argmax is the most probable action, the greedy policy); ``updates`` counts one
-critic/actor update per observed experience plus the planner's backups.
+paper's PS+DE, tau = epsilon = 0.02, so that the agent starts as PS+DE acts). The
+agent's ``q`` is the table of logits (``h`` plus the prior; its argmax is the most
+probable action, the greedy policy); ``updates`` counts one critic/actor update per
+observed experience plus the planner's backups.
 """
 
 from __future__ import annotations

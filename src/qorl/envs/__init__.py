@@ -3,6 +3,10 @@ imported (``import qorl`` does so), as Gymnasium registers its own envs."""
 
 from __future__ import annotations
 
+#: CupFinder's episode horizon: ``gymnasium.make`` truncates after this many actions
+#: (``TimeLimit``); :class:`qorl.envs.cupfinder.codec.TaskSpec` carries it.
+CUPFINDER_MAX_EPISODE_STEPS: int = 500
+
 
 def register_envs() -> None:
     """Register ``qorl/CupFinder-v0`` and the small POMDPs ``qorl/FourByThree-v0``,
@@ -10,7 +14,7 @@ def register_envs() -> None:
     import gymnasium
 
     for env_id, entry_point, limit in (
-        ("qorl/CupFinder-v0", "qorl.envs.cupfinder.env:CupFinderEnv", 500),
+        ("qorl/CupFinder-v0", "qorl.envs.cupfinder.env:CupFinderEnv", CUPFINDER_MAX_EPISODE_STEPS),
         ("qorl/FourByThree-v0", "qorl.envs.pomdp.four_by_three:FourByThreeEnv", 100),
         ("qorl/CheeseMaze-v0", "qorl.envs.pomdp.cheese_maze:CheeseMazeEnv", 100),
     ):
