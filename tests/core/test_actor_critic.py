@@ -61,9 +61,10 @@ def test_the_model_prior_adds_planned_values_at_its_temperature() -> None:
     bonus = 0.02 * np.sqrt([1 / 0.1, 1.0])
     p_then = np.exp(bonus / 0.05) / np.exp(bonus / 0.05).sum()
     np.testing.assert_allclose(h[0], np.array([0.0, 1.0]) - p_then)
-    np.testing.assert_allclose(agent.q[0], h[0] + (np.array([0.0, 1.0]) + bonus) / 0.05)
+    np.testing.assert_allclose(agent.q[0], np.array([0.0, 1.0]) + 0.05 * h[0])
+    logits = h[0] + (np.array([0.0, 1.0]) + bonus) / 0.05
     p = agent.action_probabilities()[0]
-    np.testing.assert_allclose(p, np.exp(agent.q[0]) / np.exp(agent.q[0]).sum())
+    np.testing.assert_allclose(p, np.exp(logits) / np.exp(logits).sum())
     assert agent.greedy_action(0) == 1
     without = ActorCriticAgent(2, 2, beta=1.0, prior=False, seed=0)
     without.observe(0, 1, 1.0, 1, True)

@@ -56,8 +56,9 @@ in two rounds, docs/experiments.md, "A stochastic policy for aliased observation
 (lambda) 0.97, ``alpha`` 0.1, ``beta`` 0.6, ``critic`` ``"td"``, ``prior`` on with
 ``prior_tau`` 0.01 and ``prior_epsilon`` 0.01 (on CupFinder's rewards, S = 2: the
 paper's PS+DE, tau = epsilon = 0.02, so that the agent starts as PS+DE acts). The
-agent's ``q`` is the table of logits (``h`` plus the prior; its argmax is the most
-probable action, the greedy policy); ``updates`` counts one critic/actor update per
+agent's ``q`` is the value table its Boltzmann policy is over (``Q_model + tau_p h``
+with the prior, ``h`` without; its argmax is the most probable action, the greedy
+policy); ``updates`` counts one critic/actor update per
 observed experience plus the planner's backups.
 """
 
@@ -76,14 +77,12 @@ from qorl._validation import (
     check_budget,
     check_experience,
     check_gamma,
-    check_index,
     check_positive_int,
     check_real,
     check_theta,
 )
 from qorl.agents import _common as c
-from qorl.agents.base import Agent
-from qorl.agents.scale_free import RewardScale
+from qorl.agents.scale_free import Optimism, RewardScale
 from qorl.exploration import DEFAULT_NU
 from qorl.exploration.boltzmann import BoltzmannExploration
 from qorl.exploration.directed import DirectedExploration
@@ -141,8 +140,14 @@ def trace_update(
                 h[i, b] += actor_step * z[i, b]
 
 
-class ActorCriticAgent(Agent):
+class ActorCriticAgent(c.ExploringAgent):
     """Tabular softmax actor-critic with eligibility traces (module docstring).
+
+    Action selection is the agents' shared one (:class:`~qorl.agents._common.
+    ExploringAgent`) on the value table ``q = Q_model + tau_p h`` with the paper's
+    directed exploration at temperature ``tau_p`` and bonus ``epsilon_p`` (``prior``),
+    which draws from ``exp((Q_model + epsilon_p sqrt(m / n)) / tau_p + h)``; without
+    the prior, ``q = h`` with Boltzmann exploration at temperature 1.
 
     Parameters
     ----------
@@ -208,21 +213,27 @@ class ActorCriticAgent(Agent):
         self.prior = check_bool("prior", prior)
         self.prior_tau = check_real("prior_tau", prior_tau, low=0.0, low_open=True, finite=True)
         self.prior_epsilon = check_real("prior_epsilon", prior_epsilon, low=0.0, finite=True)
-        #: The prior's recency/frequency counters (directed exploration's m and n).
-        self.directed = DirectedExploration(self.n_states, self.n_actions, 0.0, DEFAULT_NU)
         self.theta = check_theta(theta)
         self.shaping = c.make_shaping(potential, self.n_states, self.gamma)
         self.rng = as_generator(seed)
-        #: The policy: softmax over the preferences h at temperature 1.
-        self.explorer = BoltzmannExploration(1.0)
+        self.epsilon_per_scale = self.prior_epsilon
+        #: The policy: Boltzmann over q (directed exploration with the prior).
+        self.explorer: BoltzmannExploration | DirectedExploration = (
+            DirectedExploration(self.n_states, self.n_actions, 0.0, DEFAULT_NU, float("inf"))
+            if self.prior
+            else BoltzmannExploration(1.0)
+        )
+        self.auto = {"tau": self.prior, "epsilon": self.prior, "q_init": False}
+        self._optimism = Optimism()
         shape = (self.n_states, self.n_actions)
         self._h: FloatArray = np.zeros(shape)
         self._h_view = read_only(self._h)
+        self._u: FloatArray = np.zeros(shape)
+        self._u_view = read_only(self._u)
         self._v: FloatArray = np.zeros(self.n_states)
         self._z: FloatArray = np.zeros(shape)
         self._e: FloatArray = np.zeros(self.n_states)
         self._probs: FloatArray = np.empty(self.n_actions)
-        self._row: FloatArray = np.empty(self.n_actions)
         self.reward_scale = RewardScale()
         self._steps = 0
         self._updates = 0
@@ -234,46 +245,9 @@ class ActorCriticAgent(Agent):
             self.planner = PrioritizedSweeping(self.model, self.gamma, self.theta, 0.0)
 
     # -------------------------------------------------------------- acting
-    def _logits_row(self, s: int) -> FloatArray:
-        """h(s, .) plus the model prior (a buffer, overwritten by the next call)."""
-        if not self.prior or self.planner is None:
-            return self._h[s]
-        scale = self.reward_scale.scale
-        np.copyto(self._row, self._h[s])
-        if scale > 0.0:
-            self.directed.epsilon = self.prior_epsilon * scale
-            values = self.directed.exploration_values(self.planner.q[s], s)
-            self._row += values / (self.prior_tau * scale)
-        return self._row
-
-    def logits(self) -> FloatArray:
-        """The policy's logits for every state, h plus the model prior (a new array)."""
-        scale = self.reward_scale.scale
-        if not self.prior or self.planner is None or scale == 0.0:
-            return self._h.copy()
-        self.directed.epsilon = self.prior_epsilon * scale
-        q = np.asarray(self.planner.q)
-        values = np.stack([self.directed.exploration_values(q[s], s) for s in range(self.n_states)])
-        return self._h + values / (self.prior_tau * scale)
-
-    def act(self, state: int) -> int:
-        s = check_index("state", state, self.n_states)
-        a = self.explorer.select(self._logits_row(s), s, self.rng)
-        self._record(s, a)
-        return a
-
-    def record_action(self, state: int, action: int) -> None:
-        self._record(
-            check_index("state", state, self.n_states),
-            check_index("action", action, self.n_actions),
-        )
-
-    def _record(self, s: int, a: int) -> None:
+    def _recorded(self, s: int, a: int) -> None:
         if self._last >= 0 and s != self._last:  # a new episode after a truncation
             self._clear_traces()
-        self._steps += 1
-        if self.prior:
-            self.directed.record(s, a)
         if self.planner is not None:
             self.planner.promote(s, a)
 
@@ -282,11 +256,34 @@ class ActorCriticAgent(Agent):
         self._e[:] = 0.0
         self._last = -1
 
-    def action_probabilities(self) -> FloatArray:
-        return self.explorer.probabilities(self.logits())
+    def _rescale(self) -> None:
+        if isinstance(self.explorer, DirectedExploration):
+            self.explorer.tau = self.reward_scale.temperature(self.prior_tau)
+            self.explorer.epsilon = self.reward_scale.per_scale(self.prior_epsilon)
 
-    def greedy_action(self, state: int) -> int:
-        return c.greedy(self._logits_row(check_index("state", state, self.n_states)))
+    def _refresh(self) -> None:
+        """q = Q_model + tau_p h with the prior (Q_model while tau_p is inf: h is 0 then),
+        else h."""
+        if self.planner is None or not self.prior:
+            np.copyto(self._u, self._h)
+            return
+        np.copyto(self._u, self.planner.q)
+        if np.isfinite(self.explorer.tau):
+            self._u += self.explorer.tau * self._h
+
+    def _policy_row(self, s: int) -> FloatArray:
+        """pi(. | s) now (into a buffer): the distribution ``act`` draws from."""
+        tau = self.explorer.tau
+        if not np.isfinite(tau):
+            self._probs[:] = 1.0 / self.n_actions
+            return self._probs
+        if isinstance(self.explorer, DirectedExploration):
+            row = self.explorer.exploration_values(self._u[s], s)
+        else:
+            row = self._u[s]
+        np.exp((row - row.max()) / tau, out=self._probs)
+        self._probs /= self._probs.sum()
+        return self._probs
 
     # -------------------------------------------------------------- learning
     def _value(self, s: int) -> float:
@@ -301,14 +298,11 @@ class ActorCriticAgent(Agent):
         s, a, r, s2, term = check_experience(
             self.n_states, self.n_actions, state, action, reward, next_state, terminated
         )
-        self.reward_scale.see(r)
+        self._see_reward(r)
         if self.shaping is not None:
             r = self.shaping.transform(r, s, s2, term)
         delta = r + (0.0 if term else self.gamma * self._value(s2)) - self._value(s)
         scale = self.reward_scale.scale
-        row = self._logits_row(s)
-        np.exp(row - row.max(), out=self._probs)
-        self._probs /= self._probs.sum()
         trace_update(
             self._h,
             self._v,
@@ -316,7 +310,7 @@ class ActorCriticAgent(Agent):
             self._e,
             s,
             a,
-            self._probs,
+            self._policy_row(s),
             self.gamma * self.lam,
             self.alpha * delta if self.critic == "td" else 0.0,
             self.beta * delta / scale if scale > 0.0 else 0.0,
@@ -329,6 +323,7 @@ class ActorCriticAgent(Agent):
             self._clear_traces()
         else:
             self._last = s2
+        self._refresh()
 
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
         if self.planner is None:
@@ -336,15 +331,15 @@ class ActorCriticAgent(Agent):
             return 0
         done = self.planner.plan(max_updates=max_updates, deadline=deadline)
         self._updates += done
+        if done:
+            self._refresh()
         return done
 
     @property
     def q(self) -> FloatArray:
-        """The policy's logits: without the prior the preferences h (a read-only live
-        view), with it h plus the prior (a read-only snapshot). argmax: the greedy action."""
-        if not self.prior:
-            return self._h_view
-        return read_only(self.logits())
+        """The value table the policy is Boltzmann over (a read-only live view):
+        Q_model + tau_p h with the prior, h without; argmax: the greedy action."""
+        return self._u_view
 
     @property
     def preferences(self) -> FloatArray:
@@ -361,10 +356,6 @@ class ActorCriticAgent(Agent):
     @property
     def updates(self) -> int:
         return self._updates
-
-    @property
-    def steps(self) -> int:
-        return self._steps
 
     # ---------------------------------------------------------------- persistence
     def get_config(self) -> dict[str, Any]:
@@ -389,8 +380,7 @@ class ActorCriticAgent(Agent):
             "counters": np.array([self._steps, self._updates, self._last], dtype=np.int64),
             "reward_scale": self.reward_scale.state(),
         }
-        if self.prior:
-            state.update(c.with_prefix("directed.", self.directed.state_dict()))
+        state.update(c.with_prefix("explorer.", self.explorer.state_dict()))
         if self.model is not None and self.planner is not None:
             state.update(c.with_prefix("model.", self.model.state_dict()))
             state.update(c.with_prefix("planner.", self.planner.state_dict()))
@@ -428,9 +418,7 @@ class ActorCriticAgent(Agent):
             )
             planner = PrioritizedSweeping(model, self.gamma, self.theta, 0.0)
             planner.load_state_dict(c.part("planner.", state))
-        directed = DirectedExploration(self.n_states, self.n_actions, 0.0, DEFAULT_NU)
-        if self.prior:
-            directed.load_state_dict(c.part("directed.", state))
+        self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
         self._h[:] = arrays["preferences"]
         self._z[:] = arrays["actor_trace"]
         self._v[:] = vectors["values"]
@@ -438,7 +426,8 @@ class ActorCriticAgent(Agent):
         self._steps, self._updates, self._last = (int(x) for x in counters)
         self.reward_scale = scale
         self.model, self.planner = model, planner
-        self.directed = directed
+        self._rescale()
+        self._refresh()
 
     def __repr__(self) -> str:
         return (

@@ -80,8 +80,8 @@ class TabularPOMDPEnv(gym.Env[int, int]):
             raise ValueError("start must be a distribution over non-terminal states")
         self.n_hidden, self.n_actions = n, m
         self.n_observations = int(self.obs.max()) + 1
-        self.observation_space = gym.spaces.Discrete(self.n_observations)
-        self.action_space = gym.spaces.Discrete(m)
+        self.observation_space = gym.spaces.Discrete(self.n_observations)  # type: ignore[assignment]
+        self.action_space = gym.spaces.Discrete(m)  # type: ignore[assignment]
         self._cum_T = np.cumsum(self.T, axis=2)
         self._cum_mu = np.cumsum(self.mu)
         self._state = 0
