@@ -162,7 +162,7 @@ def test_bad_settings_get_one_line(kwargs: dict, message: str) -> None:
 
 def test_it_learns_a_stochastic_policy_near_the_best_memoryless_one() -> None:
     """The cheese maze: every deterministic memoryless policy is worth at most 0.371
-    (exhaustively, bench/pomdp.py); the best stochastic one found there about 0.64.
+    (exhaustively, bench/pomdp.py); the best stochastic one found there 0.7228.
     After 20,000 interactions the learned behaviour policy beats every deterministic
     one, on 3 seeds."""
     model = CheeseMazeEnv()
