@@ -49,7 +49,7 @@ import numpy as np
 
 import qorl
 from _loopback import free_port, logged_interactions
-from qorl.envs.cupfinder import potential_table
+from qorl.envs.cupfinder.codec import task_spec
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import replay_into
 
@@ -121,7 +121,10 @@ def check(log: Path, robots: list[Robot], n: int) -> bool:
         events = db.events()
         voids = db.void_count()
         ckpt = db.latest_checkpoint()
-        fresh = qorl.make_agent("ps+de+tr", 189, 6, seed=0, potential=potential_table())
+        spec = task_spec()
+        fresh = qorl.make_agent(
+            "ps+de+tr", spec.n_observations, spec.n_actions, seed=0, potential=spec.potential
+        )
         replay_into(fresh, db, None)
     print(f"1. integrity_check: {integrity}")
     ok &= integrity == "ok"

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 import qorl
-from qorl.envs.cupfinder.codec import potential_table
+from qorl.envs.cupfinder.codec import task_spec
 from qorl.loop.steps import Callback, StepMetrics, Transition
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import RealTimeConfig, RealTimeLearner, resume_agent
@@ -75,9 +75,15 @@ def _agent(seed: int, method: str = "ps+de+tr") -> Any:
     action, and so the latencies, depend on gamma and theta)."""
     from qorl.experiments.config import paper_agent_kwargs
 
-    potential = potential_table() if method.endswith("+tr") else None
+    spec = task_spec()
+    potential = spec.potential if method.endswith("+tr") else None
     return qorl.make_agent(
-        method, 189, 6, seed=seed, potential=potential, **paper_agent_kwargs(method)
+        method,
+        spec.n_observations,
+        spec.n_actions,
+        seed=seed,
+        potential=potential,
+        **paper_agent_kwargs(method),
     )
 
 

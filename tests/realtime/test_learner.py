@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import qorl
-from qorl.envs.cupfinder.codec import potential_table
+from qorl.envs.cupfinder.codec import task_spec
 from qorl.realtime.experience_log import ExperienceLog
 from qorl.realtime.learner import (
     RealTimeConfig,
@@ -22,7 +22,10 @@ from ._realtime_helpers import StepCollector, check_chained
 
 
 def _agent(seed: int = 0) -> Any:
-    return qorl.make_agent("ps+de+tr", 189, 6, seed=seed, potential=potential_table())
+    spec = task_spec()
+    return qorl.make_agent(
+        "ps+de+tr", spec.n_observations, spec.n_actions, seed=seed, potential=spec.potential
+    )
 
 
 def test_learning_proceeds_and_everything_is_logged(tmp_path: Path) -> None:
