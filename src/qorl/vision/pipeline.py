@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qorl._types import UInt8Array
+from qorl._types import BoolArray, FloatArray, IntArray, UInt8Array
 from qorl.vision.colour import YELLOW, ColourRange, as_rgb_frame, colour_mask
 
 GRID_COLS = 5
@@ -80,17 +80,13 @@ def detect_target(
         raise ValueError(f"min_area must be a positive int, got {min_area!r}")
     if not 0.0 <= float(min_fill) <= 1.0:
         raise ValueError(f"min_fill must be in [0, 1], got {min_fill!r}")
-    mask = colour_mask(as_rgb_frame(frame), colour)
-    if cv2.countNonZero(mask) < min_area:  # nothing to cluster (most frames)
+    components = find_components(colour_mask(as_rgb_frame(frame), colour), min_area)
+    if components is None:  # nothing to cluster (most frames)
         return None
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    # pixels whose whole CORE_SIZE x CORE_SIZE neighbourhood is target-coloured
-    core = cv2.erode(mask, _CORE, borderType=cv2.BORDER_CONSTANT, borderValue=0)
-    has_core = np.zeros(n, dtype=np.bool_)
-    has_core[np.asarray(labels, dtype=np.intp)[core > 0]] = True
+    stats, _, has_core = components
     best = -1
     best_area = 0
-    for k in range(1, n):
+    for k in range(1, stats.shape[0]):
         area = int(stats[k, cv2.CC_STAT_AREA])
         w = int(stats[k, cv2.CC_STAT_WIDTH])
         h = int(stats[k, cv2.CC_STAT_HEIGHT])
@@ -98,16 +94,42 @@ def detect_target(
             best, best_area = k, area
     if best < 0:
         return None
-    left, top, w, h = (
-        int(stats[best, i])
-        for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT)
-    )
+    return component_detection(components, best)
+
+
+def find_components(
+    mask: UInt8Array, min_area: int
+) -> tuple[IntArray, FloatArray, BoolArray] | None:
+    """The 8-connected components of a binary ``mask``: ``(stats, centroids, has_core)``.
+
+    ``stats`` and ``centroids`` are OpenCV's (row 0 the background); ``has_core[k]`` says
+    whether component ``k`` holds a solid :data:`CORE_SIZE` x :data:`CORE_SIZE` block.
+    None when the mask has fewer than ``min_area`` pixels (nothing to cluster).
+    """
+    import cv2
+
+    if cv2.countNonZero(mask) < min_area:
+        return None
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    # pixels whose whole CORE_SIZE x CORE_SIZE neighbourhood is target-coloured
+    core = cv2.erode(mask, _CORE, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    has_core = np.zeros(n, dtype=np.bool_)
+    has_core[np.asarray(labels, dtype=np.intp)[core > 0]] = True
+    return np.asarray(stats, dtype=np.int64), np.asarray(centroids, dtype=np.float64), has_core
+
+
+def component_detection(
+    components: tuple[IntArray, FloatArray, BoolArray], k: int
+) -> TargetDetection:
+    """The :class:`TargetDetection` of component ``k`` of :func:`find_components`."""
+    stats, centroids, _ = components
+    left, top, w, h, area = (int(x) for x in stats[k, :5])  # OpenCV's CC_STAT_* order
     return TargetDetection(
-        u=float(centroids[best, 0]) + 0.5,
-        v=float(centroids[best, 1]) + 0.5,
-        area=best_area,
+        u=float(centroids[k, 0]) + 0.5,
+        v=float(centroids[k, 1]) + 0.5,
+        area=area,
         bbox=(left, top, w, h),
-        fill=best_area / float(w * h),
+        fill=area / float(w * h),
     )
 
 

@@ -31,6 +31,9 @@ from qorl.envs.cupfinder.dynamics import (
     P_WIDTH,
 )
 from qorl.envs.cupfinder.geometry import INF, ray_box_interval, ray_circle_entry
+from qorl.envs.cupfinder.params import CupFinderParams
+from qorl.vision.colour import YELLOW
+from qorl.vision.target import SizeModel, VisionTarget
 
 SKY = (46, 50, 60)
 WALL = (205, 205, 212)
@@ -159,3 +162,19 @@ def camera_frame(
         out = np.zeros((int(p[P_HEIGHT]), int(p[P_WIDTH]), 3), dtype=np.uint8)
     render_frame(pose, obstacles, target, p, out)
     return out
+
+
+def vision_target(params: CupFinderParams) -> VisionTarget:
+    """The robust detector's target for this camera (:mod:`qorl.vision.target`).
+
+    The cup's yellow, the default rules, and the size per row of a level camera:
+    horizon ``camera_horizon_row / image_height``, width per row
+    ``2 * target_radius / camera_height``.
+    """
+    return VisionTarget(
+        colour=YELLOW,
+        size=SizeModel(
+            horizon=params.camera_horizon_row / params.image_height,
+            width_per_row=2.0 * params.target_radius / params.camera_height,
+        ),
+    )

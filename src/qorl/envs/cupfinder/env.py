@@ -23,6 +23,7 @@ from qorl.envs.cupfinder.layout import Layout, sample_layout
 from qorl.envs.cupfinder.memory import N_MEMORY_CELLS, check_memory, n_states, side_of
 from qorl.envs.cupfinder.observation import N_ACTIONS, N_CELLS, N_SONAR, NOT_SEEN
 from qorl.envs.cupfinder.params import CupFinderParams
+from qorl.vision.target import VisionTarget
 
 Perception = Literal["geometry", "camera"]
 _NOISE_BLOCK = 2048
@@ -90,7 +91,10 @@ class CupFinderEnv(gym.Env[int, int]):
     view with the camera frame inset) or ``"human"`` (the same in a pygame window).
     Any field of :class:`CupFinderParams` can be passed by name, e.g.
     ``sonar_cone=15.0``. ``memory=K`` adds the last sighting's side to the
-    observation (see Observation Space).
+    observation (see Observation Space). ``vision_target`` (camera perception only) runs
+    :func:`qorl.vision.detect_robust` with that calibrated target instead of the
+    paper's pipeline (``qorl.envs.cupfinder.camera.vision_target(params)`` is the
+    rendered cup's).
 
     ``info`` holds ``front``, ``back``, ``cell`` (the decoded observation), ``pose``
     ``(x, y, heading)``, ``bump`` (the motion was stopped by a wall or obstacle) and
@@ -114,6 +118,7 @@ class CupFinderEnv(gym.Env[int, int]):
         perception: Perception = "geometry",
         params: CupFinderParams | None = None,
         memory: int = 0,
+        vision_target: VisionTarget | None = None,
         **overrides: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -129,6 +134,11 @@ class CupFinderEnv(gym.Env[int, int]):
         self.params: CupFinderParams = base.replace(**overrides) if overrides else base
         self.render_mode = render_mode
         self.perception: Perception = perception
+        if vision_target is not None and (
+            perception != "camera" or not isinstance(vision_target, VisionTarget)
+        ):
+            raise ValueError("vision_target needs perception='camera' and a VisionTarget")
+        self.vision_target: VisionTarget | None = vision_target
         # Discrete spaces hold np.int64; the env returns plain ints, which they contain
         self.observation_space = spaces.Discrete(n_states(self.memory))  # type: ignore[assignment]
         self.action_space = spaces.Discrete(N_ACTIONS)  # type: ignore[assignment]
@@ -187,10 +197,13 @@ class CupFinderEnv(gym.Env[int, int]):
         return int((out[0] * N_SONAR + out[1]) * N_MEMORY_CELLS + cell)
 
     def _camera_cell(self, row: int) -> int:
-        from qorl.vision import NOT_SEEN, detect_target, grid_cell
+        from qorl.vision import NOT_SEEN, detect_robust, detect_target, grid_cell
 
         self._frame = camera_frame(self._pose, self._obstacles, self._target, self._p, self._frame)
-        detection = detect_target(self._frame)
+        if self.vision_target is None:
+            detection = detect_target(self._frame)
+        else:
+            detection = detect_robust(self._frame, self.vision_target)
         if detection is None:
             return NOT_SEEN
         # the paper's distance-dependent vision noise, as in geometry perception
