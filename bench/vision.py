@@ -195,18 +195,26 @@ def draw_cup(
 
 
 def composite(
-    frame: np.ndarray, colour: str, rng: np.random.Generator, *, lighting: bool = True
+    frame: np.ndarray,
+    colour: str,
+    rng: np.random.Generator,
+    *,
+    distance: float | None = None,
+    u_centre: float | None = None,
 ) -> Composite | None:
-    distance = float(rng.uniform(0.3, 3.0))
-    u_centre = float(rng.uniform(0.0, WIDTH))
+    """The cup composited onto ``frame`` (random distance and column unless given), then
+    the frame under random lighting and noise; None if the cup is outside the frame."""
+    if distance is None:
+        distance = float(rng.uniform(0.3, 3.0))
+    if u_centre is None:
+        u_centre = float(rng.uniform(0.0, WIDTH))
     drawn, mask = draw_cup(frame.astype(np.float64), COLOURS[colour], distance, u_centre)
     if mask.sum() < 1:
         return None
-    if lighting:
-        cast = tuple(float(c) for c in rng.uniform(0.85, 1.15, 3))
-        drawn = relight(drawn, float(rng.uniform(0.55, 1.35)), cast)  # type: ignore[arg-type]
-        sigma = float(rng.uniform(0.0, 8.0))
-        drawn = np.clip(drawn + rng.normal(0.0, sigma, drawn.shape), 0, 255).astype(np.uint8)
+    cast = tuple(float(c) for c in rng.uniform(0.85, 1.15, 3))
+    drawn = relight(drawn, float(rng.uniform(0.55, 1.35)), cast)  # type: ignore[arg-type]
+    sigma = float(rng.uniform(0.0, 8.0))
+    drawn = np.clip(drawn + rng.normal(0.0, sigma, drawn.shape), 0, 255).astype(np.uint8)
     rows, cols = np.nonzero(mask)
     cell = grid_cell(float(cols.mean()) + 0.5, float(rows.mean()) + 0.5, WIDTH, HEIGHT)
     box = (
@@ -230,19 +238,18 @@ def cell_of(detection: TargetDetection | None) -> int:
 
 
 def calibrated(colour: str, tuning_frames: list[np.ndarray], seed: int) -> VisionTarget:
-    """Calibrate ``colour`` from 8 composites onto tuning frames (normal light)."""
+    """Calibrate ``colour`` from 8 composites onto tuning frames, at distances 0.5..2.2 m,
+    under the composites' random lighting and noise (a robot's sample frames are
+    taken in its room, under its light)."""
     rng = np.random.default_rng(seed)
     frames, masks = [], []
     for k, distance in enumerate(np.linspace(0.5, 2.2, 8)):
         base = tuning_frames[int(rng.integers(len(tuning_frames)))]
-        drawn, mask = draw_cup(
-            base.astype(np.float64),
-            COLOURS[colour],
-            float(distance),
-            25.0 + 110.0 * (k % 2) + float(rng.uniform(0, 10)),
-        )
-        frames.append(drawn)
-        masks.append(mask)
+        u_centre = 25.0 + 110.0 * (k % 2) + float(rng.uniform(0, 10))
+        item = composite(base, colour, rng, distance=float(distance), u_centre=u_centre)
+        assert item is not None
+        frames.append(item.frame)
+        masks.append(item.mask)
     return calibrate(frames, masks, size=True)
 
 

@@ -39,14 +39,23 @@ from qorl.envs.cupfinder.observation import (
 )
 from qorl.envs.discretize import BoxEncoder
 from qorl.realtime.sim_server import SimServer, main_print
-from qorl.vision import NOT_SEEN, YELLOW, ColourRange, frame_to_cell
+from qorl.vision import (
+    NOT_SEEN,
+    YELLOW,
+    ColourRange,
+    VisionTarget,
+    frame_to_cell,
+    read_target,
+    robust_cell,
+)
 
 #: Sonar thresholds of the paper (metres, measured from the robot's surface).
 BUMP_M = 0.16  # the 15 cm safety margin, counted as "bump" at the margin itself
 NEAR_M = 0.30
 #: Truncate an episode after this many actions (as the simulator does).
 MAX_ACTIONS = 500
-#: The cup's colour (OpenCV HSV box); tune it on your cup and lighting, docs/hardware.md.
+#: The cup's colour (OpenCV HSV box) without ``--target``; better: calibrate your cup in
+#: your room (``qorl vision calibrate``) and pass the file as ``--target``, docs/hardware.md.
 COLOUR: ColourRange = YELLOW
 
 
@@ -149,8 +158,9 @@ class RobotEnv(gymnasium.Env[Any, Any]):
     the simulator's; reward -1 for an obstacle bump, +1 (terminal) for the cup, else 0.
     """
 
-    def __init__(self, hardware: Hardware) -> None:
+    def __init__(self, hardware: Hardware, target: VisionTarget | None = None) -> None:
         self.hw = hardware
+        self.target = target  # a calibrated target: the robust detector (qorl.vision)
         self.observation_space = spaces.Discrete(189)
         self.action_space = spaces.Discrete(6)
         self.actions = 0
@@ -158,7 +168,11 @@ class RobotEnv(gymnasium.Env[Any, Any]):
     def _observe(self) -> int:
         front = quantize(self.hw.read_sonar("front"))
         back = quantize(self.hw.read_sonar("back"))
-        cell = frame_to_cell(self.hw.grab_frame(), COLOUR)  # qorl.vision: 0..19 or NOT_SEEN (20)
+        frame = self.hw.grab_frame()
+        # qorl.vision: 0..19 or NOT_SEEN (20)
+        cell = (
+            frame_to_cell(frame, COLOUR) if self.target is None else robust_cell(frame, self.target)
+        )
         assert 0 <= cell <= NOT_SEEN
         return encode(front, back, cell)
 
@@ -229,12 +243,19 @@ def main() -> int:
     parser.add_argument(
         "--memory", type=int, default=0, help="observation memory K (0 = off, 189 states)"
     )
+    parser.add_argument(
+        "--target", default=None, help="calibrated target file (qorl vision calibrate)"
+    )
     args = parser.parse_args()
+    try:
+        target = None if args.target is None else read_target(args.target)
+    except ValueError as exc:
+        parser.error(str(exc))  # one line, exit 2
     camera: int | str = int(args.camera) if args.camera.isdigit() else args.camera
     hardware = FakeHardware(camera) if args.fake else Hardware(camera)
     # The server loop, caches and idempotency are the simulator's; the env's step
     # takes the real motion's time, so no artificial delay is added.
-    env: Any = RobotEnv(hardware)
+    env: Any = RobotEnv(hardware, target)
     if args.memory > 0:
         env = MemoryRobotEnv(env, args.memory)  # 216 observations
     server = SimServer(

@@ -23,6 +23,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "qorl.cli.watch",
     "qorl.cli.robot",
     "qorl.cli.learn",
+    "qorl.cli.vision",
 )
 
 

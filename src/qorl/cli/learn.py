@@ -125,6 +125,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         metavar="DIR",
         help="also write TensorBoard scalars into DIR (needs qorl[tensorboard])",
     )
+    p.add_argument(
+        "--target",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the calibrated vision target the robot detects (qorl vision calibrate): "
+        "recorded with the run; a resumed run must keep it",
+    )
     p.set_defaults(func=run)
 
 
@@ -252,6 +260,17 @@ def _robot_failure(exc: Exception, log: Any) -> str:
     return f"{exc} ({held}; --resume continues)"
 
 
+def _vision_target(path: Path | None) -> dict[str, Any] | None:
+    """The ``--target`` file's content, checked (recorded in the run's meta)."""
+    if path is None:
+        return None
+    from qorl.cli.vision import load_target
+
+    target = load_target(path).to_dict()
+    target.pop("samples", None)  # what calibration saw; not what the states mean
+    return target
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``qorl learn``."""
     from qorl.realtime.experience_log import ExperienceLogError
@@ -282,6 +301,7 @@ def _learn(args: argparse.Namespace) -> int:
     from qorl.realtime.zmq_robot import RemoteRobot, validate_address
 
     validate_address(args.robot)
+    target = _vision_target(args.target)
     if str(args.log).strip() in ("", "."):
         raise CliError(f"--log must name a run directory, got {str(args.log)!r}")
     if args.interactions < 0:
@@ -364,6 +384,11 @@ def _learn(args: argparse.Namespace) -> int:
                 f"{robot.n_actions} actions; the logged run had {meta['n_observations']} "
                 f"and {meta['n_actions']}"
             )
+        if args.resume and target is not None and target != meta.get("vision_target"):
+            raise CliError(
+                f"--target {str(args.target)!r} differs from the logged run's vision target "
+                "(a resumed run keeps what its states mean; leave --target out)"
+            )
         seed = int(meta.get("seed", 0 if args.seed is None else args.seed))
         agent_settings = _agent_settings(method, settings, meta)
         if not meta:
@@ -384,6 +409,7 @@ def _learn(args: argparse.Namespace) -> int:
                     "robot_name": robot.robot_name,
                     "protocol": PROTOCOL_VERSION,
                     "created": time.time(),
+                    **({} if target is None else {"vision_target": target}),
                 }
             )
 

@@ -76,7 +76,36 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="append one JSON line per executed action to FILE (audit trail)",
     )
     serve.add_argument("--quiet", action="store_true", help="do not log events to stderr")
+    serve.add_argument(
+        "--perception",
+        choices=("geometry", "camera"),
+        default=None,
+        help="CupFinder's visual cell from the scene geometry or from the rendered camera "
+        "frame (default: the env's, geometry)",
+    )
+    serve.add_argument(
+        "--target",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="with --perception camera: detect this calibrated target (qorl vision "
+        "calibrate) with the robust detector",
+    )
     serve.set_defaults(func=run)
+
+
+def vision_options(args: argparse.Namespace) -> dict[str, object]:
+    """The env's ``perception`` and ``vision_target`` from ``--perception``/``--target``."""
+    from qorl.cli.vision import load_target
+
+    kwargs: dict[str, object] = {}
+    if args.perception is not None:
+        kwargs["perception"] = args.perception
+    if args.target is not None:
+        if args.perception != "camera":
+            raise CliError("--target needs --perception camera")
+        kwargs["vision_target"] = load_target(args.target)
+    return kwargs
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,10 +123,11 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--seed must be >= 0, got {args.seed}")
     if args.duration is not None and args.duration <= 0:
         raise CliError(f"--duration must be > 0, got {args.duration}")
+    env_kwargs = vision_options(args)
     try:
         import gymnasium
 
-        env = gymnasium.make(args.env)
+        env = gymnasium.make(args.env, **env_kwargs)
     except Exception as exc:  # unknown id, missing module
         raise CliError(f"--env {args.env!r}: {exc}") from None
     trace = None if args.trace is None else open(args.trace, "a", encoding="utf-8")

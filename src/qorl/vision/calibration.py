@@ -41,11 +41,11 @@ from qorl.vision.target import DetectionRules, SizeModel, VisionTarget
 #: Share of marked pixels each quantile may ignore (5 %: highlights and mask edges).
 QUANTILE = 0.05
 #: ``sat_min`` is this share of the marked pixels' low saturation quantile.
-SAT_FACTOR = 0.7
+SAT_FACTOR = 0.9
 #: ``val_min`` is this share of their low value quantile (a room 50 % dimmer keeps it).
 VAL_FACTOR = 0.5
 #: Hue units (OpenCV, degrees / 2) added on each side of the hue quantiles.
-HUE_MARGIN = 3
+HUE_MARGIN = 1
 #: Fewest marked pixels per frame (a 3 x 3 core, as the detector asks).
 MIN_TARGET_PIXELS = 9
 #: Lowest low-quantile saturation of a target that a colour range can single out.
@@ -109,9 +109,7 @@ def _hue_range(hue: UInt8Array) -> tuple[int, int, int]:
     return int(math.floor(low)) % 180, int(math.ceil(high)) % 180, span
 
 
-def _size_model(
-    masks: Sequence[BoolArray], horizon: float | None
-) -> tuple[SizeModel, int]:
+def _size_model(masks: Sequence[BoolArray], horizon: float | None) -> tuple[SizeModel, int]:
     widths, bottoms = [], []
     for mask in masks:
         height, width = mask.shape
@@ -128,9 +126,7 @@ def _size_model(
             raise ValueError("--size: every marked target touches the frame's edge")
         if np.any(y <= horizon):
             raise ValueError(f"--size: a marked target's bottom is not below horizon {horizon}")
-        return SizeModel(horizon=horizon, width_per_row=float(np.median(w / (y - horizon)))), len(
-            w
-        )
+        return SizeModel(horizon=horizon, width_per_row=float(np.median(w / (y - horizon)))), len(w)
     if len(w) < 2 or float(y.max() - y.min()) < MIN_ROW_SPREAD:
         raise ValueError(
             f"--size needs targets marked at two or more distances (bottom rows at least "
@@ -165,7 +161,7 @@ def calibrate(
     if len(masks) != len(frames):
         raise ValueError(f"got {len(frames)} frames but {len(masks)} masks")
     checked = [as_rgb_frame(f) for f in frames]
-    marked = [_as_mask(m, f.shape[:2], i) for i, (f, m) in enumerate(zip(checked, masks))]
+    marked = [_as_mask(m, f.shape[:2], i) for i, (f, m) in enumerate(zip(checked, masks, strict=True))]
     hsv = [_hsv(f) for f in checked]
     for i, mask in enumerate(marked):
         n = int(mask.sum())
@@ -174,7 +170,7 @@ def calibrate(
                 f"frame {i}: target not visible ({n} marked pixels, at least "
                 f"{MIN_TARGET_PIXELS} needed)"
             )
-    pixels = np.concatenate([h[m] for h, m in zip(hsv, marked)])
+    pixels = np.concatenate([h[m] for h, m in zip(hsv, marked, strict=True)])
     sat_q = float(np.quantile(pixels[:, 1], QUANTILE))
     val_q = float(np.quantile(pixels[:, 2], QUANTILE))
     if sat_q < MIN_SATURATION:
@@ -192,7 +188,7 @@ def calibrate(
         )
     colour = ColourRange(hue_min=hue_min, hue_max=hue_max, sat_min=sat_min, val_min=val_min)
     covers, in_range = [], 0
-    for i, (frame, mask) in enumerate(zip(checked, marked)):
+    for i, (frame, mask) in enumerate(zip(checked, marked, strict=True)):
         hit = colour_mask(frame, colour) > 0
         in_range += int(hit[mask].sum())
         background = int((~mask).sum())

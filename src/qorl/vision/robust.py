@@ -14,9 +14,11 @@ cluster of target colour. In a real room many things share a colour with the tar
    the blob is clipped by the bottom edge;
 4. **size** (with a size model): ``size_min <= width / expected <= size_max``, the
    expected width at the blob's bottom row; a blob clipped at the left or right edge
-   only has to be no wider than ``size_max`` times it, and one clipped at the bottom
-   (its bottom row unknown, at least the image's) at least ``size_min`` times the
-   width at the last row.
+   only has to be no wider than ``size_max`` times it. A blob clipped at the bottom
+   has its true bottom somewhere between the last row and the lowest row an upright
+   target of its width reaches (``top + width / aspect_min``); some bottom in that
+   range must give a width ratio within the band (so a large region running off the
+   bottom of the frame, e.g. a shirt, is not a near cup).
 
 The largest blob passing every rule is the target. :class:`ConsecutiveFilter`
 optionally asks for a detection in two consecutive frames.
@@ -26,6 +28,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from qorl._types import BoolArray, FloatArray, IntArray, UInt8Array
 from qorl.vision.colour import as_rgb_frame, colour_mask
@@ -43,39 +47,40 @@ MIN_AREA = 4
 
 
 def plausible(
-    left: int,
-    top: int,
-    width: int,
-    height: int,
-    area: int,
+    stats: IntArray,
     frame_width: int,
     frame_height: int,
     rules: DetectionRules,
     size: SizeModel | None,
-) -> bool:
-    """Whether a blob with this bounding box and area can be the target (rules 1-4)."""
-    if area < rules.min_fill * width * height:
-        return False
-    clipped_x = left == 0 or left + width >= frame_width
-    clipped_top = top == 0
+) -> BoolArray:
+    """Which blobs can be the target (rules 1-4), one per row of OpenCV's ``stats``
+    (``left, top, width, height, area``; further columns ignored)."""
+    left, top, width, height, area = (stats[:, i].astype(np.float64) for i in range(5))
+    ok = area >= rules.min_fill * width * height
+    clipped_x = (left == 0) | (left + width >= frame_width)
     clipped_bottom = top + height >= frame_height
-    if not (clipped_x or clipped_top or clipped_bottom):
-        aspect = width / height
-        if not rules.aspect_min <= aspect <= rules.aspect_max:
-            return False
+    inside = ~(clipped_x | clipped_bottom | (top == 0))
+    aspect = width / height
+    ok &= ~inside | ((aspect >= rules.aspect_min) & (aspect <= rules.aspect_max))
     if size is None:
-        return True
-    y_bottom = (top + height) / frame_height
-    depth_rows = y_bottom - size.horizon
-    if depth_rows <= 0.0:  # at or above the horizon
-        return False
-    expected = size.width_per_row * depth_rows * frame_height
-    ratio = width / expected
-    if clipped_bottom:  # the true bottom is lower, the target wider than `expected`
-        return clipped_x or ratio >= rules.size_min
-    if clipped_x:  # part of the target is outside the frame
-        return ratio <= rules.size_max
-    return rules.size_min <= ratio <= rules.size_max
+        return ok
+    k = size.width_per_row
+    horizon = size.horizon * frame_height
+    below = top + height - horizon  # rows from the horizon down to the blob's bottom
+    ratio = width / (k * np.maximum(below, 1e-9))
+    in_band = (ratio >= rules.size_min) & (ratio <= rules.size_max)
+    # clipped at the bottom: the true bottom lies between the last row and the lowest an
+    # upright target this wide can reach (its height at most width / aspect_min)
+    lowest = np.maximum(top + width / rules.aspect_min, frame_height) - horizon
+    reachable = top + width / rules.aspect_min >= frame_height
+    ratio_lowest = width / (k * np.maximum(lowest, 1e-9))
+    bottom_ok = reachable & (ratio >= rules.size_min) & (ratio_lowest <= rules.size_max)
+    size_ok = np.where(
+        clipped_bottom,
+        clipped_x | bottom_ok,
+        (below > 0) & np.where(clipped_x, ratio <= rules.size_max, in_band),
+    )
+    return ok & size_ok
 
 
 def best_plausible(
@@ -87,14 +92,12 @@ def best_plausible(
 ) -> int:
     """Index of the largest component with a solid core passing :func:`plausible` (-1: none)."""
     stats, _, has_core = components
-    best, best_area = -1, 0
-    for k in range(1, stats.shape[0]):
-        left, top, width, height, area = (int(x) for x in stats[k, :5])
-        if not has_core[k] or area < MIN_AREA or area <= best_area:
-            continue
-        if plausible(left, top, width, height, area, frame_width, frame_height, rules, size):
-            best, best_area = k, area
-    return best
+    blobs = stats[1:]
+    valid = has_core[1:] & (blobs[:, 4] >= MIN_AREA)
+    valid &= plausible(blobs, frame_width, frame_height, rules, size)
+    if not valid.any():
+        return -1
+    return int(np.argmax(np.where(valid, blobs[:, 4], -1))) + 1
 
 
 def detect_robust(frame: UInt8Array, target: VisionTarget) -> TargetDetection | None:
@@ -153,4 +156,3 @@ class ConsecutiveFilter:
     def reset(self) -> None:
         """Forget the previous frame (a new episode)."""
         self._previous = None
-

@@ -71,24 +71,26 @@ class SizeModel:
 class DetectionRules:
     """Which blobs of target colour can be the target (:mod:`qorl.vision.robust`).
 
-    Every default is a measurement of ``bench/vision.py`` (docs/benchmarks.md, "Vision
-    on photographs"), chosen on its tuning photographs by the rule written there: each
-    bound keeps 99 % of the true targets' values on the tuning composites and on
-    CupFinder's rendered frames.
+    Every default is a measurement of ``bench/vision.py --split tuning``
+    (docs/benchmarks.md, "Vision on photographs"), chosen by the rule written there
+    before measuring: each bound is the 1st or 99th percentile of the true targets'
+    values (394 composites onto the tuning photographs covering >= 0.1 % of the frame,
+    and 307 of CupFinder's rendered frames), rounded outward to 0.05.
     """
 
-    min_fill: float = 0.45
-    """Lowest ``area / bounding-box area``: a cup is a filled blob (tuning composites:
-    1st percentile 0.55; rendered frames 0.62); textures and wedges are sparser."""
-    aspect_min: float = 0.35
-    """Lowest ``width / height`` of an unclipped blob (an upright cup, also partly
-    hidden behind an obstacle edge)."""
-    aspect_max: float = 2.2
-    """Highest ``width / height`` of an unclipped blob (a cup seen from close above)."""
-    size_min: float = 0.45
-    """Lowest ``width / expected width`` (:class:`SizeModel`; half hidden cups pass)."""
-    size_max: float = 1.8
-    """Highest ``width / expected width`` (anti-aliasing, shadows and top face)."""
+    min_fill: float = 0.50
+    """Lowest ``area / bounding-box area``: a cup is one filled blob; textures, print and
+    wedges are sparser (1st percentile of the true targets: 0.536)."""
+    aspect_min: float = 0.60
+    """Lowest ``width / height`` of a blob that touches no image edge (1st percentile
+    0.628: an upright cup, also one partly hidden behind an obstacle's edge)."""
+    aspect_max: float = 1.20
+    """Highest ``width / height`` of such a blob (99th percentile 1.200)."""
+    size_min: float = 0.80
+    """Lowest ``width / expected width`` (:class:`SizeModel`; 1st percentile 0.800)."""
+    size_max: float = 1.25
+    """Highest ``width / expected width`` (99th percentile 1.227: the blob's edge pixels
+    and the top face's rim)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -137,7 +139,7 @@ class VisionTarget:
     def from_dict(cls, data: object) -> VisionTarget:
         """Read the JSON form; ValueError naming the first bad field."""
         if not isinstance(data, dict) or data.get("format") != TARGET_FORMAT:
-            raise ValueError(f"not a qorl vision target (no \"format\": \"{TARGET_FORMAT}\")")
+            raise ValueError(f'not a qorl vision target (no "format": "{TARGET_FORMAT}")')
         version = data.get("version")
         if isinstance(version, bool) or not isinstance(version, int) or version < 1:
             raise ValueError(f"target version must be a positive int, got {version!r}")
