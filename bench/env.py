@@ -6,7 +6,8 @@ Measures, in one run and one process (one core):
 
 * the raw env (``CupFinderEnv``) with geometry perception: ``step`` and ``fast_step``;
 * the env made by ``gymnasium.make`` (TimeLimit, OrderEnforcing, PassiveEnvChecker);
-* camera perception (render the 160x120 frame + the OpenCV colour pipeline);
+* camera perception (render the 160x120 frame + the OpenCV colour pipeline), also with
+  the robust detector and CupFinder's own calibrated target;
 * the compiled table-policy rollout of ``evaluate_policy``;
 
 and prints each against the made geometry env as the baseline ratio. Actions are
@@ -65,6 +66,12 @@ def main() -> None:
     fast_rate = _run(fast, args.steps, fast.fast_step)
     cam = gym.make("qorl/CupFinder-v0", perception="camera")
     cam_rate = _run(cam, args.camera_steps, cam.step)
+    from qorl.envs.cupfinder.camera import vision_target
+
+    robust = gym.make(
+        "qorl/CupFinder-v0", perception="camera", vision_target=vision_target(cam.unwrapped.params)
+    )
+    robust_rate = _run(robust, args.camera_steps, robust.step)
 
     table = np.random.default_rng(1).integers(6, size=189)
     start = time.perf_counter()
@@ -81,6 +88,7 @@ def main() -> None:
         ("raw CupFinderEnv.step, geometry", raw_rate),
         ("raw CupFinderEnv.fast_step, geometry", fast_rate),
         ("gymnasium.make, camera (render + OpenCV)", cam_rate),
+        ("camera, robust detector (vision_target)", robust_rate),
         ("evaluate_policy, callable policy", call_rate),
         ("evaluate_policy, (189,) table (compiled)", table_rate),
     ]

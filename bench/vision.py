@@ -318,7 +318,8 @@ def main() -> None:
     parser.add_argument("--figure", type=Path, default=None)
     args = parser.parse_args()
     print(
-        f"python {platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}, {os.cpu_count()} cpus, {platform.processor() or platform.machine()}"
+        f"python {platform.python_version()}, numpy {np.__version__}, opencv "
+        f"{cv2.__version__}, {os.cpu_count()} cpus, {platform.machine()}"
     )
     tuning = [f for name in TUNING_PHOTOS for f in frames_of(photograph(name))]
     names = TEST_PHOTOS if args.split == "test" else TUNING_PHOTOS
@@ -359,7 +360,8 @@ def main() -> None:
         hit = [i for i in large if res[i][0]]
         right = [i for i in hit if res[i][1]]
         print(
-            f"  {kind:17s} found {len(hit) / len(large):6.1%}  right cell {len(right) / max(1, len(hit)):6.1%}"
+            f"  {kind:17s} found {len(hit) / len(large):6.1%}  "
+            f"right cell {len(right) / max(1, len(hit)):6.1%}"
         )
         for c in COLOURS:
             sub = [i for i in large if items[i].colour == c]
@@ -368,19 +370,28 @@ def main() -> None:
     robust = results["robust"]
     small = [i for i, item in enumerate(items) if item.cover < 0.002]
     print(
-        f"  robust on cups < 0.2 %: found {sum(robust[i][0] for i in small) / max(1, len(small)):.1%} of {len(small)}"
+        f"  robust on cups < 0.2 %: found "
+        f"{sum(robust[i][0] for i in small) / max(1, len(small)):.1%} of {len(small)}"
     )
 
-    # per-frame cost on the no-target and composite frames
+    # per-frame cost: the detectors interleaved frame by frame (a loaded machine slows
+    # them alike), the fastest of 5 passes
     frames = [f for _, f in no_target] + [it.frame for it in items[:300]]
-    target = targets["yellow"]
-    for kind, detect in detectors(target).items():
-        start = time.perf_counter()
-        for _ in range(3):
-            for f in frames:
+    timed = detectors(targets["yellow"])
+    best = dict.fromkeys(timed, float("inf"))
+    for _ in range(5):
+        spent = dict.fromkeys(timed, 0.0)
+        for f in frames:
+            for kind, detect in timed.items():
+                start = time.perf_counter()
                 detect(f)
-        per = (time.perf_counter() - start) / (3 * len(frames))
-        print(f"  cost {kind:17s} {per * 1e6:7.1f} us / frame")
+                spent[kind] += time.perf_counter() - start
+        best = {k: min(best[k], spent[k] / len(frames)) for k in timed}
+    for kind, per in best.items():
+        print(
+            f"  cost {kind:17s} {per * 1e6:7.1f} us / frame "
+            f"({per / best['fixed yellow']:.2f} x fixed yellow)"
+        )
 
     if args.split == "tuning":
         stats = [
@@ -443,7 +454,9 @@ def figure(items, results, no_target, targets, path: Path) -> None:  # type: ign
             0, 0.5, "no false positive of the robust detector\n(yellow calibration)", fontsize=10
         )
     fig.suptitle(
-        "Robust detector on the test photographs: hits (top), misses (middle), false positives (bottom)\ngreen box: composited cup; red box: detection",
+        "Robust detector on the test photographs: hits (top), misses (middle), false "
+        "positives of the yellow calibration (bottom)\ngreen box: composited cup; "
+        "red box: detection",
         fontsize=10,
     )
     fig.tight_layout()

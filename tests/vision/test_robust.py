@@ -143,10 +143,10 @@ def test_rendered_cupfinder_frames_keep_their_cells() -> None:
     (colour, and the size per row from the camera geometry) gives the paper pipeline's
     cell: the fixture's 300 frames aimed at the cup (272 show it). The 5 it rejects are
     far cups cut by an obstacle's edge, too narrow for their row."""
+    from tests.vision.test_camera_fixture import aimed_frames
+
     from qorl.envs.cupfinder import CupFinderEnv
     from qorl.envs.cupfinder.camera import vision_target
-
-    from tests.vision.test_camera_fixture import aimed_frames
 
     env = CupFinderEnv(perception="camera")
     target = vision_target(env.params)

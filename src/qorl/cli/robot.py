@@ -13,6 +13,7 @@ import signal
 import sys
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
 from qorl.cli import CliError
 
@@ -94,11 +95,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     serve.set_defaults(func=run)
 
 
-def vision_options(args: argparse.Namespace) -> dict[str, object]:
+def vision_options(args: argparse.Namespace) -> dict[str, Any]:
     """The env's ``perception`` and ``vision_target`` from ``--perception``/``--target``."""
     from qorl.cli.vision import load_target
 
-    kwargs: dict[str, object] = {}
+    kwargs: dict[str, Any] = {}
     if args.perception is not None:
         kwargs["perception"] = args.perception
     if args.target is not None:

@@ -116,7 +116,9 @@ def run(args: argparse.Namespace) -> int:
         if len(args.mask) != len(frames):
             raise CliError(f"got {len(frames)} frames but {len(args.mask)} masks")
         masks = [read_image(p, grey=True) for p in args.mask]
-        for frame_path, mask_path, frame, mask in zip(args.frames, args.mask, frames, masks, strict=True):
+        for frame_path, mask_path, frame, mask in zip(
+            args.frames, args.mask, frames, masks, strict=True
+        ):
             if mask.shape != frame.shape[:2]:
                 raise CliError(
                     f"mask {str(mask_path)!r} is {mask.shape[1]}x{mask.shape[0]}, its frame "

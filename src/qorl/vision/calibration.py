@@ -161,7 +161,9 @@ def calibrate(
     if len(masks) != len(frames):
         raise ValueError(f"got {len(frames)} frames but {len(masks)} masks")
     checked = [as_rgb_frame(f) for f in frames]
-    marked = [_as_mask(m, f.shape[:2], i) for i, (f, m) in enumerate(zip(checked, masks, strict=True))]
+    marked = [
+        _as_mask(m, f.shape[:2], i) for i, (f, m) in enumerate(zip(checked, masks, strict=True))
+    ]
     hsv = [_hsv(f) for f in checked]
     for i, mask in enumerate(marked):
         n = int(mask.sum())
