@@ -71,8 +71,9 @@ def plausible(
     in_band = (ratio >= rules.size_min) & (ratio <= rules.size_max)
     # clipped at the bottom: the true bottom lies between the last row and the lowest an
     # upright target this wide can reach (its height at most width / aspect_min)
-    lowest = np.maximum(top + width / rules.aspect_min, frame_height) - horizon
-    reachable = top + width / rules.aspect_min >= frame_height
+    tallest = width / max(rules.aspect_min, 1e-9)
+    lowest = np.maximum(top + tallest, frame_height) - horizon
+    reachable = top + tallest >= frame_height
     ratio_lowest = width / (k * np.maximum(lowest, 1e-9))
     bottom_ok = reachable & (ratio >= rules.size_min) & (ratio_lowest <= rules.size_max)
     size_ok = np.where(
