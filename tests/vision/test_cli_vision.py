@@ -174,3 +174,37 @@ def test_serve_sim_options_give_the_env_the_target(tmp_path: Path) -> None:
     env.reset(seed=0)
     env.close()
     assert vision_options(argparse.Namespace(perception=None, target=None)) == {}
+
+
+def test_learn_records_the_target_and_a_resume_keeps_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.realtime._realtime_helpers import ThreadServer
+
+    from qorl.envs.cupfinder import CupFinderEnv
+    from qorl.envs.cupfinder.camera import vision_target
+    from qorl.realtime.experience_log import ExperienceLog
+    from qorl.vision import DetectionRules, VisionTarget, write_target
+
+    target = vision_target(CupFinderEnv().params)
+    path, other = tmp_path / "cup.json", tmp_path / "other.json"
+    write_target(path, target)
+    write_target(other, VisionTarget(rules=DetectionRules(min_fill=0.7), size=target.size))
+    server = ThreadServer(CupFinderEnv(perception="camera", vision_target=target))
+    try:
+        log = tmp_path / "run"
+        argv = ["learn", "--robot", server.address, "--log", str(log), "--progress", "none"]
+        assert main([*argv, "--interactions", "3", "--target", str(path)]) == 0
+        with ExperienceLog(log) as opened:
+            meta = opened.meta()
+        recorded = target.to_dict()
+        del recorded["samples"]
+        assert meta["vision_target"] == recorded
+        capsys.readouterr()
+        err = _error(capsys, [*argv, "--interactions", "5", "--resume", "--target", str(other)])
+        assert "differs from the logged run's vision target" in err
+        assert main([*argv, "--interactions", "5", "--resume", "--target", str(path)]) == 0
+        with ExperienceLog(log) as opened:
+            assert opened.count() == 5
+    finally:
+        server.stop()
