@@ -309,6 +309,28 @@ def rendered_stats() -> list[tuple[float, float, float]]:
     return out
 
 
+def consecutive_jumps() -> np.ndarray:
+    """How far the cup's centroid moves between consecutive CupFinder frames (fractions
+    of the width): 40 episodes of 150 random actions, pairs where both frames see it."""
+    from qorl.envs.cupfinder import CupFinderEnv
+
+    env = CupFinderEnv(perception="camera")
+    rng = np.random.default_rng(3)
+    jumps = []
+    for seed in range(40):
+        env.reset(seed=seed)
+        previous = detect_target(env.camera_frame())
+        for _ in range(150):
+            _, _, terminated, _, _ = env.step(int(rng.integers(6)))
+            if terminated:
+                env.reset()
+            d = detect_target(env.camera_frame())
+            if d is not None and previous is not None and not terminated:
+                jumps.append(math.hypot(d.u - previous.u, d.v - previous.v) / WIDTH)
+            previous = d
+    return np.array(jumps)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--split", choices=("test", "tuning"), default="test")
@@ -410,6 +432,13 @@ def main() -> None:
             ):
                 p1, p99 = np.percentile(data[:, j], [1, 99])
                 print(f"  {name:11s} {label:10s} p1 {p1:.3f}  p99 {p99:.3f}")
+
+        jumps = consecutive_jumps()
+        p50, p99, top = np.percentile(jumps, [50, 99, 100])
+        print(
+            f"  centroid jump between frames ({len(jumps)} pairs): median {p50:.3f}, "
+            f"p99 {p99:.3f}, max {top:.3f} of the width"
+        )
 
     if args.figure is not None:
         figure(items, results, no_target, targets, args.figure)

@@ -116,7 +116,8 @@ def test_consecutive_filter() -> None:
     def at(u: float) -> TargetDetection:
         return TargetDetection(u=u, v=60.0, area=50, bbox=(0, 0, 7, 7), fill=1.0)
 
-    f = ConsecutiveFilter(frame_width=160)
+    assert ConsecutiveFilter(frame_width=160).max_jump == 0.5  # one turn: <= 0.47 measured
+    f = ConsecutiveFilter(frame_width=160, max_jump=0.25)
     assert f.update(at(50.0)) is None  # no previous frame
     assert f.update(at(60.0)) == at(60.0)  # within 0.25 * 160 = 40 pixels
     assert f.update(at(120.0)) is None  # jumped 60 pixels

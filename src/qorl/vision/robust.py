@@ -128,14 +128,19 @@ class ConsecutiveFilter:
     """Report a detection only if the previous frame had one nearby.
 
     A false positive from sensor noise or a passing glint rarely repeats in the next
-    frame at the same place, while the target does (the robot moves it at most
-    ``max_jump`` of the image width between two frames). Call :meth:`update` with
-    every frame's detection (None if none) in order; :meth:`reset` at a new episode.
+    frame at the same place, while the target does (one action moves it at most
+    ``max_jump`` of the image width). It does not help against a static look-alike,
+    which repeats too. Call :meth:`update` with every frame's detection (None if none)
+    in order; :meth:`reset` at a new episode.
     """
 
     frame_width: int
-    max_jump: float = 0.25
-    """Largest centroid move between two frames, as a fraction of the frame width."""
+    max_jump: float = 0.5
+    """Largest centroid move between two frames, as a fraction of the frame width.
+    Measured on CupFinder's camera (``bench/vision.py --split tuning``: 347 pairs of
+    consecutive frames that both see the cup, 40 episodes of random actions): median
+    0.27, 99th percentile 0.44, at most 0.47 of the width (a turn moves the cup by about
+    a third of it)."""
     _previous: TargetDetection | None = None
 
     def __post_init__(self) -> None:
