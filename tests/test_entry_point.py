@@ -9,7 +9,7 @@ import pytest
 
 from qorl.cli import build_parser, main
 
-COMMANDS = ("demo", "reproduce", "sweep", "baselines", "watch", "robot", "learn")
+COMMANDS = ("demo", "reproduce", "sweep", "baselines", "watch", "robot", "learn", "vision")
 
 
 def test_every_command_is_registered() -> None:
