@@ -40,9 +40,12 @@ from qorl.vision.target import DetectionRules, SizeModel, VisionTarget
 
 #: Share of marked pixels each quantile may ignore (5 %: highlights and mask edges).
 QUANTILE = 0.05
-#: ``sat_min`` is this share of the marked pixels' low saturation quantile.
+#: ``sat_min`` is this share of the marked pixels' low saturation quantile. With
+#: ``HUE_MARGIN``, the best of three settings tried on ``bench/vision.py``'s tuning
+#: photographs (0.7/3, 0.9/1, 0.9/2: fewest false positives; docs/benchmarks.md).
 SAT_FACTOR = 0.9
-#: ``val_min`` is this share of their low value quantile (a room 50 % dimmer keeps it).
+#: ``val_min`` is this share of their low value quantile (a room 50 % dimmer keeps it;
+#: not tuned).
 VAL_FACTOR = 0.5
 #: Hue units (OpenCV, degrees / 2) added on each side of the hue quantiles.
 HUE_MARGIN = 1
