@@ -397,16 +397,18 @@ def main() -> None:
     )
 
     # per-frame cost: the detectors interleaved frame by frame (a loaded machine slows
-    # them alike), the fastest of 5 passes
+    # them alike) in rotating order, the fastest of 5 passes
     frames = [f for _, f in no_target] + [it.frame for it in items[:300]]
     timed = detectors(targets["yellow"])
     best = dict.fromkeys(timed, float("inf"))
     for _ in range(5):
         spent = dict.fromkeys(timed, 0.0)
-        for f in frames:
-            for kind, detect in timed.items():
+        kinds = list(timed)
+        for n, f in enumerate(frames):
+            # rotate who goes first: the first to touch a frame pays for loading it
+            for kind in kinds[n % 3 :] + kinds[: n % 3]:
                 start = time.perf_counter()
-                detect(f)
+                timed[kind](f)
                 spent[kind] += time.perf_counter() - start
         best = {k: min(best[k], spent[k] / len(frames)) for k in timed}
     for kind, per in best.items():
@@ -490,6 +492,7 @@ def figure(items, results, no_target, targets, path: Path) -> None:  # type: ign
     )
     fig.tight_layout()
     fig.savefig(path, dpi=80)
+    plt.close(fig)
     print(f"figure: {path}")
 
 
