@@ -20,7 +20,9 @@ cluster of target colour. In a real room many things share a colour with the tar
    range must give a width ratio within the band (so a large region running off the
    bottom of the frame, e.g. a shirt, is not a near cup).
 
-The largest blob passing every rule is the target. :class:`ConsecutiveFilter`
+As in the paper's pipeline, a blob needs a solid 3 x 3 core (``CORE_SIZE``). The
+largest blob passing every rule is the target; the bounds and the measurements that
+chose them are :class:`~qorl.vision.target.DetectionRules`'s. :class:`ConsecutiveFilter`
 optionally asks for a detection in two consecutive frames.
 """
 
