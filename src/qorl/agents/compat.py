@@ -70,7 +70,8 @@ def upgrade_agent_file(file: AgentFile) -> tuple[dict[str, Any], dict[str, np.nd
     with (the table above: 0.1.0's ``q_init``, 0.1.0/0.2.0 Q-learning's step, optimism
     and reward scale, 0.2.0/0.3.0's bonus factor). New dict and arrays mapping; the
     file is not changed."""
-    config = with_recorded_epsilon_factor({"q_init": 0.0, **file.config})
+    defaults = {} if file.agent_class == "ActorCriticAgent" else {"q_init": 0.0}
+    config = with_recorded_epsilon_factor({**defaults, **file.config})
     arrays = dict(file.arrays)
     if file.agent_class == "QLearningAgent" and "alpha_schedule" not in config:
         config["alpha_schedule"] = "constant"
