@@ -3,18 +3,33 @@ imported (``import qorl`` does so), as Gymnasium registers its own envs."""
 
 from __future__ import annotations
 
+#: The run length of the exploration benchmarks (Strehl & Littman 2008: 5000 steps).
+EXPLORATION_RUN_STEPS = 5000
+#: The exploration benchmarks (``qorl.envs.exploration``), each truncated after
+#: :data:`EXPLORATION_RUN_STEPS`.
+_EXPLORATION_IDS = {
+    "qorl/RiverSwim-v0": "qorl.envs.exploration.riverswim:RiverSwimEnv",
+    "qorl/SixArms-v0": "qorl.envs.exploration.sixarms:SixArmsEnv",
+    "qorl/ResetChain-v0": "qorl.envs.exploration.reset_chain:ResetChainEnv",
+}
+
 
 def register_envs() -> None:
-    """Register ``qorl/CupFinder-v0`` (idempotent; the env module loads lazily)."""
+    """Register ``qorl/CupFinder-v0`` and the exploration benchmarks ``qorl/RiverSwim-v0``,
+    ``qorl/SixArms-v0``, ``qorl/ResetChain-v0`` (idempotent; the env modules load lazily)."""
     import gymnasium
 
-    if "qorl/CupFinder-v0" in gymnasium.registry:
-        return
-    gymnasium.register(
-        id="qorl/CupFinder-v0",
-        entry_point="qorl.envs.cupfinder.env:CupFinderEnv",
-        max_episode_steps=500,
-    )
+    if "qorl/CupFinder-v0" not in gymnasium.registry:
+        gymnasium.register(
+            id="qorl/CupFinder-v0",
+            entry_point="qorl.envs.cupfinder.env:CupFinderEnv",
+            max_episode_steps=500,
+        )
+    for env_id, entry_point in _EXPLORATION_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id, entry_point=entry_point, max_episode_steps=EXPLORATION_RUN_STEPS
+            )
 
 
 register_envs()
