@@ -32,14 +32,15 @@ after every episode, bsuite checks at its logging points) and a run stops there.
 Methods (one loop for all: act, env step, observe, ``plan(max_updates=2000)``, the
 order and budget of ``qorl.training.train``)
 -----------------------------------------------------------------------------------
-* ``q``, ``dyna``, ``ps``, ``ps+de``: ``qorl.make_agent(m, env=env, seed=seed)`` at the
-  library's defaults (the discount from the env's 5000-step limit).
-* ``rmax``: R-MAX (Brafman & Tennenholtz, JMLR 2002), written here as a reference: a
+* ``q``, ``dyna``, ``ps``, ``ps+de``, ``rmax``, ``mbie-eb``: ``qorl.make_agent(m,
+  env=env, seed=seed)`` at the library's defaults (the discount from the env's
+  5000-step limit; for ``rmax`` and ``mbie-eb``, capped at a 100-step horizon).
+* ``ref-rmax``: R-MAX (Brafman & Tennenholtz, JMLR 2002), written here as a reference: a
   pair seen fewer than m times is worth V_max = R_max / (1 - gamma); a known pair's
   model is its first m samples; the greedy policy of that optimistic model, re-planned
   (value iteration to 1e-6 V_max) each time a pair becomes known. m = 16, gamma = 0.95,
   R_max the task's largest reward (given to the agent, as in the papers).
-* ``mbie-eb``: MBIE-EB (Strehl & Littman, JCSS 2008, Sec. 5): Q(s, a) = r^(s, a) +
+* ``ref-mbie-eb``: MBIE-EB (Strehl & Littman, JCSS 2008, Sec. 5): Q(s, a) = r^(s, a) +
   beta / sqrt(n(s, a)) + gamma sum_s' T^(s' | s, a) max Q(s'), untried pairs at V_max,
   every count kept (m = infinity), re-planned after every step (value iteration warm
   started from the last Q, to 1e-6 V_max). beta = 0.4 R_max, gamma = 0.95.
@@ -92,8 +93,8 @@ from gymnasium import spaces  # noqa: E402
 import qorl  # noqa: E402
 from qorl.envs.exploration import optimal_gain  # noqa: E402
 
-QORL_METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de")
-REFERENCE_METHODS: tuple[str, ...] = ("rmax", "mbie-eb", "eps-q")
+QORL_METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "rmax", "mbie-eb")
+REFERENCE_METHODS: tuple[str, ...] = ("ref-rmax", "ref-mbie-eb", "eps-q")
 METHODS: tuple[str, ...] = (*QORL_METHODS, *REFERENCE_METHODS)
 
 #: The reference agents' parameters (see the module docstring).
@@ -279,8 +280,8 @@ class EpsilonGreedyQ:
 
 
 _REFERENCES: dict[str, Callable[[int, int, float, int], Learner]] = {
-    "rmax": RMax,
-    "mbie-eb": MBIEEB,
+    "ref-rmax": RMax,
+    "ref-mbie-eb": MBIEEB,
     "eps-q": EpsilonGreedyQ,
 }
 
@@ -494,7 +495,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=Path("bench/results/exploration"))
     parser.add_argument("--tasks", default=",".join(TASKS))
-    parser.add_argument("--methods", default=",".join(("ps+de", *REFERENCE_METHODS)))
+    parser.add_argument(
+        "--methods", default=",".join(("ps+de", "rmax", "mbie-eb", *REFERENCE_METHODS))
+    )
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=5000)

@@ -36,7 +36,7 @@ def test_t_interval_contains_the_mean_and_shrinks_with_more_data() -> None:
 
 def test_mbie_eb_reference_walks_a_reset_chain_that_undirected_q_learning_cannot() -> None:
     make = bench.CONTINUING["chain50"]
-    mbie = bench.run_continuing("chain50", make(7), "mbie-eb", 7, 5000, 1.0)
+    mbie = bench.run_continuing("chain50", make(7), "ref-mbie-eb", 7, 5000, 1.0)
     eps = bench.run_continuing("chain50", make(7), "eps-q", 7, 5000, 1.0)
     assert mbie.score == 1.0 and mbie.extra["first_far_step"] > 49
     assert mbie.extra["cumulative_reward"] > 0.9 * (5000 - mbie.extra["first_far_step"])
@@ -52,13 +52,13 @@ def test_optimum_is_gain_times_steps() -> None:
 def test_quick_mode_writes_a_table(tmp_path: Path) -> None:
     cmd = [sys.executable, str(ROOT / "bench" / "exploration.py"), "--quick"]
     cmd += ["--out", str(tmp_path)]
-    cmd += ["--tasks", "sixarms,chain50", "--methods", "ps,rmax,eps-q"]
+    cmd += ["--tasks", "sixarms,chain50", "--methods", "ps,ref-rmax,eps-q"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     runs = json.loads((tmp_path / "results.json").read_text())["runs"]
     assert len(runs) == 2 * 3 * 2 and {r["steps"] for r in runs} == {300}
     table = (tmp_path / "table.md").read_text()
     assert "| sixarms | optimum (gain x steps) | - | 1.80M |" in table
-    assert "| chain50 | rmax | 2 |" in table
+    assert "| chain50 | ref-rmax | 2 |" in table
     bad = subprocess.run([*cmd[:2], "--methods", "nope"], capture_output=True, text=True)
     assert bad.returncode == 2 and "unknown method" in bad.stderr

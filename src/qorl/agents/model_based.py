@@ -18,21 +18,28 @@ from qorl._types import FloatArray, SeedLike, as_generator
 from qorl._validation import (
     DEFAULT_GAMMA,
     check_experience,
+    check_gamma,
     check_index,
     check_positive_int,
     check_q_init,
+    check_real,
     check_theta,
 )
 from qorl.agents import _common as c
 from qorl.agents.base import Agent
 from qorl.agents.scale_free import (
     AUTO,
+    MBIE_BONUS_PER_BOUND,
+    PLANNED_OPTIMISM,
+    RMAX_KNOWN_COUNT,
     FollowsRewardScale,
     Optimism,
     RewardScale,
     auto_or,
+    is_auto,
     is_auto_q_init,
     load_scale_state,
+    reward_bound,
     scale_state,
     untried_values,
 )
@@ -107,6 +114,26 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         docs/investigations/transformed-reward-optimism.md.
     seed:
         Seed or Generator for the exploration's randomness.
+    optimism:
+        Optimism planned through the model (PS only): ``"none"`` (default, the paper's
+        agents), ``"rmax"`` or ``"mbie-eb"``. With a per-step reward bound B (below):
+        ``"rmax"`` (Brafman & Tennenholtz 2002) keeps every pair seen fewer than
+        ``known_count`` times at B / (1 - gamma) and never backs it up; ``"mbie-eb"``
+        (Strehl & Littman 2008) adds beta / sqrt(n(s, a)), beta = ``bonus_per_bound``
+        * B, to every backup of (s, a), and values untried pairs at (B + beta) /
+        (1 - gamma), the largest value any pair can reach. Prioritized Sweeping
+        carries both to every state that leads to such pairs. tau and theta
+        ``"auto"`` are then in units of B (never infinite), and ``q_init`` must be
+        ``"auto"``. Needs gamma < 1.
+    r_max:
+        The reward bound's floor: B = max(r_max, the reward range S seen), 1 while
+        both are 0; ``"auto"`` (default): the rewards seen only
+        (:func:`qorl.agents.scale_free.reward_bound`). :func:`qorl.make_agent` passes
+        ``env.reward_range``'s upper end when the env declares a finite one.
+    known_count:
+        R-MAX's m (default :data:`qorl.agents.scale_free.RMAX_KNOWN_COUNT`).
+    bonus_per_bound:
+        MBIE-EB's beta / B (default :data:`qorl.agents.scale_free.MBIE_BONUS_PER_BOUND`).
     """
 
     def __init__(
@@ -125,7 +152,27 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         potential: Potential | None = None,
         q_init: float | npt.ArrayLike | str = AUTO,
         seed: SeedLike = None,
+        optimism: str = "none",
+        r_max: float | str = AUTO,
+        known_count: int = RMAX_KNOWN_COUNT,
+        bonus_per_bound: float = MBIE_BONUS_PER_BOUND,
     ) -> None:
+        if optimism not in PLANNED_OPTIMISM:
+            raise ValueError(f"optimism must be one of {PLANNED_OPTIMISM}, got {optimism!r}")
+        self.optimism = optimism
+        self.r_max = auto_or("r_max", r_max, lambda v: check_real("r_max", v, low=0.0, finite=True))
+        self.known_count = check_positive_int("known_count", known_count)
+        self.bonus_per_bound = check_real("bonus_per_bound", bonus_per_bound, low=0.0, finite=True)
+        if optimism != "none":
+            if planner != "ps":
+                raise ValueError(f"optimism={optimism!r} needs planner='ps', got {planner!r}")
+            if not is_auto(q_init):
+                raise ValueError(
+                    f"optimism={optimism!r} sets the untried values: q_init must be "
+                    f"'auto', got {q_init!r}"
+                )
+            if not check_gamma(gamma) < 1.0:
+                raise ValueError(f"optimism={optimism!r} needs gamma < 1, got {gamma!r}")
         self.n_states = check_positive_int("n_states", n_states)
         self.n_actions = check_positive_int("n_actions", n_actions)
         self.epsilon_per_scale = c.check_epsilon_per_scale(epsilon_per_scale)
@@ -135,13 +182,13 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
             exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
         )
         fixed_theta = auto_or("theta", theta, check_theta)
-        optimism = is_auto_q_init(q_init)
+        auto_q = is_auto_q_init(q_init)
         #: Which settings follow the reward scale (``"auto"``).
-        self.auto: dict[str, bool] = {**auto, "theta": fixed_theta is None, "q_init": optimism}
+        self.auto: dict[str, bool] = {**auto, "theta": fixed_theta is None, "q_init": auto_q}
         self.planner_name = planner
         self.exploration_name = exploration
         self.model = TabularModel(self.n_states, self.n_actions)
-        initial = 0.0 if optimism else check_q_init(q_init, self.n_states, self.n_actions)
+        initial = 0.0 if auto_q else check_q_init(q_init, self.n_states, self.n_actions)
         self.planner = self._make_planner(
             self.model, gamma, 0.0 if fixed_theta is None else fixed_theta, initial
         )
@@ -152,8 +199,11 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         #: The rewards' range and mean, which the ``"auto"`` settings follow.
         self.reward_scale = RewardScale()
         self._optimism = Optimism()
-        if optimism and self.shaping is not None:
+        if auto_q and self.shaping is not None:
             self._set_untried(0.0)
+        if self.optimism != "none":
+            self.auto["q_init"] = False  # the bound's rescale sets the untried values
+            self._plan_optimism(rescaled=True)
 
     def _make_planner(
         self,
@@ -197,11 +247,13 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         s, a, r, s2, term = check_experience(
             self.n_states, self.n_actions, state, action, reward, next_state, terminated
         )
-        if any(self.auto.values()):
+        if any(self.auto.values()) or self.optimism != "none":
             self._see_reward(r)
         if self.shaping is not None:
             r = self.shaping.transform(r, s, s2, term)
         self.model.update_unchecked(s, a, r, s2, term)  # checked above, once
+        if self.optimism == "mbie-eb":
+            self.planner.set_bonus(s, a, self._beta() / np.sqrt(self.model.visits(s, a)))  # type: ignore[union-attr]
         if isinstance(self.planner, PrioritizedSweeping):
             self.planner.promote(s, a)
 
@@ -215,6 +267,37 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         )
         if self.auto["theta"]:
             self.planner.theta = self.reward_scale.per_scale(THETA_PER_SCALE)
+        if self.optimism != "none":
+            self._plan_optimism(rescaled=True)
+
+    # ------------------------------------------------------ planned optimism
+    def _bound(self) -> float:
+        return reward_bound(self.reward_scale, self.r_max)
+
+    def _beta(self) -> float:
+        return self.bonus_per_bound * self._bound() if self.optimism == "mbie-eb" else 0.0
+
+    def _plan_optimism(self, *, rescaled: bool) -> None:
+        """Give the planner the optimism of the current bound B: R-MAX's m, MBIE-EB's
+        bonus of every observed pair, the untried (R-MAX: unknown) pairs' value, and
+        tau, theta ``"auto"`` in units of B. ``rescaled``: B may have changed (at
+        construction, when the reward range grew, after loading)."""
+        planner = self.planner
+        assert isinstance(planner, PrioritizedSweeping)
+        bound, beta = self._bound(), self._beta()
+        if self.optimism == "rmax":
+            planner.min_count = self.known_count
+        else:
+            m = self.model.view()
+            for sa in m.observed[: m.n_observed]:
+                s, a = divmod(int(sa), self.n_actions)
+                planner.set_bonus(s, a, beta / np.sqrt(m.sa_count[sa]))
+        if self.auto["tau"] and hasattr(self.explorer, "tau"):
+            self.explorer.tau = TAU_PER_SCALE * bound
+        if self.auto["theta"]:
+            planner.theta = THETA_PER_SCALE * bound
+        if rescaled:
+            self._set_untried((bound + beta) / (1.0 - self.gamma))
 
     def _set_untried(self, value: float) -> None:
         """Q of never-tried pairs: ``value`` (shaped: max(value, Phi(s)) - Phi(s))."""
@@ -243,7 +326,16 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
             **self.explorer.get_config(),
             "q_init": 0.0,  # the Q table itself is in the state
         }
-        return c.mark_auto(config, self.auto, self.epsilon_per_scale)
+        config = c.mark_auto(config, self.auto, self.epsilon_per_scale)
+        if self.optimism != "none":
+            config.update(
+                optimism=self.optimism,
+                q_init=AUTO,
+                r_max=AUTO if self.r_max is None else self.r_max,
+                known_count=self.known_count,
+                bonus_per_bound=self.bonus_per_bound,
+            )
+        return config
 
     def state_dict(self) -> dict[str, np.ndarray]:
         state: dict[str, np.ndarray] = {
@@ -255,7 +347,7 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         if self.shaping is not None:
             assert self.shaping.table is not None
             state["potential"] = self.shaping.table.copy()
-        if any(self.auto.values()):
+        if any(self.auto.values()) or self.optimism != "none":
             state["reward_scale"] = scale_state(self.reward_scale, self._optimism)
         return state
 
@@ -275,6 +367,8 @@ class ModelBasedAgent(FollowsRewardScale, Agent):
         self.model, self.planner = model, planner
         self._steps = int(counters[0])
         self.reward_scale, self._optimism = scale, optimism
+        if self.optimism != "none":
+            self._plan_optimism(rescaled=False)  # the untried values are in the Q table
         if any(self.auto.values()):
             self._rescale()
 

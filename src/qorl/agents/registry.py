@@ -7,6 +7,12 @@
 | ``ps``       | model + Prioritized Sweeping (threshold theta), Boltzmann|
 | ``ps+de``    | PS + directed exploration (epsilon, nu)                  |
 | ``ps+de+tr`` | PS+DE + transformed reward (needs ``potential``)         |
+| ``rmax``     | PS with R-MAX's optimism planned through the model       |
+| ``mbie-eb``  | PS with MBIE-EB's bonus inside every backup              |
+
+The last two are not the paper's: optimism planned through the model
+(``ModelBasedAgent(optimism=...)``, Boltzmann on the optimistic Q), for tasks whose
+reward is far from the start (docs/exploration.md).
 
 All share gamma and one Boltzmann temperature ``tau``. The paper's Q-learning used
 Boltzmann exploration and a constant step (``exploration="boltzmann",
@@ -35,14 +41,25 @@ from qorl._validation import DEFAULT_GAMMA, check_discrete_env, check_gamma, tim
 from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
-from qorl.agents.scale_free import AUTO, is_auto
+from qorl.agents.scale_free import AUTO, OPTIMISM_HORIZON, is_auto
 from qorl.exploration import DEFAULT_TAU
 from qorl.shaping.potential import Potential
 
-__all__ = ["DEFAULT_TAU", "METHODS", "canonical_method", "gamma_for", "make_agent", "time_limit"]
+__all__ = [
+    "DEFAULT_TAU",
+    "METHODS",
+    "OPTIMISTIC_METHODS",
+    "canonical_method",
+    "gamma_for",
+    "make_agent",
+    "optimistic_gamma_for",
+    "time_limit",
+]
 
 #: The methods of the paper, in the order of its Fig. 2 (each adds to the previous).
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
+#: Optimism planned through the model (not the paper's methods).
+OPTIMISTIC_METHODS: tuple[str, ...] = ("rmax", "mbie-eb")
 
 _ALIASES: dict[str, str] = {
     "q": "q",
@@ -59,6 +76,10 @@ _ALIASES: dict[str, str] = {
     "ps-de": "ps+de",
     "ps+de+tr": "ps+de+tr",
     "ps-de-tr": "ps+de+tr",
+    "rmax": "rmax",
+    "r-max": "rmax",
+    "mbie-eb": "mbie-eb",
+    "mbie": "mbie-eb",
 }
 
 #: The keyword arguments of :func:`make_agent` itself (every method).
@@ -82,13 +103,14 @@ _MB_OVERRIDES = (
     "nu",
     "q_init",
 )
+_OPTIMISTIC_OVERRIDES = ("theta", "r_max", "known_count", "bonus_per_bound")
 
 
 def canonical_method(method: str) -> str:
     """The canonical name (one of :data:`METHODS`) of ``method`` or an alias, case-insensitive."""
     if not isinstance(method, str) or method.strip().lower() not in _ALIASES:
         raise ValueError(
-            f"method must be one of {', '.join(METHODS)} (or an alias such as "
+            f"method must be one of {', '.join(METHODS + OPTIMISTIC_METHODS)} (or an alias such as "
             f"'q-learning'), got {method!r}"
         )
     return _ALIASES[method.strip().lower()]
@@ -124,6 +146,22 @@ def gamma_for(env: gym.Env[Any, Any] | None) -> float:
     episode can reach), else :data:`qorl._validation.DEFAULT_GAMMA` (0.99)."""
     limit = None if env is None else time_limit(env)
     return DEFAULT_GAMMA if limit is None else 1.0 - 1.0 / limit
+
+
+def optimistic_gamma_for(env: gym.Env[Any, Any] | None) -> float:
+    """The discount of ``gamma="auto"`` for ``rmax`` and ``mbie-eb``: 1 - 1/min(H,
+    :data:`~qorl.agents.scale_free.OPTIMISM_HORIZON`) (0.99 without a time limit)."""
+    limit = None if env is None else time_limit(env)
+    horizon = OPTIMISM_HORIZON if limit is None else min(limit, OPTIMISM_HORIZON)
+    return 1.0 - 1.0 / horizon
+
+
+def reward_range_max(env: gym.Env[Any, Any] | None) -> float | None:
+    """The upper end of ``env.reward_range`` if the env declares a finite one > 0."""
+    high = getattr(getattr(env, "unwrapped", env), "reward_range", (None, None))[1]
+    if isinstance(high, (int, float)) and 0.0 < float(high) < float("inf"):
+        return float(high)
+    return None
 
 
 def make_agent(
@@ -195,7 +233,10 @@ def make_agent(
     given. Unknown names or keywords raise ValueError (listing the accepted ones).
     """
     name = canonical_method(method)
-    allowed = _Q_OVERRIDES if name == "q" else _MB_OVERRIDES
+    optimistic = name in OPTIMISTIC_METHODS
+    allowed = (
+        _Q_OVERRIDES if name == "q" else _OPTIMISTIC_OVERRIDES if optimistic else _MB_OVERRIDES
+    )
     unknown = sorted(set(overrides) - set(allowed))
     if unknown:
         accepted = ", ".join(("method", *_KEYWORDS, *allowed))
@@ -211,12 +252,19 @@ def make_agent(
     if name != "ps+de+tr" and potential is not None:
         raise ValueError(f"potential is only used by method 'ps+de+tr', got it for {name!r}")
     if is_auto(gamma):
-        gamma = gamma_for(env)
+        gamma = optimistic_gamma_for(env) if optimistic else gamma_for(env)
     elif isinstance(gamma, str):
         raise ValueError(f"gamma must be a number in [0, 1] or 'auto', got {gamma!r}")
     gamma = check_gamma(gamma)
     if name == "q":
         return QLearningAgent(n_states, n_actions, gamma=gamma, tau=tau, seed=seed, **overrides)
+    if optimistic:
+        if is_auto(overrides.get("r_max", AUTO)) and reward_range_max(env) is not None:
+            overrides["r_max"] = reward_range_max(env)
+        return ModelBasedAgent(
+            n_states, n_actions, planner="ps", exploration="boltzmann", optimism=name,
+            gamma=gamma, tau=tau, seed=seed, **overrides,
+        )  # fmt: skip
     settings: dict[str, Any] = {
         "dyna": {"planner": "vi", "exploration": "boltzmann"},
         "ps": {"planner": "ps", "exploration": "boltzmann"},

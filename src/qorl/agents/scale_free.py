@@ -58,6 +58,37 @@ Q_LEARNING_EPSILON_PER_SCALE: float = 0.05
 OPTIMISM_TOLERANCE: float = 1.1
 
 
+#: Optimism planned through the model (the methods ``rmax`` and ``mbie-eb``; "none":
+#: the paper's agents, whose optimism is the untried pairs' initial Q only).
+PLANNED_OPTIMISM: tuple[str, ...] = ("none", "rmax", "mbie-eb")
+
+#: R-MAX's m: a pair seen fewer times is "unknown" and worth the value bound
+#: (Brafman & Tennenholtz 2002). Chosen by the rule in docs/defaults.md.
+RMAX_KNOWN_COUNT: int = 4
+
+#: MBIE-EB's beta per unit of the reward bound B: every backup of (s, a) adds
+#: beta / sqrt(n(s, a)) with beta = MBIE_BONUS_PER_BOUND * B (Strehl & Littman 2008).
+#: Chosen by the rule in docs/defaults.md.
+MBIE_BONUS_PER_BOUND: float = 0.3
+
+#: The effective horizon 1 / (1 - gamma) of the planned-optimism methods is at most this
+#: many steps (``gamma="auto"``: 1 - 1 / min(H, OPTIMISM_HORIZON)): optimism about a pair
+#: is worth B / (1 - gamma), and a longer horizon makes every pair worth visiting for
+#: longer than a 5000-step run or a 500-step episode can afford.
+OPTIMISM_HORIZON: int = 100
+
+
+def reward_bound(scale: RewardScale, r_max: float | None) -> float:
+    """B, the per-step reward bound of planned optimism: the larger of the range S seen
+    and a given ``r_max`` (from the user or ``env.reward_range``); 1 while both are 0.
+
+    The unit 1 is arbitrary and harmless: while every reward seen is 0, multiplying
+    the rewards by c changes nothing the agent has seen, and the first non-zero reward
+    replaces it."""
+    bound = max(scale.scale, 0.0 if r_max is None else r_max)
+    return bound if bound > 0.0 else 1.0
+
+
 def is_auto(value: object) -> bool:
     """True if ``value`` is the string ``"auto"``."""
     return isinstance(value, str) and value == AUTO

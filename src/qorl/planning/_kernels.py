@@ -180,11 +180,15 @@ def prioritized_sweeping(
     gamma: float,
     theta: float,
     max_updates: int,
+    bonus: np.ndarray,
+    min_count: int,
 ) -> int:
     """Run the inner loop of Algorithm 1 for at most ``max_updates`` backups.
 
     Returns the number of backups done (fewer if the queue ran empty). Popped pairs
-    that were never observed (n = 0) are dropped without a backup and not counted.
+    seen fewer than ``min_count`` times (1: never observed, n = 0) are dropped without
+    a backup and not counted: they keep their (optimistic) Q. ``bonus[sa]`` is added to
+    every backup of pair sa (optimism planned through the model; all 0 for the paper).
     See :class:`qorl.planning.prioritized_sweeping.PrioritizedSweeping` for the
     propagation rule.
     """
@@ -200,12 +204,12 @@ def prioritized_sweeping(
         if size > 0:
             sift_down(heap_sa, heap_key, pos, 0, heap_sa[size], heap_key[size], size)
         n = sa_count[sa]
-        if n == 0:
+        if n < min_count:
             continue
         done += 1
         sp = sa // n_actions
         ap = sa - sp * n_actions
-        qp = expected_backup(sa, v, edges, sa_count, sa_reward_sum, succ_head, gamma)
+        qp = expected_backup(sa, v, edges, sa_count, sa_reward_sum, succ_head, gamma) + bonus[sa]
         q_old = q[sp, ap]
         q[sp, ap] = qp
         delta = abs(qp - q_old)

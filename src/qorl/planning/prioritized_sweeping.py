@@ -17,7 +17,9 @@ from qorl._validation import (
     check_budget,
     check_gamma,
     check_index,
+    check_positive_int,
     check_q_init,
+    check_real,
     check_theta,
 )
 from qorl.model.tabular import TabularModel
@@ -119,6 +121,8 @@ class PrioritizedSweeping:
         self._sa_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
         self._size = np.zeros(1, dtype=np.int64)
         self._updates = 0
+        self._bonus: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
+        self._min_count = 1
         # queue every pair already observed, in first-seen order (equal keys form a heap)
         view = model.view()
         observed = view.observed[: view.n_observed]
@@ -168,10 +172,43 @@ class PrioritizedSweeping:
             True,
         )
 
+    # ------------------------------------------------------ planned optimism
+    @property
+    def min_count(self) -> int:
+        """Pairs seen fewer times than this are not backed up: they keep the value of
+        :meth:`set_unobserved_q` (R-MAX's "unknown" pairs; 1, the default: only the
+        never-tried pairs)."""
+        return self._min_count
+
+    @min_count.setter
+    def min_count(self, value: int) -> None:
+        self._min_count = check_positive_int("min_count", value)
+
+    def bonus(self, s: int, a: int) -> float:
+        """The exploration bonus added to every backup of (s, a) (0 unless set)."""
+        s = check_index("state", s, self.model.n_states)
+        a = check_index("action", a, self.model.n_actions)
+        return float(self._bonus[s * self.model.n_actions + a])
+
+    def set_bonus(self, s: int, a: int, value: float) -> None:
+        """Add ``value`` (finite, >= 0) to every backup of (s, a) from now on:
+
+            Q(s, a) <- sum_s' p(s'|s,a) [ r(s,a,s') + gamma max_a' Q(s',a') ] + value,
+
+        MBIE-EB's beta / sqrt(n(s, a)) (Strehl & Littman 2008) when the agent sets it
+        at each observation. Only (s, a)'s backup changes, so promoting (s, a) is all
+        the queue needs (the agents promote the observed pair anyway): its backup then
+        carries the change to every predecessor, as any other value change.
+        """
+        s = check_index("state", s, self.model.n_states)
+        a = check_index("action", a, self.model.n_actions)
+        self._bonus[s * self.model.n_actions + a] = check_real("bonus", value, low=0.0, finite=True)
+
     def set_unobserved_q(self, q_init: float | npt.ArrayLike) -> None:
         """Give every pair the model has never observed the Q of ``q_init`` (a scalar, a
         per-state array or a full table, as the constructor's ``q_init``).
 
+        With :attr:`min_count` m > 1 this applies to every pair seen fewer than m times.
         Observed pairs keep their Q, and every one of them is promoted to the top of
         the queue (in first-seen order), so the next backups carry the new values of
         untried actions to everything that leads to them; the convergence bound then
@@ -181,7 +218,7 @@ class PrioritizedSweeping:
         n_s, n_a = self.model.n_states, self.model.n_actions
         table = check_q_init(q_init, n_s, n_a)
         m = self.model.view()
-        untried = (m.sa_count == 0).reshape(n_s, n_a)
+        untried = (m.sa_count < self._min_count).reshape(n_s, n_a)
         self._q[untried] = table[untried]
         self._v[:] = self._q.max(axis=1)
         for sa in m.observed[: m.n_observed]:
@@ -221,12 +258,14 @@ class PrioritizedSweeping:
             self.gamma,
             self.theta,
         )
+        optimism = (self._bonus, self._min_count)
         done = 0
         if stop_at is None:
-            done = k.prioritized_sweeping(*args, budget)
+            done = k.prioritized_sweeping(*args, budget, *optimism)
         else:
             while done < budget and self._size[0] > 0 and time.perf_counter() < stop_at:
-                done += k.prioritized_sweeping(*args, min(DEADLINE_CHUNK, budget - done))
+                chunk = min(DEADLINE_CHUNK, budget - done)
+                done += k.prioritized_sweeping(*args, chunk, *optimism)
         self._updates += done
         return done
 
