@@ -91,6 +91,7 @@ import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 
 import qorl  # noqa: E402
+from _stats import rate_with_interval, t_interval, wilson_interval  # noqa: E402, F401
 from qorl.envs.exploration import optimal_gain  # noqa: E402
 
 QORL_METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "rmax", "mbie-eb")
@@ -413,39 +414,6 @@ def optimum_of(task: str, steps: int) -> float:
 # --------------------------------------------------------------------------- report
 
 
-#: Student t quantiles t_{0.975, df} (df 1..20, then the nearest tabulated df below).
-_T975 = {
-    1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
-    9: 2.262, 10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120,
-    17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086, 25: 2.060, 30: 2.042, 40: 2.021, 60: 2.000,
-    120: 1.980,
-}  # fmt: skip
-
-
-def t_interval(values: Sequence[float]) -> tuple[float, float, float]:
-    """Mean and a 95% Student-t interval of ``values`` (the mean alone for one value)."""
-    x = np.asarray(values, dtype=float)
-    mean = float(x.mean())
-    if x.size < 2:
-        return mean, mean, mean
-    df = x.size - 1
-    t = _T975[max(k for k in _T975 if k <= df)]
-    half = t * float(x.std(ddof=1)) / math.sqrt(x.size)
-    return mean, mean - half, mean + half
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """The 95% Wilson score interval of a rate ``successes / n`` (Wilson 1927)."""
-    if n <= 0:
-        raise ValueError(f"a rate needs n >= 1 trials, got {n!r}")
-    if not 0 <= successes <= n:
-        raise ValueError(f"successes must be in [0, {n}], got {successes!r}")
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
 def _fmt(x: float) -> str:
     return f"{x / 1e6:.2f}M" if abs(x) >= 1e5 else f"{x:,.0f}"
 
@@ -464,9 +432,7 @@ def table(runs: Sequence[Run], optimum: dict[str, float]) -> str:
             mine = [r for r in rows if r.method == method]
             scores = [r.score for r in mine]
             if task.startswith(("chain", "deepsea")):
-                k = int(sum(scores))
-                lo, hi = wilson_interval(k, len(scores))
-                result = f"{k}/{len(scores)} [{lo:.2f}, {hi:.2f}]"
+                result = rate_with_interval(int(sum(scores)), len(scores))
                 if task.startswith("deepsea"):
                     solved = [r.extra["solved_at_episode"] for r in mine if r.score]
                     if solved:

@@ -103,6 +103,9 @@ from qorl.evaluation import (  # noqa: E402
 from qorl.experiments.config import code_fingerprint, paper_agent_kwargs  # noqa: E402
 from qorl.training import check_discrete_env, train  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _stats import rate_with_interval  # noqa: E402
+
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de")
 
 _DEG = np.pi / 180.0
@@ -426,9 +429,9 @@ def summarize(
             finals = [float(r["final"][key]) for r in runs]
             updates = float(np.mean([r["final"]["value_updates"] for r in runs]))
             if task.target == "optimal":
-                cells.append(f"{sum(final_ok)}/{n} (MC {sum(mc_ok)}/{n})")
+                cells.append(f"{rate_with_interval(sum(final_ok), n)} (MC {sum(mc_ok)}/{n})")
             else:
-                cells.append(f"{sum(final_ok)}/{n}")
+                cells.append(rate_with_interval(sum(final_ok), n))
             first = f"{np.mean(firsts):,.0f} ({len(firsts)}/{n})" if firsts else f"- (0/{n})"
             detail.append(
                 f"| {task.name} | {method} | {np.mean(finals):.3f} | {min(finals):.3f}.."
@@ -458,8 +461,9 @@ def summarize(
     )
     notes.append("- cartpole: mean return >= 475")
     table = (
-        "Reached the target with the final greedy policy, in k of the seeds (toy-text tasks: "
-        "by exact return; MC = by the mean of the evaluation episodes)\n\n"
+        "Reached the target with the final greedy policy, in k of the seeds, with the 95% "
+        "Wilson interval of the rate (toy-text tasks: by exact return; MC = by the mean of "
+        "the evaluation episodes)\n\n"
         + "\n".join(lines)
         + "\n\nTargets\n\n"
         + "\n".join(notes)

@@ -36,6 +36,7 @@ import numpy as np
 
 from _peers.methods import Method, methods_for
 from _peers.tasks import TASKS, Task, optimal_return, toy_threshold
+from _stats import rate_with_interval
 
 CRITERION_WINDOW = 50
 CRITERION_FACTOR = 2.0
@@ -356,7 +357,7 @@ def table(summary: dict[str, Any]) -> str:
         lines.append(f"### {name}: {thr['score']} {sense} {thr['threshold']:.4g}")
         lines.append("")
         cup = name == "cupfinder"
-        head = "| method | budget | seeds | reached | to threshold: median (range) |"
+        head = "| method | budget | seeds | reached [95% Wilson] | to threshold: median (range) |"
         head += " ratio to best SB3 | final score | final return |"
         if cup:
             head += " to training criterion: median (reached) | last-50 training actions |"
@@ -369,7 +370,7 @@ def table(summary: dict[str, Any]) -> str:
                 row["label"] + (" †" if row["stale"] else ""),
                 f"{row['budget']:,}",
                 str(row["seeds"]),
-                f"{row['reached']}/{row['seeds']}",
+                rate_with_interval(row["reached"], row["seeds"]),
                 f"{_fmt_int(row['to_threshold']['median'])} "
                 f"({_span(row['to_threshold'], _fmt_int)})",
                 "—" if ratio is None or not math.isfinite(ratio) else f"{ratio:.2f}",
@@ -380,7 +381,7 @@ def table(summary: dict[str, Any]) -> str:
             if cup:
                 cells.append(
                     f"{_fmt_int(row['to_criterion']['median'])} "
-                    f"({row['reached_criterion']}/{row['seeds']})"
+                    f"({rate_with_interval(row['reached_criterion'], row['seeds'])})"
                 )
                 cells.append(_fmt(row["final_train_actions"]["median"], 1))
             cells += [
