@@ -69,7 +69,7 @@ RMAX_KNOWN_COUNT: int = 4
 #: MBIE-EB's beta per unit of the reward bound B: every backup of (s, a) adds
 #: beta / sqrt(n(s, a)) with beta = MBIE_BONUS_PER_BOUND * B (Strehl & Littman 2008).
 #: Chosen by the rule in docs/defaults.md.
-MBIE_BONUS_PER_BOUND: float = 0.3
+MBIE_BONUS_PER_BOUND: float = 1.0
 
 #: The effective horizon 1 / (1 - gamma) of the planned-optimism methods is at most this
 #: many steps (``gamma="auto"``: 1 - 1 / min(H, OPTIMISM_HORIZON)): optimism about a pair
