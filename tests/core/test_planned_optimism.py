@@ -122,3 +122,17 @@ def test_optimistic_agent_saves_loads_and_continues_exactly(method: str, tmp_pat
     env2 = gym.make("qorl/ResetChain-v0", n_states=12, layout_seed=2)
     assert _run(agent, env, 200, seed=4) == _run(loaded, env2, 200, seed=4)
     assert np.array_equal(loaded.q, agent.q)
+
+
+def test_an_explicit_q_init_steers_an_auto_tau_before_any_reward() -> None:
+    # before: tau stayed infinite (uniform choice) until the first non-zero reward,
+    # whatever q_init was given
+    agent = qorl.make_agent("ps", 3, 2, gamma=0.5, q_init=10.0, seed=0)
+    assert agent.explorer.tau == pytest.approx(0.02 * 10.0)
+    agent.observe(0, 0, 0.0, 1, True)  # tried once, worth 0 < the untried 10
+    agent.plan()
+    probs = agent.action_probabilities()[0]
+    assert probs[1] > 0.999  # the untried action, not a coin flip
+    assert qorl.make_agent("ps", 3, 2).explorer.tau == float("inf")  # "auto" q_init: as before
+    agent.observe(0, 1, 4.0, 1, True)  # a reward sets the scale: tau follows it
+    assert agent.explorer.tau == pytest.approx(0.02 * 4.0)

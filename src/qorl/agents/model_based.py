@@ -190,6 +190,11 @@ class ModelBasedAgent(c.ExploringAgent):
         self._optimism = Optimism()
         if auto_q and self.shaping is not None:
             self._set_untried(0.0)
+        #: The unit of an explicit q_init (max |q_init|; 0 for "auto"): an "auto" tau
+        #: uses it while no reward has set the scale, so a given optimistic q_init
+        #: steers the choices from the first step instead of a uniform one.
+        self._q_init_unit = 0.0 if auto_initial else float(np.abs(initial).max())
+        self._tau_from_q_init()
         if self.optimism != "none":
             self._plan_optimism(rescaled=True)
 
@@ -231,8 +236,14 @@ class ModelBasedAgent(c.ExploringAgent):
         super()._rescale()
         if self.auto["theta"]:
             self.planner.theta = self.reward_scale.per_scale(THETA_PER_SCALE)
+        self._tau_from_q_init()
         if self.optimism != "none":
             self._plan_optimism(rescaled=True)
+
+    def _tau_from_q_init(self) -> None:
+        """While S = 0, an "auto" tau in units of an explicit q_init (if it is not 0)."""
+        if self.auto["tau"] and self.reward_scale.scale == 0.0 and self._q_init_unit > 0.0:
+            self.explorer.tau = TAU_PER_SCALE * self._q_init_unit  # type: ignore[attr-defined]
 
     # ------------------------------------------------------ planned optimism
     def _bound(self) -> float:
