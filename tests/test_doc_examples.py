@@ -48,6 +48,7 @@ DOCS: tuple[str, ...] = (
     "docs/cupfinder.md",
     "docs/your-task.md",
     "docs/defaults.md",
+    "docs/exploration.md",
 )
 
 _FENCE = re.compile(r"^```([^\n`]*)\n(.*?)^```[ \t]*$", re.S | re.M)

@@ -64,7 +64,7 @@ PLANNED_OPTIMISM: tuple[str, ...] = ("none", "rmax", "mbie-eb")
 
 #: R-MAX's m: a pair seen fewer times is "unknown" and worth the value bound
 #: (Brafman & Tennenholtz 2002). Chosen by the rule in docs/defaults.md.
-RMAX_KNOWN_COUNT: int = 4
+RMAX_KNOWN_COUNT: int = 2
 
 #: MBIE-EB's beta per unit of the reward bound B: every backup of (s, a) adds
 #: beta / sqrt(n(s, a)) with beta = MBIE_BONUS_PER_BOUND * B (Strehl & Littman 2008).
