@@ -188,6 +188,7 @@ class ModelBasedAgent(c.ExploringAgent):
         #: The rewards' range and mean, which the ``"auto"`` settings follow.
         self.reward_scale = RewardScale()
         self._optimism = Optimism()
+        self._restoring = False
         if auto_q and self.shaping is not None:
             self._set_untried(0.0)
         #: The unit of an explicit q_init (max |q_init|; 0 for "auto"): an "auto" tau
@@ -256,7 +257,8 @@ class ModelBasedAgent(c.ExploringAgent):
         """Give the planner the optimism of the current bound B: R-MAX's m, MBIE-EB's
         bonus of every observed pair, tau and theta ``"auto"`` in units of B, and (if
         ``rescaled``: at construction, or B may have grown) the untried (R-MAX:
-        unknown) pairs' value. After loading, that value is already in the Q table."""
+        unknown) pairs' value, which re-queues every observed pair; not while a saved
+        state is restored, whose Q table and queue already hold it."""
         planner = self.planner
         bound, beta = self._bound(), self._beta()
         if self.optimism == "rmax":
@@ -270,7 +272,7 @@ class ModelBasedAgent(c.ExploringAgent):
             self.explorer.tau = TAU_PER_SCALE * bound
         if self.auto["theta"]:
             planner.theta = THETA_PER_SCALE * bound
-        if rescaled:
+        if rescaled and not self._restoring:
             self._set_untried((bound + beta) / (1.0 - self.gamma))
 
     def _set_untried(self, value: float) -> None:
@@ -334,7 +336,11 @@ class ModelBasedAgent(c.ExploringAgent):
         if self.optimism != "none":
             self.reward_scale = scale
             self._plan_optimism(rescaled=False)  # the untried values are in the Q table
-        self._load_scale(scale, optimism)
+        self._restoring = True  # the loaded Q table and queue hold the optimism
+        try:
+            self._load_scale(scale, optimism)
+        finally:
+            self._restoring = False
 
     def __repr__(self) -> str:
         return (
