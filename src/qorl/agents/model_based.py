@@ -237,6 +237,7 @@ class ModelBasedAgent(c.ExploringAgent):
         super()._rescale()
         if self.auto["theta"]:
             self.planner.theta = self.reward_scale.per_scale(THETA_PER_SCALE)
+        self.planner.set_reward_scale(self.reward_scale.scale)
         self._tau_from_q_init()
         if self.optimism != "none":
             self._plan_optimism(rescaled=True)

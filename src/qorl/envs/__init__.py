@@ -3,6 +3,9 @@ imported (``import qorl`` does so), as Gymnasium registers its own envs."""
 
 from __future__ import annotations
 
+#: CupFinder's episode horizon: ``gymnasium.make`` truncates after this many actions
+#: (``TimeLimit``); :class:`qorl.envs.cupfinder.codec.TaskSpec` carries it.
+CUPFINDER_MAX_EPISODE_STEPS: int = 500
 #: The run length of the exploration benchmarks (Strehl & Littman 2008: 5000 steps).
 EXPLORATION_RUN_STEPS = 5000
 #: The exploration benchmarks (``qorl.envs.exploration``), each truncated after
@@ -23,7 +26,7 @@ def register_envs() -> None:
         gymnasium.register(
             id="qorl/CupFinder-v0",
             entry_point="qorl.envs.cupfinder.env:CupFinderEnv",
-            max_episode_steps=500,
+            max_episode_steps=CUPFINDER_MAX_EPISODE_STEPS,
         )
     for env_id, entry_point in _EXPLORATION_IDS.items():
         if env_id not in gymnasium.registry:

@@ -20,6 +20,9 @@ planner only through :class:`Planner`, never through its class:
 * ``set_unobserved_q(q_init)``: the value of the pairs the model has never observed
   (scale-free optimism, :mod:`qorl.agents.scale_free`); the planner carries the new
   values to every pair that leads to them.
+* ``set_reward_scale(scale)``: the range S of the rewards seen, whenever it grows
+  (agents with ``"auto"`` settings); a no-op unless a planner has settings in units
+  of S.
 * ``q`` (read-only live view), ``updates`` (cumulative backups), ``gamma`` and
   ``theta`` (which an agent may reset between calls: the ``"auto"`` threshold).
 * ``state_dict()`` / ``load_state_dict(state)``: every array that, with the model,
@@ -28,8 +31,10 @@ planner only through :class:`Planner`, never through its class:
 A planner whose backups carry an exploration bonus (R-MAX, MBIE-EB: a bonus that
 decreases with the visit count n(s, a) read from the model's view) fits the same
 contract: its ``q`` holds the optimistic values the agent acts on, ``promote`` after
-a model update re-queues the pair whose count changed, and it is built by name
-through :mod:`qorl.planning.registry`, so no agent changes.
+a model update re-queues the pair whose count changed, ``set_reward_scale`` puts a
+scale-free bonus in units of the rewards seen, ``set_unobserved_q`` gives the value
+of the unknown, and it is built by name through :mod:`qorl.planning.registry`, so no
+agent changes.
 """
 
 from __future__ import annotations
@@ -56,23 +61,16 @@ class Planner(abc.ABC):
 
     Holds what every planner shares: the model, gamma, theta, the Q table with its
     cached state values V(s) = max_a Q(s, a), and the backup counter. Subclasses
-    implement :meth:`plan`, :meth:`state_dict` and :meth:`load_state_dict`, and
+    implement :meth:`_init_search` (their own state, set up by the constructor),
+    :meth:`plan`, :meth:`state_dict`, :meth:`load_state_dict` and
     :meth:`_unobserved_q_changed`; :meth:`promote` is a no-op unless overridden.
 
-    Parameters
-    ----------
-    model:
-        The learned model; read (through
-        :meth:`~qorl.model.tabular.TabularModel.view`) at every :meth:`plan` call.
-    gamma:
-        Discount factor in [0, 1] (default :data:`qorl._validation.DEFAULT_GAMMA`).
-    theta:
-        Threshold >= 0 of the planner's stopping rule (default
-        :data:`qorl.planning.DEFAULT_THETA`).
-    q_init:
-        Initial Q: a scalar (default :data:`qorl.planning.DEFAULT_Q_INIT`, 0), a
-        per-state array or a full table (see :func:`qorl._validation.check_q_init`);
-        never-tried pairs keep it.
+    The constructor takes ``(model, gamma, theta, q_init)``, checked here once: the
+    learned model (read through :meth:`~qorl.model.tabular.TabularModel.view` at every
+    :meth:`plan` call), the discount in [0, 1], the threshold >= 0 of the planner's
+    stopping rule, and the initial Q (a scalar, a per-state array or a full table; see
+    :func:`qorl._validation.check_q_init`), which never-tried pairs keep. Each planner's
+    docstring says what they mean for it.
     """
 
     #: Pairs seen fewer times than this keep the Q of :meth:`set_unobserved_q` (1: only
@@ -97,6 +95,12 @@ class Planner(abc.ABC):
         self._q_view = read_only(self._q)
         self._v: FloatArray = self._q.max(axis=1)
         self._updates = 0
+        self._init_search()
+
+    @abc.abstractmethod
+    def _init_search(self) -> None:
+        """Set up the planner's own state (a queue, a sweep position), at construction,
+        after the shared part above."""
 
     @property
     def q(self) -> FloatArray:
@@ -139,6 +143,12 @@ class Planner(abc.ABC):
         """Add ``value`` to every backup of (s, a) (planners that plan optimism:
         Prioritized Sweeping); ValueError here."""
         raise ValueError(f"{type(self).__name__} takes no exploration bonus")
+
+    def set_reward_scale(self, scale: float) -> None:  # noqa: B027 (a no-op unless overridden)
+        """The range S >= 0 of the rewards seen so far (:mod:`qorl.agents.scale_free`),
+        given by an agent with ``"auto"`` settings whenever it grows: a planner whose
+        settings are in units of S (an exploration bonus) sets them here (here:
+        nothing to do; the agent itself sets an ``"auto"`` ``theta``)."""
 
     def set_unobserved_q(self, q_init: float | npt.ArrayLike) -> None:
         """Give every pair the model has never observed (seen fewer than ``_min_count``
