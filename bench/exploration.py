@@ -51,10 +51,11 @@ order and budget of ``qorl.training.train``)
 
 The reference parameters are those of the literature's experiments, not tuned here:
 gamma = 0.95 is Strehl & Littman's; m = 16 and the coefficient 0.4 of beta are those of
-the public reproduction that the issue's "before" table quotes (MBIE-EB 3.08M, R-MAX
-3.01M on RiverSwim), which attributes them to the paper's Section 6. (beta is in reward
-units per step: the bonus is added to r^ inside every backup, so it is worth about
-beta / (sqrt(n) (1 - gamma)) in value.)
+a public third-party reproduction (MBIE-EB 3.08M, R-MAX 3.01M on RiverSwim, 10 trials),
+which attributes them to the paper's Section 6; they were not checked against the
+paper's own text. beta is in reward units per step: the bonus is added to r^ inside
+every backup, so it is worth about beta / (sqrt(n) (1 - gamma)) in value; Q is capped
+at V_max.
 
 Output: ``OUT/results.json`` (every run: method, task, seed, score, wall and CPU
 seconds) and ``OUT/table.md``: per task and method the mean with a 95% interval

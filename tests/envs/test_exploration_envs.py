@@ -41,7 +41,7 @@ def test_riverswim_model_is_strehl_and_littmans() -> None:
     assert p[5, 1, 5] == 0.3 and p[5, 1, 4] == 0.7 and p[4, 0, 3] == 1.0
     assert r[0, 0, 0] == 5.0 and r[5, 1, 5] == 10_000.0 and r.sum() == 10_005.0
     assert list(mdp.start) == [0, 0.5, 0.5, 0, 0, 0]
-    # always swimming right: the optimum, 3.34M in 5000 steps
+    # always swimming right: the published optimum, 3.34M in 5000 steps
     assert optimal_gain(mdp) * 5000 == pytest.approx(3.344e6, rel=1e-3)
 
 
