@@ -303,11 +303,11 @@ def make_learner(method: str, env: gym.Env[Any, Any], r_max: float, seed: int) -
 class DeepSeaGym(gym.Env[int, int]):
     """bsuite's ``DeepSea`` as a Gymnasium env: observation ``row * N + column``."""
 
-    def __init__(self, size: int, seed: int = 0) -> None:
+    def __init__(self, size: int, seed: int = 0, mapping_seed: int = DEEP_SEA_MAPPING_SEED) -> None:
         from bsuite.environments.deep_sea import DeepSea
 
         self.size = size
-        self.dm_env = DeepSea(size, mapping_seed=DEEP_SEA_MAPPING_SEED, seed=seed)
+        self.dm_env = DeepSea(size, mapping_seed=mapping_seed, seed=seed)
         self.observation_space = spaces.Discrete(size * size)
         self.action_space = spaces.Discrete(2)
         self.reward_range = (-0.01 / size, 1.0)
@@ -372,9 +372,11 @@ def run_continuing(
     return Run(task, method, seed, score, steps, 1, wall, cpu, extra)
 
 
-def run_deep_sea(size: int, method: str, seed: int, episodes: int) -> Run:
+def run_deep_sea(
+    size: int, method: str, seed: int, episodes: int, mapping_seed: int = DEEP_SEA_MAPPING_SEED
+) -> Run:
     """Episodes of bsuite's deep_sea until solved (bsuite's criterion) or the budget."""
-    env = DeepSeaGym(size, seed=seed)
+    env = DeepSeaGym(size, seed=seed, mapping_seed=mapping_seed)
     learner = make_learner(method, env, 1.0, seed)
     wall, cpu = time.perf_counter(), time.process_time()
     solved_at, steps = -1, 0
@@ -393,7 +395,12 @@ def run_deep_sea(size: int, method: str, seed: int, episodes: int) -> Run:
             solved_at = episode
             break
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    extra = {"size": size, "solved_at_episode": solved_at, "bad_episodes": env.bad_episodes()}
+    extra = {
+        "size": size,
+        "solved_at_episode": solved_at,
+        "bad_episodes": env.bad_episodes(),
+        "mapping_seed": mapping_seed,
+    }
     solved = float(solved_at > 0)
     return Run(f"deepsea{size}", method, seed, solved, steps, episode, wall, cpu, extra)
 
@@ -470,6 +477,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--deep-sea-sizes", default=",".join(map(str, DEFAULT_DEEP_SEA_SIZES)))
     parser.add_argument("--deep-sea-episodes", type=int, default=DEEP_SEA_EPISODES)
+    parser.add_argument(
+        "--deep-sea-mapping",
+        choices=("bsuite", "per-seed"),
+        default="bsuite",
+        help="deep_sea's action mapping: bsuite's mapping_seed=42 for every run (its "
+        "transitions are deterministic, so runs differ only by the agent's draws), or "
+        "mapping_seed = 1000 + seed (a different sea per run)",
+    )
     parser.add_argument("--quick", action="store_true", help="a smoke test")
     args = parser.parse_args(argv)
     tasks, methods = _csv(args.tasks), _csv(args.methods)
@@ -494,7 +509,10 @@ def main(argv: list[str] | None = None) -> int:
             jobs = [(task, m, s, 0) for m in methods for s in seeds]
         for name, method, seed, size in jobs:
             if task == "deepsea":
-                run = run_deep_sea(size, method, seed, episodes)
+                mapping = DEEP_SEA_MAPPING_SEED
+                if args.deep_sea_mapping == "per-seed":
+                    mapping = 1000 + seed
+                run = run_deep_sea(size, method, seed, episodes, mapping)
             else:
                 run = run_continuing(task, CONTINUING[task](seed), method, seed, steps, r_max[task])
             runs.append(run)
