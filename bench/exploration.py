@@ -22,12 +22,14 @@ The first three are continuing tasks run as the paper runs them: one trajectory 
 steps, never reset. The reset chain's forward actions are drawn from ``layout_seed =
 seed``, a different chain for every run. ``deep_sea`` is bsuite's own environment
 (``bsuite.environments.deep_sea.DeepSea``, its sweep's ``mapping_seed=42``,
-deterministic, move cost 0.01; ``pip install -e '.[bench]'``); its observation, one-hot
-on the N x N grid, is one state per cell (``row * N + column``). bsuite's sweep has
-sizes 10..50 step 2 and 10,000 episodes each; "solved" is bsuite's criterion
+deterministic, move cost 0.01; ``pip install -e '.[exploration-bench]'``); its
+observation, one-hot on the N x N grid, is one state per cell (``row * N + column``).
+bsuite's sweep has sizes 10..50 step 2 and 10,000 episodes each; "solved" is bsuite's criterion
 (``bsuite/experiments/deep_sea/analysis.py``: some episode e <= 10,000 at which fewer
 than 90% of the episodes so far were "bad", i.e. left the optimal path; checked here
 after every episode, bsuite checks at its logging points) and a run stops there.
+``--deep-sea-mapping per-seed`` draws a different sea per run (mapping_seed 1000 +
+seed) instead of bsuite's one.
 
 Methods (one loop for all: act, env step, observe, ``plan(max_updates=2000)``, the
 order and budget of ``qorl.training.train``)
