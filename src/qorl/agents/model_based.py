@@ -15,15 +15,27 @@ import numpy as np
 import numpy.typing as npt
 
 from qorl._types import FloatArray, SeedLike, as_generator
-from qorl._validation import DEFAULT_GAMMA, check_positive_int, check_q_init, check_theta
+from qorl._validation import (
+    DEFAULT_GAMMA,
+    check_gamma,
+    check_positive_int,
+    check_q_init,
+    check_real,
+    check_theta,
+)
 from qorl.agents import _common as c
 from qorl.agents.scale_free import (
     AUTO,
+    MBIE_BONUS_PER_BOUND,
+    PLANNED_OPTIMISM,
+    RMAX_KNOWN_COUNT,
     Optimism,
     RewardScale,
     auto_or,
+    is_auto,
     is_auto_q_init,
     load_scale_state,
+    reward_bound,
 )
 from qorl.exploration import DEFAULT_NU, EPSILON_PER_SCALE, TAU_PER_SCALE
 from qorl.model.tabular import TabularModel
@@ -95,6 +107,26 @@ class ModelBasedAgent(c.ExploringAgent):
         docs/investigations/transformed-reward-optimism.md.
     seed:
         Seed or Generator for the exploration's randomness.
+    optimism:
+        Optimism planned through the model (PS only): ``"none"`` (default, the paper's
+        agents), ``"rmax"`` or ``"mbie-eb"``. With a per-step reward bound B (below):
+        ``"rmax"`` (Brafman & Tennenholtz 2002) keeps every pair seen fewer than
+        ``known_count`` times at B / (1 - gamma) and never backs it up; ``"mbie-eb"``
+        (Strehl & Littman 2008) adds beta / sqrt(n(s, a)), beta = ``bonus_per_bound``
+        * B, to every backup of (s, a), and values untried pairs at (B + beta) /
+        (1 - gamma), the largest value any pair can reach. Prioritized Sweeping
+        carries both to every state that leads to such pairs. tau and theta
+        ``"auto"`` are then in units of B (never infinite), and ``q_init`` must be
+        ``"auto"``. Needs gamma < 1.
+    r_max:
+        The reward bound's floor: B = max(r_max, the reward range S seen), 1 while
+        both are 0; ``"auto"`` (default): the rewards seen only
+        (:func:`qorl.agents.scale_free.reward_bound`). :func:`qorl.make_agent` passes
+        ``env.reward_range``'s upper end when the env declares a finite one.
+    known_count:
+        R-MAX's m (default :data:`qorl.agents.scale_free.RMAX_KNOWN_COUNT`).
+    bonus_per_bound:
+        MBIE-EB's beta / B (default :data:`qorl.agents.scale_free.MBIE_BONUS_PER_BOUND`).
     """
 
     tau_per_scale = TAU_PER_SCALE
@@ -115,7 +147,16 @@ class ModelBasedAgent(c.ExploringAgent):
         potential: Potential | None = None,
         q_init: float | npt.ArrayLike | str = AUTO,
         seed: SeedLike = None,
+        optimism: str = "none",
+        r_max: float | str = AUTO,
+        known_count: int = RMAX_KNOWN_COUNT,
+        bonus_per_bound: float = MBIE_BONUS_PER_BOUND,
     ) -> None:
+        self._check_optimism(optimism, planner, q_init, gamma)
+        self.optimism = optimism
+        self.r_max = auto_or("r_max", r_max, lambda v: check_real("r_max", v, low=0.0, finite=True))
+        self.known_count = check_positive_int("known_count", known_count)
+        self.bonus_per_bound = check_real("bonus_per_bound", bonus_per_bound, low=0.0, finite=True)
         self.n_states = check_positive_int("n_states", n_states)
         self.n_actions = check_positive_int("n_actions", n_actions)
         self.epsilon_per_scale = c.check_epsilon_per_scale(epsilon_per_scale)
@@ -124,13 +165,19 @@ class ModelBasedAgent(c.ExploringAgent):
             exploration, self.n_states, self.n_actions, tau=tau, epsilon=epsilon, nu=nu
         )
         fixed_theta = auto_or("theta", theta, check_theta)
-        optimism = is_auto_q_init(q_init)
-        #: Which settings follow the reward scale (``"auto"``).
-        self.auto: dict[str, bool] = {**auto, "theta": fixed_theta is None, "q_init": optimism}
+        auto_initial = is_auto_q_init(q_init)
+        auto_q = auto_initial and optimism == "none"
+        #: Which settings follow the reward scale (``"auto"``; "optimism": the bound B
+        #: of planned optimism, which replaces the untried pairs' "auto" value).
+        self.auto: dict[str, bool] = {**auto, "theta": fixed_theta is None, "q_init": auto_q}
+        if optimism != "none":
+            self.auto["optimism"] = True
         self.planner_name = planner
         self.exploration_name = exploration
         self.model = TabularModel(self.n_states, self.n_actions)
-        initial = 0.0 if optimism else check_q_init(q_init, self.n_states, self.n_actions)
+        initial = (
+            0.0 if is_auto_q_init(q_init) else check_q_init(q_init, self.n_states, self.n_actions)
+        )
         self.planner: Planner = make_planner(
             planner, self.model, gamma, 0.0 if fixed_theta is None else fixed_theta, initial
         )
@@ -141,8 +188,32 @@ class ModelBasedAgent(c.ExploringAgent):
         #: The rewards' range and mean, which the ``"auto"`` settings follow.
         self.reward_scale = RewardScale()
         self._optimism = Optimism()
-        if optimism and self.shaping is not None:
+        self._restoring = False
+        if auto_q and self.shaping is not None:
             self._set_untried(0.0)
+        #: The unit of an explicit q_init (max |q_init|; 0 for "auto"): an "auto" tau
+        #: uses it while no reward has set the scale, so a given optimistic q_init
+        #: steers the choices from the first step instead of a uniform one.
+        self._q_init_unit = 0.0 if auto_initial else float(np.abs(initial).max())
+        self._tau_from_q_init()
+        if self.optimism != "none":
+            self._plan_optimism(rescaled=True)
+
+    @staticmethod
+    def _check_optimism(optimism: str, planner: str, q_init: object, gamma: float) -> None:
+        if optimism not in PLANNED_OPTIMISM:
+            raise ValueError(f"optimism must be one of {PLANNED_OPTIMISM}, got {optimism!r}")
+        if optimism == "none":
+            return
+        if planner != "ps":
+            raise ValueError(f"optimism={optimism!r} needs planner='ps', got {planner!r}")
+        if not is_auto(q_init):
+            raise ValueError(
+                f"optimism={optimism!r} sets the untried values: q_init must be 'auto', "
+                f"got {q_init!r}"
+            )
+        if not check_gamma(gamma) < 1.0:
+            raise ValueError(f"optimism={optimism!r} needs gamma < 1, got {gamma!r}")
 
     def _recorded(self, s: int, a: int) -> None:
         self.planner.promote(s, a)
@@ -153,6 +224,9 @@ class ModelBasedAgent(c.ExploringAgent):
         """Add the (possibly transformed) experience to the model; the planner promotes (s, a)."""
         s, a, r, s2, term = self._experience(state, action, reward, next_state, terminated)
         self.model.update_unchecked(s, a, r, s2, term)  # checked once, in _experience
+        if self.optimism == "mbie-eb":
+            bonus = self._beta() / np.sqrt(self.model.visits(s, a))
+            self.planner.set_bonus(s, a, bonus)
         self.planner.promote(s, a)
 
     def plan(self, max_updates: int | None = None, deadline: float | None = None) -> int:
@@ -164,6 +238,43 @@ class ModelBasedAgent(c.ExploringAgent):
         if self.auto["theta"]:
             self.planner.theta = self.reward_scale.per_scale(THETA_PER_SCALE)
         self.planner.set_reward_scale(self.reward_scale.scale)
+        self._tau_from_q_init()
+        if self.optimism != "none":
+            self._plan_optimism(rescaled=True)
+
+    def _tau_from_q_init(self) -> None:
+        """While S = 0, an "auto" tau in units of an explicit q_init (if it is not 0)."""
+        if self.auto["tau"] and self.reward_scale.scale == 0.0 and self._q_init_unit > 0.0:
+            self.explorer.tau = TAU_PER_SCALE * self._q_init_unit  # type: ignore[attr-defined]
+
+    # ------------------------------------------------------ planned optimism
+    def _bound(self) -> float:
+        return reward_bound(self.reward_scale, self.r_max)
+
+    def _beta(self) -> float:
+        return self.bonus_per_bound * self._bound() if self.optimism == "mbie-eb" else 0.0
+
+    def _plan_optimism(self, *, rescaled: bool) -> None:
+        """Give the planner the optimism of the current bound B: R-MAX's m, MBIE-EB's
+        bonus of every observed pair, tau and theta ``"auto"`` in units of B, and (if
+        ``rescaled``: at construction, or B may have grown) the untried (R-MAX:
+        unknown) pairs' value, which re-queues every observed pair; not while a saved
+        state is restored, whose Q table and queue already hold it."""
+        planner = self.planner
+        bound, beta = self._bound(), self._beta()
+        if self.optimism == "rmax":
+            planner.min_count = self.known_count
+        else:
+            m = self.model.view()
+            for sa in m.observed[: m.n_observed]:
+                s, a = divmod(int(sa), self.n_actions)
+                planner.set_bonus(s, a, beta / np.sqrt(m.sa_count[sa]))
+        if self.auto["tau"] and hasattr(self.explorer, "tau"):
+            self.explorer.tau = TAU_PER_SCALE * bound
+        if self.auto["theta"]:
+            planner.theta = THETA_PER_SCALE * bound
+        if rescaled and not self._restoring:
+            self._set_untried((bound + beta) / (1.0 - self.gamma))
 
     def _set_untried(self, value: float) -> None:
         """Q of never-tried pairs: ``value`` (shaped: max(value, Phi(s)) - Phi(s))."""
@@ -187,7 +298,16 @@ class ModelBasedAgent(c.ExploringAgent):
             **self.explorer.get_config(),
             "q_init": 0.0,  # the Q table itself is in the state
         }
-        return c.mark_auto(config, self.auto, self.epsilon_per_scale)
+        config = c.mark_auto(config, self.auto, self.epsilon_per_scale)
+        if self.optimism != "none":
+            config.update(
+                optimism=self.optimism,
+                q_init=AUTO,
+                r_max=AUTO if self.r_max is None else self.r_max,
+                known_count=self.known_count,
+                bonus_per_bound=self.bonus_per_bound,
+            )
+        return config
 
     def state_dict(self) -> dict[str, np.ndarray]:
         state: dict[str, np.ndarray] = {
@@ -214,7 +334,14 @@ class ModelBasedAgent(c.ExploringAgent):
         self.explorer.load_state_dict(c.part("explorer.", state))  # checks, then loads
         self.model, self.planner = model, planner
         self._steps = int(counters[0])
-        self._load_scale(scale, optimism)
+        if self.optimism != "none":
+            self.reward_scale = scale
+            self._plan_optimism(rescaled=False)  # the untried values are in the Q table
+        self._restoring = True  # the loaded Q table and queue hold the optimism
+        try:
+            self._load_scale(scale, optimism)
+        finally:
+            self._restoring = False
 
     def __repr__(self) -> str:
         return (

@@ -9,6 +9,12 @@
 | ``ps+de+tr`` | PS+DE + transformed reward (needs ``potential``)         |
 | ``ac-lambda``| beyond the paper: softmax actor-critic with eligibility  |
 |              | traces, a stochastic policy for aliased observations     |
+| ``rmax``     | PS with R-MAX's optimism planned through the model       |
+| ``mbie-eb``  | PS with MBIE-EB's bonus inside every backup              |
+
+The last three are not the paper's. ``rmax`` and ``mbie-eb`` plan optimism through the
+model (``ModelBasedAgent(optimism=...)``, Boltzmann on the optimistic Q), for tasks whose
+reward is far from the start (docs/exploration.md).
 
 All share gamma and one Boltzmann temperature ``tau``. The paper's Q-learning used
 Boltzmann exploration and a constant step (``exploration="boltzmann",
@@ -38,7 +44,7 @@ from qorl.agents.actor_critic import ActorCriticAgent
 from qorl.agents.base import Agent
 from qorl.agents.model_based import ModelBasedAgent
 from qorl.agents.q_learning import QLearningAgent
-from qorl.agents.scale_free import AUTO, is_auto
+from qorl.agents.scale_free import AUTO, OPTIMISM_HORIZON, is_auto
 from qorl.exploration import DEFAULT_TAU
 from qorl.shaping.potential import Potential
 
@@ -46,16 +52,20 @@ __all__ = [
     "ALL_METHODS",
     "DEFAULT_TAU",
     "METHODS",
+    "OPTIMISTIC_METHODS",
     "canonical_method",
     "gamma_for",
     "make_agent",
+    "optimistic_gamma_for",
     "time_limit",
 ]
 
 #: The methods of the paper, in the order of its Fig. 2 (each adds to the previous).
 METHODS: tuple[str, ...] = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
+#: Optimism planned through the model (not the paper's methods).
+OPTIMISTIC_METHODS: tuple[str, ...] = ("rmax", "mbie-eb")
 #: Every method :func:`make_agent` builds: the paper's and those beyond it.
-ALL_METHODS: tuple[str, ...] = (*METHODS, "ac-lambda")
+ALL_METHODS: tuple[str, ...] = (*METHODS, "ac-lambda", *OPTIMISTIC_METHODS)
 
 _ALIASES: dict[str, str] = {
     "q": "q",
@@ -74,6 +84,10 @@ _ALIASES: dict[str, str] = {
     "ps-de-tr": "ps+de+tr",
     "ac-lambda": "ac-lambda",
     "actor-critic": "ac-lambda",
+    "rmax": "rmax",
+    "r-max": "rmax",
+    "mbie-eb": "mbie-eb",
+    "mbie": "mbie-eb",
 }
 
 #: The keyword arguments of :func:`make_agent` itself (every method).
@@ -98,6 +112,7 @@ _MB_OVERRIDES = (
     "nu",
     "q_init",
 )
+_OPTIMISTIC_OVERRIDES = ("theta", "r_max", "known_count", "bonus_per_bound")
 
 
 def canonical_method(method: str) -> str:
@@ -141,6 +156,22 @@ def gamma_for(env: gym.Env[Any, Any] | None) -> float:
     episode can reach), else :data:`qorl._validation.DEFAULT_GAMMA` (0.99)."""
     limit = None if env is None else time_limit(env)
     return DEFAULT_GAMMA if limit is None else 1.0 - 1.0 / limit
+
+
+def optimistic_gamma_for(env: gym.Env[Any, Any] | None) -> float:
+    """The discount of ``gamma="auto"`` for ``rmax`` and ``mbie-eb``: 1 - 1/min(H,
+    :data:`~qorl.agents.scale_free.OPTIMISM_HORIZON`) (0.99 without a time limit)."""
+    limit = None if env is None else time_limit(env)
+    horizon = OPTIMISM_HORIZON if limit is None else min(limit, OPTIMISM_HORIZON)
+    return 1.0 - 1.0 / horizon
+
+
+def reward_range_max(env: gym.Env[Any, Any] | None) -> float | None:
+    """The upper end of ``env.reward_range`` if the env declares a finite one > 0."""
+    high = getattr(getattr(env, "unwrapped", env), "reward_range", (None, None))[1]
+    if isinstance(high, (int, float)) and 0.0 < float(high) < float("inf"):
+        return float(high)
+    return None
 
 
 def make_agent(
@@ -221,7 +252,10 @@ def make_agent(
     given. Unknown names or keywords raise ValueError (listing the accepted ones).
     """
     name = canonical_method(method)
-    allowed = {"q": _Q_OVERRIDES, "ac-lambda": _AC_OVERRIDES}.get(name, _MB_OVERRIDES)
+    optimistic = name in OPTIMISTIC_METHODS
+    allowed = {"q": _Q_OVERRIDES, "ac-lambda": _AC_OVERRIDES}.get(
+        name, _OPTIMISTIC_OVERRIDES if optimistic else _MB_OVERRIDES
+    )
     unknown = sorted(set(overrides) - set(allowed))
     if unknown:
         accepted = ", ".join(("method", *_KEYWORDS, *allowed))
@@ -237,7 +271,7 @@ def make_agent(
     if name != "ps+de+tr" and potential is not None:
         raise ValueError(f"potential is only used by method 'ps+de+tr', got it for {name!r}")
     if is_auto(gamma):
-        gamma = gamma_for(env)
+        gamma = optimistic_gamma_for(env) if optimistic else gamma_for(env)
     elif isinstance(gamma, str):
         raise ValueError(f"gamma must be a number in [0, 1] or 'auto', got {gamma!r}")
     gamma = check_gamma(gamma)
@@ -245,6 +279,13 @@ def make_agent(
         return ActorCriticAgent(n_states, n_actions, gamma=gamma, seed=seed, **overrides)
     if name == "q":
         return QLearningAgent(n_states, n_actions, gamma=gamma, tau=tau, seed=seed, **overrides)
+    if optimistic:
+        if is_auto(overrides.get("r_max", AUTO)) and reward_range_max(env) is not None:
+            overrides["r_max"] = reward_range_max(env)
+        return ModelBasedAgent(
+            n_states, n_actions, planner="ps", exploration="boltzmann", optimism=name,
+            gamma=gamma, tau=tau, seed=seed, **overrides,
+        )  # fmt: skip
     settings: dict[str, Any] = {
         "dyna": {"planner": "vi", "exploration": "boltzmann"},
         "ps": {"planner": "ps", "exploration": "boltzmann"},

@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from qorl._types import FloatArray, Int32Array
-from qorl._validation import check_budget, check_index
+from qorl._validation import check_budget, check_index, check_real
 from qorl.model.tabular import ModelView
 from qorl.planning import DEADLINE_CHUNK
 from qorl.planning import _kernels as k
@@ -89,6 +89,8 @@ class PrioritizedSweeping(Planner):
         Cumulative number of full expected backups.
     """
 
+    _optimism_planned = True
+
     def _init_search(self) -> None:
         """The priority queue, with every pair already observed."""
         n_s, n_a = self.model.n_states, self.model.n_actions
@@ -98,6 +100,8 @@ class PrioritizedSweeping(Planner):
         self._pos: Int32Array = np.full(n_s * n_a, -1, dtype=np.int32)
         self._sa_key: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
         self._size = np.zeros(1, dtype=np.int64)
+        self._bonus: FloatArray = np.zeros(n_s * n_a, dtype=np.float64)
+        self._min_count = 1
         # queue every pair already observed, in first-seen order (equal keys form a heap)
         view = self.model.view()
         observed = view.observed[: view.n_observed]
@@ -136,6 +140,27 @@ class PrioritizedSweeping(Planner):
             np.inf,
             True,
         )
+
+    # ------------------------------------------------------ planned optimism
+    def bonus(self, s: int, a: int) -> float:
+        """The exploration bonus added to every backup of (s, a) (0 unless set)."""
+        s = check_index("state", s, self.model.n_states)
+        a = check_index("action", a, self.model.n_actions)
+        return float(self._bonus[s * self.model.n_actions + a])
+
+    def set_bonus(self, s: int, a: int, value: float) -> None:
+        """Add ``value`` (finite, >= 0) to every backup of (s, a) from now on:
+
+            Q(s, a) <- sum_s' p(s'|s,a) [ r(s,a,s') + gamma max_a' Q(s',a') ] + value,
+
+        MBIE-EB's beta / sqrt(n(s, a)) (Strehl & Littman 2008) when the agent sets it
+        at each observation. Only (s, a)'s backup changes, so promoting (s, a) is all
+        the queue needs (the agents promote the observed pair anyway): its backup then
+        carries the change to every predecessor, as any other value change.
+        """
+        s = check_index("state", s, self.model.n_states)
+        a = check_index("action", a, self.model.n_actions)
+        self._bonus[s * self.model.n_actions + a] = check_real("bonus", value, low=0.0, finite=True)
 
     def _unobserved_q_changed(self, m: ModelView) -> None:
         """Every observed pair is promoted to the top of the queue (in first-seen order),
@@ -179,12 +204,14 @@ class PrioritizedSweeping(Planner):
             self.gamma,
             self.theta,
         )
+        optimism = (self._bonus, self._min_count)
         done = 0
         if stop_at is None:
-            done = k.prioritized_sweeping(*args, budget)
+            done = k.prioritized_sweeping(*args, budget, *optimism)
         else:
             while done < budget and self._size[0] > 0 and time.perf_counter() < stop_at:
-                done += k.prioritized_sweeping(*args, min(DEADLINE_CHUNK, budget - done))
+                chunk = min(DEADLINE_CHUNK, budget - done)
+                done += k.prioritized_sweeping(*args, chunk, *optimism)
         self._updates += done
         return done
 
