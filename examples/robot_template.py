@@ -50,14 +50,23 @@ from qorl.envs.cupfinder.codec import (
 from qorl.envs.discretize import BoxEncoder
 from qorl.realtime.robot_server import RobotServer, main_print
 from qorl.realtime.transport import load_robot_keys, require_keys_off_loopback
-from qorl.vision import NOT_SEEN, YELLOW, ColourRange, frame_to_cell
+from qorl.vision import (
+    NOT_SEEN,
+    YELLOW,
+    ColourRange,
+    VisionTarget,
+    frame_to_cell,
+    read_target,
+    robust_cell,
+)
 
 #: Sonar thresholds of the paper (metres, measured from the robot's surface).
 BUMP_M = 0.16  # the 15 cm safety margin, counted as "bump" at the margin itself
 NEAR_M = 0.30
 #: Truncate an episode after this many actions (as the simulator does).
 MAX_ACTIONS = HORIZON
-#: The cup's colour (OpenCV HSV box); tune it on your cup and lighting, docs/hardware.md.
+#: The cup's colour (OpenCV HSV box) without ``--target``; better: calibrate your cup in
+#: your room (``qorl vision calibrate``) and pass the file as ``--target``, docs/hardware.md.
 COLOUR: ColourRange = YELLOW
 
 
@@ -160,8 +169,9 @@ class RobotEnv(gymnasium.Env[Any, Any]):
     the simulator's; reward -1 for an obstacle bump, +1 (terminal) for the cup, else 0.
     """
 
-    def __init__(self, hardware: Hardware) -> None:
+    def __init__(self, hardware: Hardware, target: VisionTarget | None = None) -> None:
         self.hw = hardware
+        self.target = target  # a calibrated target: the robust detector (qorl.vision)
         task = task_spec(memory=0)  # CupFinder's sizes, from the simulator's codec
         self.observation_space = spaces.Discrete(task.n_observations)
         self.action_space = spaces.Discrete(task.n_actions)
@@ -170,7 +180,11 @@ class RobotEnv(gymnasium.Env[Any, Any]):
     def _observe(self) -> int:
         front = quantize(self.hw.read_sonar("front"))
         back = quantize(self.hw.read_sonar("back"))
-        cell = frame_to_cell(self.hw.grab_frame(), COLOUR)  # qorl.vision: 0..19 or NOT_SEEN (20)
+        frame = self.hw.grab_frame()
+        # qorl.vision: 0..19 or NOT_SEEN (20)
+        cell = (
+            frame_to_cell(frame, COLOUR) if self.target is None else robust_cell(frame, self.target)
+        )
         assert 0 <= cell <= NOT_SEEN
         return encode(front, back, cell)
 
@@ -237,10 +251,14 @@ def main() -> int:
     parser.add_argument(
         "--memory", type=int, default=0, help="observation memory K (0 = off, 189 states)"
     )
+    parser.add_argument(
+        "--target", default=None, help="calibrated target file (qorl vision calibrate)"
+    )
     args = parser.parse_args()
     try:
         keys = None if args.keys is None else load_robot_keys(args.keys)
         require_keys_off_loopback(args.bind, keys, "--bind")
+        target = None if args.target is None else read_target(args.target)
     except ValueError as exc:
         print(f"robot_template: error: {exc}", file=sys.stderr)
         return 2
@@ -248,7 +266,7 @@ def main() -> int:
     hardware = FakeHardware(camera) if args.fake else Hardware(camera)
     # The server loop, caches and idempotency are the simulator's; the env's step
     # takes the real motion's time, so no artificial delay is added.
-    env: Any = RobotEnv(hardware)
+    env: Any = RobotEnv(hardware, target)
     if args.memory > 0:
         env = MemoryRobotEnv(env, args.memory)  # 216 observations
     server = RobotServer(

@@ -11,7 +11,8 @@ import pytest
 from qorl.cli import build_parser, main
 
 COMMANDS = (
-    "demo", "reproduce", "sweep", "variants", "ceiling", "baselines", "watch", "robot", "learn"
+    "demo", "reproduce", "sweep", "variants", "ceiling", "baselines", "watch", "robot", "learn",
+    "vision",
 )  # fmt: skip
 
 

@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from qorl._validation import check_discrete_env
+from qorl.agents.actor_critic import ActorCriticAgent
 from qorl.agents.agent_file import AgentFile, read_agent_file
 from qorl.agents.base import Agent
 from qorl.agents.compat import (
@@ -40,9 +41,10 @@ __all__ = [
 _BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
 
 #: The agent classes an agent file may name.
-AGENT_CLASSES: dict[str, type[QLearningAgent] | type[ModelBasedAgent]] = {
+AGENT_CLASSES: dict[str, type[QLearningAgent] | type[ModelBasedAgent] | type[ActorCriticAgent]] = {
     "QLearningAgent": QLearningAgent,
     "ModelBasedAgent": ModelBasedAgent,
+    "ActorCriticAgent": ActorCriticAgent,
 }
 
 

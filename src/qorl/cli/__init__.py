@@ -31,6 +31,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "qorl.cli.robot",
     "qorl.cli.learn",
     "qorl.cli.log",
+    "qorl.cli.vision",
 )
 
 

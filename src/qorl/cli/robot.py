@@ -17,6 +17,7 @@ import signal
 import sys
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
 from qorl.cli._common import CliError, command_group
 
@@ -107,6 +108,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     serve.add_argument(
         "--camera", action="store_true", help="with --scene: also the camera frame (JPEG)"
     )
+    serve.add_argument(
+        "--perception",
+        choices=("geometry", "camera"),
+        default=None,
+        help="CupFinder's visual cell from the scene geometry or from the rendered camera "
+        "frame (default: the env's, geometry)",
+    )
+    serve.add_argument(
+        "--target",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="with --perception camera: detect this calibrated target (qorl vision "
+        "calibrate) with the robust detector",
+    )
     serve.set_defaults(func=run)
     keys = robot_sub.add_parser(
         "keys",
@@ -129,6 +145,20 @@ def run_keys(args: argparse.Namespace) -> int:
     print(f"learner keys: {learner_dir}  (learn with --keys {learner_dir})")
     print("the *.key_secret files are secret: copy each folder only to its own machine")
     return 0
+
+
+def vision_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The env's ``perception`` and ``vision_target`` from ``--perception``/``--target``."""
+    from qorl.cli.vision import load_target
+
+    kwargs: dict[str, Any] = {}
+    if args.perception is not None:
+        kwargs["perception"] = args.perception
+    if args.target is not None:
+        if args.perception != "camera":
+            raise CliError("--target needs --perception camera")
+        kwargs["vision_target"] = load_target(args.target)
+    return kwargs
 
 
 def run(args: argparse.Namespace) -> int:
@@ -155,10 +185,11 @@ def run(args: argparse.Namespace) -> int:
     require_keys_off_loopback(args.bind, keys, "--bind")
     if args.camera and not args.scene:
         raise CliError("--camera needs --scene")
+    env_kwargs = vision_options(args)
     try:
         import gymnasium
 
-        env = gymnasium.make(args.env)
+        env = gymnasium.make(args.env, **env_kwargs)
     except Exception as exc:  # unknown id, missing module
         raise CliError(f"--env {args.env!r}: {exc}") from None
     trace = None if args.trace is None else open(args.trace, "a", encoding="utf-8")
