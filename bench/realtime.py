@@ -27,6 +27,13 @@ anytime loop over an open link, then over a CURVE link (``qorl robot keys``; the
 with ``--keys``, the learner with the learner keys), ``--short`` interactions each, in
 that order and then once more in the other order, and prints the p99 ratio.
 
+With ``--foxglove`` it measures only the cost of the live view instead: the anytime loop
+without it and with it (``qorl learn --foxglove``: the Foxglove WebSocket server and one
+connected client subscribed to every channel, reading all it is sent), ``--short``
+interactions each, alternating ``--repeats`` times in one session; the p99 latencies of
+the pooled decisions of each arm and their ratio (needs ``qorl[viz]`` and websockets;
+the client is a process of its own, as Foxglove is).
+
 Decision latency = observation received -> next action sent (``time.perf_counter``).
 Benchmarks are not tests: nothing is asserted; every number printed is measured.
 """
@@ -37,6 +44,8 @@ import argparse
 import os
 import platform
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -163,6 +172,7 @@ def run_anytime(
     method: str = "ps+de+tr",
     keys: LearnerKeys | None = None,
     label: str | None = None,
+    foxglove: bool = False,
 ) -> tuple[dict[str, float], Any, list[StepMetrics]]:
     robot = RemoteRobot(address, timeout=2.0, keys=keys)
     switches = _SwitchCounter(robot)
@@ -173,16 +183,25 @@ def run_anytime(
     collect = _Collect()
     metrics = collect.metrics
     start = log.count()
+    hooks: list[Any] = [collect]
+    view: _Viewed | None = None
+    if foxglove:
+        view = _Viewed(agent, log)
+        hooks.append(view.view)
     learner = RealTimeLearner(
-        robot, agent, log, RealTimeConfig(interactions=start + n), callbacks=collect
+        robot, agent, log, RealTimeConfig(interactions=start + n), callbacks=hooks
     )
     t0 = time.perf_counter()
     summary = learner.run()
     wall = time.perf_counter() - t0
+    if view is not None:
+        view.close()
     robot.close()
     log.close()
     if label is None:
         label = f"anytime ({sync.lower()})" if method == "ps+de+tr" else f"anytime {method}"
+    if foxglove:
+        label += " + foxglove"
     row = _stats(
         label,
         [m.latency for m in metrics if m.latency is not None],
@@ -229,6 +248,59 @@ def run_anytime(
         )
         row.update(p99_clean=float(np.percentile(clean, 99) * 1e3) if len(clean) else float("nan"))
     return row, agent, metrics
+
+
+#: A Foxglove WebSocket client (the tests' one), run as a process of its own as Foxglove is.
+_CLIENT = Path(__file__).resolve().parents[1] / "tests" / "realtime" / "_foxglove_client.py"
+
+
+class _Viewed:
+    """``qorl learn --foxglove`` on a free loopback port, and one client (another
+    process, as Foxglove is) subscribed to every channel, reading all it is sent."""
+
+    def __init__(self, agent: Any, log: ExperienceLog) -> None:
+        from qorl.realtime.channels import TOPICS
+        from qorl.realtime.live_view import LiveView, Publisher, open_sinks
+
+        self.sinks = open_sinks("127.0.0.1:0", None)
+        self.view = LiveView(Publisher(self.sinks), agent, log)
+        self.client = subprocess.Popen(
+            [sys.executable, str(_CLIENT), str(self.sinks.port), ",".join(TOPICS)],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        deadline = time.monotonic() + 60
+        while self.sinks.subscriptions < len(TOPICS):  # the client is in place
+            if time.monotonic() > deadline or self.client.poll() is not None:
+                raise RuntimeError("the Foxglove client did not subscribe")
+            time.sleep(0.05)
+        self.view.start({**log.meta(), "run": log.run_id()})
+
+    def close(self) -> None:
+        from qorl.realtime.live_view import close_view
+
+        line = close_view(self.view, self.sinks)
+        out, _ = self.client.communicate(timeout=60)
+        print(f"  {'':<26} foxglove: {line}; the client received {out.strip()}")
+
+
+def run_foxglove(address: str, root: Path, n: int, seed: int, repeats: int) -> None:
+    """Decision latency without and with the live view and one client, alternating."""
+    pooled: dict[bool, list[float]] = {False: [], True: []}
+    for r in range(repeats):
+        for viewed in (False, True):
+            _, _, metrics = run_anytime(
+                address, root / f"fox-{viewed}-{r}", n, seed + r, foxglove=viewed
+            )
+            pooled[viewed] += [m.latency for m in metrics if m.latency is not None]
+    p99 = {k: float(np.percentile(np.asarray(v) * 1e3, 99)) for k, v in pooled.items()}
+    p50 = {k: float(np.percentile(np.asarray(v) * 1e3, 50)) for k, v in pooled.items()}
+    print(
+        f"  pooled over {repeats} runs each: without the view p50 {p50[False]:.3f} ms, p99 "
+        f"{p99[False]:.3f} ms ({len(pooled[False])} decisions); with it p50 {p50[True]:.3f} "
+        f"ms, p99 {p99[True]:.3f} ms ({len(pooled[True])}); p99 ratio "
+        f"{p99[True] / p99[False]:.2f}x"
+    )
 
 
 def run_serial(
@@ -328,6 +400,8 @@ def main() -> None:
     parser.add_argument(
         "--curve", action="store_true", help="measure only the open vs CURVE link latency"
     )
+    parser.add_argument("--foxglove", action="store_true", help="measure the live view's cost only")
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     print(
         f"qorl realtime bench: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
@@ -350,6 +424,13 @@ def main() -> None:
             RemoteRobot(server.address, timeout=5.0, retries=6).close()  # wait until up
             # warm-up: JIT-compile / load the numba caches outside the measurement
             run_anytime(server.address, root / "warmup", 20, args.seed)
+            if args.foxglove:
+                print(
+                    f"\nthe live view's cost: {args.short} interactions per run, without and "
+                    f"with --foxglove and one client, alternating {args.repeats} times:"
+                )
+                run_foxglove(server.address, root, args.short, args.seed, args.repeats)
+                return
             print(f"\n1-3. {args.short} interactions each, fresh agent:")
             anytime, _, _ = run_anytime(server.address, root / "anytime", args.short, args.seed)
             serial = run_serial(server.address, root / "serial", args.short, args.seed)

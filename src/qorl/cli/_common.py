@@ -33,6 +33,17 @@ def add_command(
     return parser
 
 
+def command_group(sub: Subparsers, name: str, *, help: str, description: str) -> Subparsers:
+    """Add ``qorl NAME`` with sub-commands of its own (one required); return the
+    sub-parsers to add them to (``args.NAME_command`` names the one chosen)."""
+    parser = sub.add_parser(name, help=help, description=description)
+    group = parser.add_subparsers(
+        dest=f"{name}_command", metavar=f"{name.upper()}_COMMAND", parser_class=type(parser)
+    )
+    group.required = True
+    return group
+
+
 def require_at_least(option: str, value: Any, minimum: int) -> None:
     """A :class:`CliError` naming ``option`` unless ``value >= minimum`` (the message
     says "non-negative" for a minimum of 0)."""

@@ -131,6 +131,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="also write TensorBoard scalars into DIR (needs qorl[tensorboard])",
     )
     p.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="HOST:PORT",
+        help="serve a live Foxglove view of the run (WebSocket; without an address on "
+        "127.0.0.1:8765, loopback only; needs qorl[viz])",
+    )
+    p.add_argument(
+        "--mcap",
+        default=None,
+        metavar="FILE",
+        help="record the live view's channels into this MCAP file (needs qorl[viz])",
+    )
+    p.add_argument(
         "--target",
         type=Path,
         default=None,
@@ -261,6 +276,15 @@ def _learn(args: argparse.Namespace) -> int:
         from qorl.tensorboard import TensorBoardCallback
 
         tensorboard_available()
+    sinks: Any = None
+    if args.foxglove is not None or args.mcap is not None:
+        from qorl.realtime.foxglove_sinks import MissingVizError
+        from qorl.realtime.live_view import LiveView, Publisher, close_view, open_sinks
+
+        try:
+            sinks = open_sinks(args.foxglove, args.mcap)
+        except MissingVizError as exc:
+            raise CliError(str(exc)) from None
     config = RealTimeConfig(
         interactions=args.interactions,
         plan_slice=args.plan_slice,
@@ -268,9 +292,14 @@ def _learn(args: argparse.Namespace) -> int:
         max_backups_per_action=args.max_backups,
     )
     exists = (args.log / "experience.sqlite").exists()
-    if args.resume and not exists:
-        raise CliError(f"--resume: {str(args.log)!r} holds no experience log to resume")
-    log = ExperienceLog(args.log, synchronous=args.sync)
+    try:
+        if args.resume and not exists:
+            raise CliError(f"--resume: {str(args.log)!r} holds no experience log to resume")
+        log = ExperienceLog(args.log, synchronous=args.sync)
+    except BaseException:
+        if sinks is not None:
+            sinks.close(discard=True)
+        raise
 
     def say(text: str) -> None:
         print(f"[learn] {text}", file=sys.stderr, flush=True)
@@ -278,6 +307,7 @@ def _learn(args: argparse.Namespace) -> int:
     robot: RemoteRobot | None = None
     display: ProgressDisplay | None = None
     board: Any = None
+    view: Any = None
     try:
         meta = log.meta()
         if "method" not in meta:
@@ -393,8 +423,15 @@ def _learn(args: argparse.Namespace) -> int:
         display = ProgressDisplay(args.progress, args.interactions, log.count())
         if args.tensorboard is not None:
             board = TensorBoardCallback(args.tensorboard)
+        if sinks is not None:
+            view = LiveView(Publisher(sinks, say=say), agent, log, say=say)
+            view.start({**log.meta(), "run": log.run_id()})
+            if sinks.port is not None:
+                say(f"Foxglove view on ws://{sinks.host}:{sinks.port}")
         with open_metrics(args.log, say=say) as metrics:
             callbacks = [metrics, display] if board is None else [metrics, display, board]
+            if view is not None:
+                callbacks.append(view)
             learner = RealTimeLearner(robot, agent, log, config, callbacks=callbacks, say=say)
             try:
                 summary = learner.run()
@@ -408,8 +445,13 @@ def _learn(args: argparse.Namespace) -> int:
         display.close()
         display = None
         print(summary.describe(), file=sys.stderr)
+        if sinks is not None:
+            view_line, sinks = close_view(view, sinks), None
+            say(f"Foxglove view: {view_line}")
         return 0
     finally:
+        if sinks is not None:
+            close_view(view, sinks)
         if display is not None:
             display.close()
         if board is not None:

@@ -19,20 +19,17 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from qorl.cli import CliError
+from qorl.cli._common import CliError, command_group
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``qorl robot`` (with its ``serve-sim`` sub-command) to ``sub``."""
-    parser = sub.add_parser(
+    robot_sub = command_group(
+        sub,
         "robot",
         help="robots for real-time learning (serve-sim, keys)",
         description="Robots for quasi-online real-time learning.",
     )
-    robot_sub = parser.add_subparsers(
-        dest="robot_command", metavar="ROBOT_COMMAND", parser_class=type(parser)
-    )
-    robot_sub.required = True
     serve = robot_sub.add_parser(
         "serve-sim",
         help="serve CupFinder as a real-time robot over ZeroMQ",
@@ -102,6 +99,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "learner needs at this action time, at least 100)",
     )
     serve.add_argument("--quiet", action="store_true", help="do not log events to stderr")
+    serve.add_argument(
+        "--scene",
+        action="store_true",
+        help="send the arena's scene and the sensor readings with each observation "
+        "(the optional 'extras', shown by qorl learn --foxglove)",
+    )
+    serve.add_argument(
+        "--camera", action="store_true", help="with --scene: also the camera frame (JPEG)"
+    )
     serve.add_argument(
         "--perception",
         choices=("geometry", "camera"),
@@ -177,6 +183,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--max-rate must be > 0, got {args.max_rate}")
     keys = None if args.keys is None else load_robot_keys(args.keys)
     require_keys_off_loopback(args.bind, keys, "--bind")
+    if args.camera and not args.scene:
+        raise CliError("--camera needs --scene")
     env_kwargs = vision_options(args)
     try:
         import gymnasium
@@ -197,6 +205,8 @@ def run(args: argparse.Namespace) -> int:
             keys=keys,
             max_peers=args.max_peers or 0,
             max_rate=args.max_rate,
+            scene=args.scene,
+            camera=args.camera,
         )
     except BaseException:
         if trace is not None:

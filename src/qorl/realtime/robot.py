@@ -37,6 +37,7 @@ import abc
 import time
 from dataclasses import dataclass
 from types import TracebackType
+from typing import Any
 
 from qorl.realtime.protocol import CodedError, Observation, Welcome
 
@@ -84,6 +85,8 @@ class StepResult:
     received: float
     robot_sent: float | None = None
     boot: str = ""
+    #: the observation's optional ``extras`` (:mod:`qorl.realtime.extras`), never learned from
+    extras: dict[str, Any] | None = None
 
     @classmethod
     def of(cls, reply: Observation, *, robot_sent: float | None = None) -> StepResult:
@@ -98,6 +101,7 @@ class StepResult:
             time.perf_counter(),
             robot_sent,
             reply.boot,
+            reply.extras,
         )
 
 

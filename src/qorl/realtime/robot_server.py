@@ -42,6 +42,7 @@ from typing import Any, TextIO
 import zmq
 from zmq.auth.thread import ThreadAuthenticator
 
+from qorl.realtime.extras import cupfinder_extras
 from qorl.realtime.protocol import (
     MAX_ACTION_TIME,
     Act,
@@ -251,6 +252,9 @@ class RobotServer:
         max_rate: most requests per second of one client (burst: one second's worth);
             None: ``max(100, 20 / seconds per action)``, twenty times what a learner
             needs.
+        scene: send the optional ``extras`` with each observation: CupFinder's scene
+            and readings, for the live view (:mod:`qorl.realtime.extras`).
+        camera: with ``scene``, also the robot's camera frame (JPEG) in ``extras``.
     """
 
     def __init__(
@@ -269,6 +273,8 @@ class RobotServer:
         keys: RobotKeys | None = None,
         max_peers: int = 0,
         max_rate: float | None = None,
+        scene: bool = False,
+        camera: bool = False,
     ) -> None:
         if not isinstance(bind, str) or "://" not in bind:
             raise ValueError(f"bind address must look like tcp://HOST:PORT, got {bind!r}")
@@ -301,6 +307,7 @@ class RobotServer:
             if max_rate is None
             else float(max_rate)
         )
+        self._scene, self._camera = bool(scene), bool(camera)
         self._log = log
         self._trace = trace
         self._auth: Any = None
@@ -457,7 +464,7 @@ class RobotServer:
                     identity, request.seq, "busy", f"step {pending.step} is still executing"
                 )
                 return
-            obs = self.robot.reset(request.seq, request.seed)
+            obs = self._with_extras(self.robot.reset(request.seq, request.seed))
             self._say(f"reset: episode {obs.episode}, obs {obs.obs}")
             self._reply_observation(identity, request.seq, obs)
             return
@@ -478,7 +485,9 @@ class RobotServer:
             if done is not None:
                 self._reply_observation(identity, request.seq, done)
                 return
-            result = self.robot.act(request.seq, request.step, request.action, request.run)
+            result = self._with_extras(
+                self.robot.act(request.seq, request.step, request.action, request.run)
+            )
         except ProtocolError as exc:
             self._error(identity, request.seq, exc.code, str(exc))
             return
@@ -494,6 +503,13 @@ class RobotServer:
             result=result,
             recipients=[(identity, request.seq)],
         )
+
+    def _with_extras(self, obs: Observation) -> Observation:
+        """``obs`` with the env's scene in ``extras`` (when asked for, and CupFinder)."""
+        if not self._scene:
+            return obs
+        extras = cupfinder_extras(self.robot.env, obs.obs, camera=self._camera, t=time.time())
+        return obs if extras is None else Observation(**{**obs.__dict__, "extras": extras})
 
     def _flush_due(self) -> None:
         pending = self._pending
