@@ -2,7 +2,12 @@
 
 Each sub-command lives in its own module of this package and exposes
 ``register(subparsers)``, which adds its parser and sets ``func`` to a callable
-``(args) -> int``. Bad input is reported by raising :class:`CliError` (or
+``(args) -> int``. A command is written down once, in its module's docstring: the
+heading "`qorl NAME`: one-line help." and the plain paragraph after it are the command's
+name, its line in ``qorl --help`` and the description of ``qorl NAME --help``
+(``add_command(sub, run)``; a group of commands such as ``qorl robot`` is
+``command_group(sub, __name__)``, each of its commands documented by its own ``run``
+function's docstring, "`qorl GROUP NAME`: ..."). Bad input is reported by raising :class:`CliError` (or
 ``ValueError`` from the library's validating API): one line on stderr, exit code 2,
 no traceback. What the sub-commands share lives in ``_common.py`` (every command) and
 ``_experiment.py`` (the experiment commands); they never import each other.

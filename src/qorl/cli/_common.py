@@ -1,5 +1,6 @@
-"""What every ``qorl`` sub-command shares: the one-line error, adding a parser, and
-the checks of numeric options and of the TensorBoard extra.
+"""What every ``qorl`` sub-command shares: the one-line error, adding a parser (or a
+group of them) from the command's docstring, and the checks of numeric options and of
+the TensorBoard extra.
 
 Sub-command modules import this module, never each other or the package
 ``qorl.cli`` (which re-exports :class:`CliError` for callers outside the CLI).
@@ -8,6 +9,9 @@ Sub-command modules import this module, never each other or the package
 from __future__ import annotations
 
 import argparse
+import inspect
+import re
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -18,19 +22,62 @@ class CliError(Exception):
     """A problem with the user's input: printed as one line, exit code 2."""
 
 
+#: A command's heading: "`qorl [GROUP] NAME [OPTIONS]`: one-line help." (the help may
+#: wrap onto more lines, up to the first blank line).
+_HEADING = re.compile(r"`qorl((?: [a-z][a-z0-9-]*)+)[^`]*`: (.+)")
+
+
+def command_text(documented: object) -> tuple[str, str, str]:
+    """The name, one-line help and description of a command documented by
+    ``documented`` (a module or a function).
+
+    Its docstring opens with the heading "`qorl NAME`: help." (`qorl GROUP NAME` for a
+    command of a group; options may follow NAME in the backquotes), then a blank line and
+    one paragraph of plain prose, the description that ``--help`` shows (argparse
+    rewraps it, so it holds no code block, RST roles or Python names); what follows is
+    free. A ValueError says what is missing.
+    """
+    paragraphs = (inspect.getdoc(documented) or "").split("\n\n")
+    match = _HEADING.fullmatch(" ".join(paragraphs[0].split()))
+    where = getattr(documented, "__qualname__", getattr(documented, "__name__", documented))
+    if match is None:
+        raise ValueError(f"{where}: the docstring does not open with '`qorl NAME`: help.'")
+    description = paragraphs[1] if len(paragraphs) > 1 else ""
+    if not description.strip() or description.startswith(" ") or description.endswith("::"):
+        raise ValueError(f"{where}: no plain paragraph after the docstring's heading")
+    name = match.group(1).split()[-1]
+    return name, match.group(2).removesuffix("."), " ".join(description.split())
+
+
 def add_command(
-    sub: Subparsers,
-    name: str,
-    *,
-    help: str,
-    description: str,
-    func: Callable[[argparse.Namespace], int],
+    sub: Subparsers, func: Callable[[argparse.Namespace], int]
 ) -> argparse.ArgumentParser:
-    """Add the sub-command ``name`` to ``sub`` with ``func`` as what it runs; returns
-    its parser for the options."""
+    """Add to ``sub`` the command that ``func`` runs; returns its parser for the options.
+
+    Its name, help and description (:func:`command_text`) come from ``func``'s
+    docstring if that opens with a heading (one of several commands of a module, such as
+    those of a group), else from the docstring of ``func``'s module.
+    """
+    documented: object = func
+    if _HEADING.match(" ".join((inspect.getdoc(func) or "").split())) is None:
+        documented = sys.modules[func.__module__]
+    name, help, description = command_text(documented)
     parser: argparse.ArgumentParser = sub.add_parser(name, help=help, description=description)
     parser.set_defaults(func=func)
     return parser
+
+
+def command_group(sub: Subparsers, module: str) -> Subparsers:
+    """Add to ``sub`` the group of commands `qorl NAME ...` documented by the
+    docstring of ``module`` (:func:`command_text`); returns the group's sub-parsers, to
+    which :func:`add_command` adds its commands (one of them is required)."""
+    name, help, description = command_text(sys.modules[module])
+    parser: argparse.ArgumentParser = sub.add_parser(name, help=help, description=description)
+    group: Subparsers = parser.add_subparsers(
+        dest=f"{name}_command", metavar=f"{name.upper()}_COMMAND", parser_class=type(parser)
+    )
+    group.required = True
+    return group
 
 
 def require_at_least(option: str, value: Any, minimum: int) -> None:

@@ -1,9 +1,12 @@
-"""`qorl baselines`: the scripted and random controllers' actions-to-target on CupFinder.
+"""`qorl baselines`: mean actions-to-target of the scripted and random controllers.
+
+Runs the scripted reference controller and a random policy on CupFinder layouts and
+reports mean/median actions-to-target and success rate. Episode i runs on the layout of
+seed --seed + i; a truncated episode counts as --max-steps actions (SPEC Sec. 5).
+
+Usage::
 
     qorl baselines [--episodes 100] [--seed 0] [--perception geometry|camera] [--max-steps 500]
-
-Episode i runs on the layout of seed ``seed + i``; a truncated episode counts as
-``max_steps`` actions (SPEC Sec. 5).
 """
 
 from __future__ import annotations
@@ -16,14 +19,7 @@ from qorl.envs import CUPFINDER_MAX_EPISODE_STEPS
 
 def register(sub: Subparsers) -> None:
     """Add the ``baselines`` parser to ``sub``."""
-    parser = add_command(
-        sub,
-        "baselines",
-        help="mean actions-to-target of the scripted and random controllers",
-        description="Run the scripted reference controller and a random policy on CupFinder "
-        "layouts and report mean/median actions-to-target and success rate.",
-        func=run,
-    )
+    parser = add_command(sub, run)
     parser.add_argument(
         "--episodes",
         type=int,

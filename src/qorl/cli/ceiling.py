@@ -1,9 +1,12 @@
-"""`qorl ceiling`: the policy search for the best memoryless CupFinder policy.
+"""`qorl ceiling`: policy search for the best memoryless CupFinder policy (the ceiling).
 
-Runs (or continues, from ``--out``'s checkpoint) :func:`qorl.experiments.ceiling.search`
-for a wall-time or CPU-time budget and writes ``ceiling.npz`` and ``progress.csv``;
-``--export FILE`` only writes the checkpoint's best table to FILE (how the stored
-tables of ``qorl/experiments/data/`` are made). See docs/experiments.md, "The ceiling".
+Searches the best stationary stochastic policy over CupFinder's observations (REINFORCE
+on a softmax table) for a wall-time or CPU-time budget and writes ceiling.npz and
+progress.csv into --out; rerunning continues from its checkpoint. --export FILE only
+writes the checkpoint's best table to FILE (how the stored tables of
+qorl/experiments/data/ are made). See docs/experiments.md, "The ceiling".
+
+The search is :func:`qorl.experiments.ceiling.search`.
 """
 
 from __future__ import annotations
@@ -19,17 +22,7 @@ from qorl.cli._experiment import out_folder
 
 def register(sub: Subparsers) -> None:
     """Add `qorl ceiling` to ``sub``."""
-    parser = add_command(
-        sub,
-        "ceiling",
-        help="policy search for the best memoryless CupFinder policy (the ceiling)",
-        description=(
-            "Search the best stationary stochastic policy over CupFinder's observations "
-            "(REINFORCE on a softmax table) and write ceiling.npz and progress.csv into "
-            "--out; rerunning continues from its checkpoint."
-        ),
-        func=run,
-    )
+    parser = add_command(sub, run)
     parser.add_argument("--out", required=True, help="output folder (resumes its checkpoint)")
     parser.add_argument("--minutes", type=float, default=60.0, help="wall-time budget")
     parser.add_argument("--cpu-minutes", type=float, default=None, help="CPU-time budget")

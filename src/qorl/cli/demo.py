@@ -1,8 +1,9 @@
-"""`qorl demo`: a small agent learning any Gymnasium task with discrete actions.
+"""`qorl demo`: watch a small agent learn a Gymnasium task.
 
-Trains in ten chunks (one ``train`` call each, continuing the same loop), evaluates
-the greedy policy on a separate env after each chunk, and prints one line per chunk,
-then the final evaluation (with the exact expected return on toy-text tasks).
+Trains a qorl agent on a Gymnasium task with discrete actions (and Discrete or
+--bins-discretized observations) in ten chunks, each one train call continuing the same
+loop; evaluates the greedy policy on a separate env after each chunk and prints one line
+per chunk, then the final evaluation (with the exact expected return on toy-text tasks).
 
 Example::
 
@@ -47,14 +48,7 @@ CHUNKS = 10
 
 def register(sub: Subparsers) -> None:
     """Add the ``demo`` sub-command to ``sub``."""
-    p = add_command(
-        sub,
-        "demo",
-        help="watch a small agent learn a Gymnasium task",
-        description="Train a qorl agent on a Gymnasium task with discrete actions (and "
-        "Discrete or --bins-discretized observations) and print its progress.",
-        func=run,
-    )
+    p = add_command(sub, run)
     p.add_argument(
         "--env",
         default="CliffWalking-v1",

@@ -1,4 +1,9 @@
-"""`qorl learn --robot ADDRESS`: quasi-online learning on a robot, in real time.
+"""`qorl learn --robot ADDRESS`: learn on a robot in real time (planning in its idle time).
+
+Quasi-online real-time learning against a robot speaking the qorl wire protocol; every
+interaction is logged durably.
+
+Example::
 
     qorl robot serve-sim --bind tcp://127.0.0.1:5555 &          # or a real robot
     qorl learn --robot tcp://127.0.0.1:5555 --method ps+de+tr --interactions 4000 --log runs/rt1
@@ -19,18 +24,14 @@ from pathlib import Path
 from typing import Any
 
 from qorl.cli import CliError
+from qorl.cli._common import Subparsers, add_command
 
 _METHODS = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: Subparsers) -> None:
     """Add ``qorl learn`` to ``sub``."""
-    p = sub.add_parser(
-        "learn",
-        help="learn on a robot in real time (planning in its idle time)",
-        description="Quasi-online real-time learning against a robot speaking the qorl "
-        "wire protocol; every interaction is logged durably.",
-    )
+    p = add_command(sub, run)
     p.add_argument(
         "--robot",
         required=True,

@@ -1,12 +1,12 @@
-"""`qorl reproduce`: the paper's simulation experiment (Fig. 2b, 2c) on CupFinder.
+"""`qorl reproduce`: reproduce the paper's simulation experiment (Fig. 2b, 2c) on CupFinder.
 
-Runs the five methods (Q-learning, Dyna, PS, PS+DE, PS+DE+TR) with the paper's
-parameters, ``--runs`` runs each, on local worker processes or Ray, and writes the
-figures, every episode as CSV, ``config.json`` and ``summary.json`` into ``--out``;
-prints the summary table. Rerunning with the same settings resumes: finished runs are
-skipped. A folder never mixes settings: other settings than the folder's
-``config.json`` are refused unless ``--force`` (which replaces its runs). See
-docs/experiments.md.
+Trains the five methods (Q-learning, Dyna, PS, PS+DE, PS+DE+TR) with the paper's
+parameters on CupFinder, --runs runs each (10 by default), on local worker processes or
+Ray; writes fig2b.png, fig2c.png, heldout.png, episodes.csv, evaluations.csv,
+config.json and summary.json into --out and prints the summary table. Rerunning with the
+same settings resumes: finished runs are skipped. A folder never mixes settings: other
+settings than the folder's config.json are refused unless --force (which replaces its
+runs). See docs/experiments.md.
 """
 
 from __future__ import annotations
@@ -34,18 +34,7 @@ __all__ = ["register", "run", "tensorboard_available"]
 
 def register(sub: Subparsers) -> None:
     """Add `qorl reproduce` to ``sub``."""
-    parser = add_command(
-        sub,
-        "reproduce",
-        help="reproduce the paper's simulation experiment (Fig. 2b, 2c) on CupFinder",
-        description=(
-            "Train Q-learning, Dyna, PS, PS+DE and PS+DE+TR on CupFinder (10 runs each by "
-            "default), write fig2b.png, fig2c.png, heldout.png, episodes.csv, "
-            "evaluations.csv, config.json and summary.json into --out, and print the "
-            "summary table. Rerunning resumes: finished runs are skipped."
-        ),
-        func=run,
-    )
+    parser = add_command(sub, run)
     add_common_options(parser, runs=10, out="results")
     add_tensorboard_option(parser, ", DIR/<method>/run_<i>")
 

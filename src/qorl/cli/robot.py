@@ -1,4 +1,9 @@
-"""`qorl robot`: serve the CupFinder simulator as a robot; make the link's keys.
+"""`qorl robot`: robots for real-time learning (serve-sim, keys).
+
+Robots for quasi-online real-time learning: serve-sim serves the CupFinder simulator as
+a robot, keys makes the key pairs of the robot and the learner for their link.
+
+Example::
 
     qorl robot serve-sim --bind tcp://127.0.0.1:5555 --action-time 0.4 --time-scale 1 --seed 0
     qorl robot keys KEYS      # KEYS/robot (for the robot), KEYS/learner (for the learner)
@@ -18,26 +23,13 @@ import sys
 from pathlib import Path
 from types import FrameType
 
-from qorl.cli import CliError
+from qorl.cli._common import CliError, Subparsers, add_command, command_group
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Add ``qorl robot`` (with its ``serve-sim`` sub-command) to ``sub``."""
-    parser = sub.add_parser(
-        "robot",
-        help="robots for real-time learning (serve-sim, keys)",
-        description="Robots for quasi-online real-time learning.",
-    )
-    robot_sub = parser.add_subparsers(
-        dest="robot_command", metavar="ROBOT_COMMAND", parser_class=type(parser)
-    )
-    robot_sub.required = True
-    serve = robot_sub.add_parser(
-        "serve-sim",
-        help="serve CupFinder as a real-time robot over ZeroMQ",
-        description="Serve the CupFinder simulator as a robot speaking the qorl wire "
-        "protocol (docs/protocol.md), in real time.",
-    )
+def register(sub: Subparsers) -> None:
+    """Add ``qorl robot`` (with its ``serve-sim`` and ``keys`` sub-commands) to ``sub``."""
+    robot_sub = command_group(sub, __name__)
+    serve = add_command(robot_sub, run)
     serve.add_argument(
         "--bind",
         default="tcp://127.0.0.1:5555",
@@ -101,21 +93,18 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "learner needs at this action time, at least 100)",
     )
     serve.add_argument("--quiet", action="store_true", help="do not log events to stderr")
-    serve.set_defaults(func=run)
-    keys = robot_sub.add_parser(
-        "keys",
-        help="make the CURVE key pairs of a robot and a learner",
-        description="Write a robot and a learner key pair (ZeroMQ CURVE certificates) into "
-        "DIR/robot (the robot's secret key, the learner's public key in allowed/) and "
-        "DIR/learner (the learner's secret key, the robot's public key). Copy each folder "
-        "to its machine; serve with --keys DIR/robot, learn with --keys DIR/learner.",
-    )
+    keys = add_command(robot_sub, run_keys)
     keys.add_argument("dir", type=Path, metavar="DIR", help="folder to write the keys into")
-    keys.set_defaults(func=run_keys)
 
 
 def run_keys(args: argparse.Namespace) -> int:
-    """Run ``qorl robot keys``."""
+    """`qorl robot keys`: make the CURVE key pairs of a robot and a learner.
+
+    Writes a robot and a learner key pair (ZeroMQ CURVE certificates) into DIR/robot (the
+    robot's secret key, the learner's public key in allowed/) and DIR/learner (the
+    learner's secret key, the robot's public key). Copy each folder to its machine; serve
+    with --keys DIR/robot, learn with --keys DIR/learner.
+    """
     from qorl.realtime.transport import make_keys
 
     robot_dir, learner_dir = make_keys(args.dir)
@@ -126,7 +115,11 @@ def run_keys(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``qorl robot serve-sim``."""
+    """`qorl robot serve-sim`: serve CupFinder as a real-time robot over ZeroMQ.
+
+    Serves the CupFinder simulator as a robot speaking the qorl wire protocol
+    (docs/protocol.md), in real time.
+    """
     from qorl.realtime.protocol import MAX_ACTION_TIME
     from qorl.realtime.robot_server import RobotServer, main_print
     from qorl.realtime.transport import load_robot_keys, require_keys_off_loopback

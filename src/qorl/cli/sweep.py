@@ -1,7 +1,12 @@
-"""`qorl sweep`: a grid of settings x seeds on the reproduction's runner and backends.
+"""`qorl sweep`: run a grid of settings x seeds (e.g. tau, epsilon, planning budget).
 
-Each ``--grid KEY=V1,V2,...`` adds one axis; the sweep runs every combination (a
-"point") for the selected methods and ``--runs`` seeds. Keys:
+Each --grid KEY=V1,V2,... adds one axis; the sweep runs every combination (a "point")
+for the selected methods and --runs seeds, on the same runner and backends as qorl
+reproduce; writes one experiment folder per point plus sweep.csv, sweep.json and
+sweep.md, and prints the summary table. Example: qorl sweep --grid tau=0.02,0.05,0.1
+--runs 3 --interactions 4000
+
+Keys:
 
 * ``tau``, ``gamma``: experiment-wide (the same for all methods);
 * ``planning_budget``: value updates per real step, for the model-based methods;
@@ -154,19 +159,7 @@ def copy_shared_runs(
 
 def register(sub: Subparsers) -> None:
     """Add `qorl sweep` to ``sub``."""
-    parser = add_command(
-        sub,
-        "sweep",
-        help="run a grid of settings x seeds (e.g. tau, epsilon, planning budget)",
-        description=(
-            "Run every combination of the --grid values for the selected methods and "
-            "--runs seeds, on the same backends as `qorl reproduce`; write one "
-            "experiment folder per point plus sweep.csv / sweep.json / sweep.md, and "
-            "print the summary table. Example: qorl sweep --grid tau=0.02,0.05,0.1 "
-            "--runs 3 --interactions 4000"
-        ),
-        func=run,
-    )
+    parser = add_command(sub, run)
     parser.add_argument(
         "--grid",
         action="append",

@@ -1,9 +1,11 @@
-"""`qorl variants`: a suite of named variants beside the paper's five methods.
+"""`qorl variants`: run a suite of named variants beside the paper's methods.
 
-Runs one suite of :mod:`qorl.experiments.variants` (``memory``, ``candidates``,
-``own-tau``, ``combined``) with :func:`qorl.experiments.reproduction.run_experiment`
-into ``--out`` (resumable), writes ``target.md`` beside the usual files and prints both
-tables. See docs/experiments.md, "Memory in the state" and "Candidates".
+Runs one suite of named variants (memory, candidates, own-tau, combined) into --out
+(resumable), writes target.md beside the usual files and prints both summary tables.
+See docs/experiments.md, "Memory in the state" and "Candidates".
+
+The suites are those of :mod:`qorl.experiments.variants`, each run with
+:func:`qorl.experiments.reproduction.run_experiment`.
 """
 
 from __future__ import annotations
@@ -18,16 +20,7 @@ def register(sub: Subparsers) -> None:
     """Add `qorl variants` to ``sub``."""
     from qorl.experiments.variants import SUITES
 
-    parser = add_command(
-        sub,
-        "variants",
-        help="run a suite of named variants beside the paper's methods",
-        description=(
-            "Run a suite of named variants (memory, candidates, own-tau, combined) into "
-            "--out (resumable), write target.md and print the summary tables."
-        ),
-        func=run,
-    )
+    parser = add_command(sub, run)
     parser.add_argument("suite", choices=SUITES)
     parser.add_argument("--out", required=True, help="output folder (resumable)")
     parser.add_argument("--runs", type=int, default=10, help="runs per method")

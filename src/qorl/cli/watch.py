@@ -1,11 +1,14 @@
-"""`qorl watch`: watch an agent learn CupFinder live.
+"""`qorl watch`: watch an agent learn CupFinder live (pygame window or GIF).
+
+Trains an agent on CupFinder and shows the robot, its sensors and camera frame while it
+learns: --display window shows every step in a pygame window (pip install pygame), gif
+writes every --every-th frame to an animated GIF (headless-safe), auto uses the window
+when pygame can open one, else the GIF. Each finished episode prints one line.
+
+Usage::
 
     qorl watch [--method ps+de+tr] [--interactions 2000] [--seed 0]
                [--display auto|window|gif] [--output watch.gif] [--every 4]
-
-``window`` shows every step in a pygame window (``pip install pygame``); ``gif`` writes
-every ``--every``-th frame to an animated GIF (headless-safe); ``auto`` uses the window
-when pygame can open one, else the GIF. Each finished episode prints one line.
 
 The GIF is streamed to disk frame by frame (:class:`GifStream`: constant memory,
 whatever the number of frames, at most :data:`MAX_GIF_FRAMES`); its path is checked
@@ -32,14 +35,7 @@ MAX_GIF_FRAMES = 600
 
 def register(sub: Subparsers) -> None:
     """Add the ``watch`` parser to ``sub``."""
-    parser = add_command(
-        sub,
-        "watch",
-        help="watch an agent learn CupFinder live (pygame window or GIF)",
-        description="Train an agent on CupFinder and show the robot, its sensors and camera "
-        "frame while it learns.",
-        func=run,
-    )
+    parser = add_command(sub, run)
     parser.add_argument(
         "--method",
         default="ps+de+tr",
