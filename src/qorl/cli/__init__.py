@@ -7,10 +7,11 @@ heading "`qorl NAME`: one-line help." and the plain paragraph after it are the c
 name, its line in ``qorl --help`` and the description of ``qorl NAME --help``
 (``add_command(sub, run)``; a group of commands such as ``qorl robot`` is
 ``command_group(sub, __name__)``, each of its commands documented by its own ``run``
-function's docstring, "`qorl GROUP NAME`: ..."). Bad input is reported by raising :class:`CliError` (or
-``ValueError`` from the library's validating API): one line on stderr, exit code 2,
-no traceback. What the sub-commands share lives in ``_common.py`` (every command) and
-``_experiment.py`` (the experiment commands); they never import each other.
+function's docstring, "`qorl GROUP NAME`: ..."). Bad input is reported by raising
+:class:`CliError` (or ``ValueError`` from the library's validating API): one line on
+stderr, exit code 2, no traceback. What the sub-commands share lives in ``_common.py``
+(every command) and ``_experiment.py`` (the experiment commands); they never import each
+other.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "qorl.cli.watch",
     "qorl.cli.robot",
     "qorl.cli.learn",
+    "qorl.cli.vision",
 )
 
 

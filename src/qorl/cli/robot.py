@@ -22,6 +22,7 @@ import signal
 import sys
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
 from qorl.cli._common import CliError, Subparsers, add_command, command_group
 
@@ -93,6 +94,21 @@ def register(sub: Subparsers) -> None:
         "learner needs at this action time, at least 100)",
     )
     serve.add_argument("--quiet", action="store_true", help="do not log events to stderr")
+    serve.add_argument(
+        "--perception",
+        choices=("geometry", "camera"),
+        default=None,
+        help="CupFinder's visual cell from the scene geometry or from the rendered camera "
+        "frame (default: the env's, geometry)",
+    )
+    serve.add_argument(
+        "--target",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="with --perception camera: detect this calibrated target (qorl vision "
+        "calibrate) with the robust detector",
+    )
     keys = add_command(robot_sub, run_keys)
     keys.add_argument("dir", type=Path, metavar="DIR", help="folder to write the keys into")
 
@@ -112,6 +128,20 @@ def run_keys(args: argparse.Namespace) -> int:
     print(f"learner keys: {learner_dir}  (learn with --keys {learner_dir})")
     print("the *.key_secret files are secret: copy each folder only to its own machine")
     return 0
+
+
+def vision_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The env's ``perception`` and ``vision_target`` from ``--perception``/``--target``."""
+    from qorl.cli.vision import load_target
+
+    kwargs: dict[str, Any] = {}
+    if args.perception is not None:
+        kwargs["perception"] = args.perception
+    if args.target is not None:
+        if args.perception != "camera":
+            raise CliError("--target needs --perception camera")
+        kwargs["vision_target"] = load_target(args.target)
+    return kwargs
 
 
 def run(args: argparse.Namespace) -> int:
@@ -140,10 +170,11 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--max-rate must be > 0, got {args.max_rate}")
     keys = None if args.keys is None else load_robot_keys(args.keys)
     require_keys_off_loopback(args.bind, keys, "--bind")
+    env_kwargs = vision_options(args)
     try:
         import gymnasium
 
-        env = gymnasium.make(args.env)
+        env = gymnasium.make(args.env, **env_kwargs)
     except Exception as exc:  # unknown id, missing module
         raise CliError(f"--env {args.env!r}: {exc}") from None
     trace = None if args.trace is None else open(args.trace, "a", encoding="utf-8")
