@@ -26,7 +26,7 @@ from typing import Any
 from qorl.cli import CliError
 from qorl.cli._common import Subparsers, add_command
 
-_METHODS = ("q", "dyna", "ps", "ps+de", "ps+de+tr")
+_METHODS = ("q", "dyna", "ps", "ps+de", "ps+de+tr", "ac-lambda")
 
 
 def register(sub: Subparsers) -> None:

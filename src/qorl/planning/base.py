@@ -45,7 +45,13 @@ import numpy as np
 import numpy.typing as npt
 
 from qorl._types import FloatArray, read_only
-from qorl._validation import DEFAULT_GAMMA, check_gamma, check_q_init, check_theta
+from qorl._validation import (
+    DEFAULT_GAMMA,
+    check_gamma,
+    check_positive_int,
+    check_q_init,
+    check_theta,
+)
 from qorl.model.tabular import ModelView, TabularModel
 from qorl.planning import DEFAULT_Q_INIT, DEFAULT_THETA
 
@@ -66,6 +72,12 @@ class Planner(abc.ABC):
     :func:`qorl._validation.check_q_init`), which never-tried pairs keep. Each planner's
     docstring says what they mean for it.
     """
+
+    #: Pairs seen fewer times than this keep the Q of :meth:`set_unobserved_q` (1: only
+    #: the never-tried pairs; Prioritized Sweeping's ``min_count`` raises it for R-MAX).
+    _min_count: int = 1
+    #: True for planners that take :meth:`set_bonus` and a :attr:`min_count` above 1.
+    _optimism_planned: bool = False
 
     def __init__(
         self,
@@ -109,6 +121,29 @@ class Planner(abc.ABC):
         """(s, a) was just chosen or its model changed: back it up first, if this
         planner orders its backups (here: nothing to do)."""
 
+    @property
+    def min_count(self) -> int:
+        """Pairs seen fewer times than this are not backed up: they keep the value of
+        :meth:`set_unobserved_q` (R-MAX's "unknown" pairs; 1, the default: only the
+        never-tried pairs). Planners whose backups honour it (Prioritized Sweeping)
+        accept other values."""
+        return self._min_count
+
+    @min_count.setter
+    def min_count(self, value: int) -> None:
+        value = check_positive_int("min_count", value)
+        if value != 1 and not self._optimism_planned:
+            raise ValueError(
+                f"{type(self).__name__} backs up every observed pair: min_count must be 1, "
+                f"got {value!r}"
+            )
+        self._min_count = value
+
+    def set_bonus(self, s: int, a: int, value: float) -> None:
+        """Add ``value`` to every backup of (s, a) (planners that plan optimism:
+        Prioritized Sweeping); ValueError here."""
+        raise ValueError(f"{type(self).__name__} takes no exploration bonus")
+
     def set_reward_scale(self, scale: float) -> None:  # noqa: B027 (a no-op unless overridden)
         """The range S >= 0 of the rewards seen so far (:mod:`qorl.agents.scale_free`),
         given by an agent with ``"auto"`` settings whenever it grows: a planner whose
@@ -116,8 +151,9 @@ class Planner(abc.ABC):
         nothing to do; the agent itself sets an ``"auto"`` ``theta``)."""
 
     def set_unobserved_q(self, q_init: float | npt.ArrayLike) -> None:
-        """Give every pair the model has never observed the Q of ``q_init`` (a scalar, a
-        per-state array or a full table, as the constructor's ``q_init``).
+        """Give every pair the model has never observed (seen fewer than ``_min_count``
+        times) the Q of ``q_init`` (a scalar, a per-state array or a full table, as the
+        constructor's ``q_init``).
 
         Observed pairs keep their Q; the planner then carries the new values to the
         pairs that lead to them (:meth:`_unobserved_q_changed`). Used by scale-free
@@ -127,7 +163,7 @@ class Planner(abc.ABC):
         n_s, n_a = self.model.n_states, self.model.n_actions
         table = check_q_init(q_init, n_s, n_a)
         m = self.model.view()
-        untried = (m.sa_count == 0).reshape(n_s, n_a)
+        untried = (m.sa_count < self._min_count).reshape(n_s, n_a)
         self._q[untried] = table[untried]
         self._v[:] = self._q.max(axis=1)
         self._unobserved_q_changed(m)
