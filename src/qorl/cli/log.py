@@ -1,13 +1,17 @@
-"""`qorl log export DIR --format mcap|ros2 --out PATH`: an experience log as MCAP or a ROS 2 bag.
+"""`qorl log`: experience logs of real-time runs (export).
+
+Work with the experience log of a qorl learn run: export writes every logged step,
+voided intent, episode, checkpoint and event, and the run's settings, on the channels
+of the live Foxglove view, to an MCAP file or a ROS 2 bag.
+
+Example::
 
     qorl log export runs/rt1 --format mcap --out runs/rt1.mcap
     qorl log export runs/rt1 --format ros2 --out runs/rt1-bag
 
-Every logged step, voided intent, episode, checkpoint and event, and the run's
-settings, on the channels of the live view (``qorl learn --foxglove``; see
-``docs/hardware.md``). Needs the optional extra ``qorl[viz]`` (MCAP) or
-``qorl[rosbag]`` (ROS 2). A damaged log is one line (exit code 2) and leaves nothing
-behind.
+The channels are those of ``qorl learn --foxglove`` (see ``docs/hardware.md``). Needs
+the optional extra ``qorl[viz]`` (MCAP) or ``qorl[rosbag]`` (ROS 2). A damaged log is
+one line (exit code 2) and leaves nothing behind.
 """
 
 from __future__ import annotations
@@ -16,24 +20,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from qorl.cli._common import CliError, command_group
+from qorl.cli._common import CliError, Subparsers, add_command, command_group
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: Subparsers) -> None:
     """Add ``qorl log`` (with its ``export`` sub-command) to ``sub``."""
-    log_sub = command_group(
-        sub,
-        "log",
-        help="experience logs of real-time runs (export)",
-        description="Work with the experience log of a `qorl learn` run.",
-    )
-    export = log_sub.add_parser(
-        "export",
-        help="write a run's experience log to an MCAP file (Foxglove) or a ROS 2 bag",
-        description="Write every logged step, voided intent, episode, checkpoint and "
-        "event, and the run's settings, to an MCAP file or a ROS 2 bag with the channels "
-        "of the live Foxglove view.",
-    )
+    log_sub = command_group(sub, __name__)
+    export = add_command(log_sub, run_export)
     export.add_argument("dir", type=Path, metavar="DIR", help="the run's --log directory")
     export.add_argument(
         "--format",
@@ -45,11 +38,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     export.add_argument(
         "--out", required=True, type=Path, metavar="PATH", help="the file or bag to write"
     )
-    export.set_defaults(func=run_export)
 
 
 def run_export(args: argparse.Namespace) -> int:
-    """Run ``qorl log export``."""
+    """`qorl log export`: write a run's experience log to an MCAP file (Foxglove) or a ROS 2 bag.
+
+    Writes every logged step, voided intent, episode, checkpoint and event, and the
+    run's settings, to an MCAP file or a ROS 2 bag with the channels of the live
+    Foxglove view.
+    """
     from qorl.realtime.foxglove_sinks import MissingVizError
     from qorl.realtime.log_export import MissingRosbagsError, export_mcap, export_ros2
 

@@ -1,4 +1,9 @@
-"""`qorl robot`: serve the CupFinder simulator as a robot; make the link's keys.
+"""`qorl robot`: robots for real-time learning (serve-sim, keys).
+
+Robots for quasi-online real-time learning: serve-sim serves the CupFinder simulator as
+a robot, keys makes the key pairs of the robot and the learner for their link.
+
+Example::
 
     qorl robot serve-sim --bind tcp://127.0.0.1:5555 --action-time 0.4 --time-scale 1 --seed 0
     qorl robot keys KEYS      # KEYS/robot (for the robot), KEYS/learner (for the learner)
@@ -19,23 +24,13 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from qorl.cli._common import CliError, command_group
+from qorl.cli._common import CliError, Subparsers, add_command, command_group
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Add ``qorl robot`` (with its ``serve-sim`` sub-command) to ``sub``."""
-    robot_sub = command_group(
-        sub,
-        "robot",
-        help="robots for real-time learning (serve-sim, keys)",
-        description="Robots for quasi-online real-time learning.",
-    )
-    serve = robot_sub.add_parser(
-        "serve-sim",
-        help="serve CupFinder as a real-time robot over ZeroMQ",
-        description="Serve the CupFinder simulator as a robot speaking the qorl wire "
-        "protocol (docs/protocol.md), in real time.",
-    )
+def register(sub: Subparsers) -> None:
+    """Add ``qorl robot`` (with its ``serve-sim`` and ``keys`` sub-commands) to ``sub``."""
+    robot_sub = command_group(sub, __name__)
+    serve = add_command(robot_sub, run)
     serve.add_argument(
         "--bind",
         default="tcp://127.0.0.1:5555",
@@ -123,21 +118,18 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="with --perception camera: detect this calibrated target (qorl vision "
         "calibrate) with the robust detector",
     )
-    serve.set_defaults(func=run)
-    keys = robot_sub.add_parser(
-        "keys",
-        help="make the CURVE key pairs of a robot and a learner",
-        description="Write a robot and a learner key pair (ZeroMQ CURVE certificates) into "
-        "DIR/robot (the robot's secret key, the learner's public key in allowed/) and "
-        "DIR/learner (the learner's secret key, the robot's public key). Copy each folder "
-        "to its machine; serve with --keys DIR/robot, learn with --keys DIR/learner.",
-    )
+    keys = add_command(robot_sub, run_keys)
     keys.add_argument("dir", type=Path, metavar="DIR", help="folder to write the keys into")
-    keys.set_defaults(func=run_keys)
 
 
 def run_keys(args: argparse.Namespace) -> int:
-    """Run ``qorl robot keys``."""
+    """`qorl robot keys`: make the CURVE key pairs of a robot and a learner.
+
+    Writes a robot and a learner key pair (ZeroMQ CURVE certificates) into DIR/robot (the
+    robot's secret key, the learner's public key in allowed/) and DIR/learner (the
+    learner's secret key, the robot's public key). Copy each folder to its machine; serve
+    with --keys DIR/robot, learn with --keys DIR/learner.
+    """
     from qorl.realtime.transport import make_keys
 
     robot_dir, learner_dir = make_keys(args.dir)
@@ -162,7 +154,11 @@ def vision_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``qorl robot serve-sim``."""
+    """`qorl robot serve-sim`: serve CupFinder as a real-time robot over ZeroMQ.
+
+    Serves the CupFinder simulator as a robot speaking the qorl wire protocol
+    (docs/protocol.md), in real time.
+    """
     from qorl.realtime.protocol import MAX_ACTION_TIME
     from qorl.realtime.robot_server import RobotServer, main_print
     from qorl.realtime.transport import load_robot_keys, require_keys_off_loopback

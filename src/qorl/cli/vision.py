@@ -1,4 +1,9 @@
-"""`qorl vision calibrate`: learn a target's colour (and size) from marked sample frames.
+"""`qorl vision`: the colour-vision pipeline (calibrate a target).
+
+Tools for the robot's colour-vision pipeline: calibrate learns a target's colour (and
+size) from marked sample frames.
+
+Example::
 
     qorl vision calibrate f1.png f2.png f3.png --mask m1.png m2.png m3.png --out cup.json
     qorl vision calibrate f1.png --box 40,60,18,22 --out cup.json
@@ -20,28 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from qorl.cli import CliError
+from qorl.cli._common import CliError, Subparsers, add_command, command_group
 from qorl.vision.target import VisionTarget
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: Subparsers) -> None:
     """Add ``qorl vision`` (with its ``calibrate`` sub-command) to ``sub``."""
-    parser = sub.add_parser(
-        "vision",
-        help="the colour-vision pipeline (calibrate a target)",
-        description="Tools for the robot's colour-vision pipeline.",
-    )
-    vision_sub = parser.add_subparsers(
-        dest="vision_command", metavar="VISION_COMMAND", parser_class=type(parser)
-    )
-    vision_sub.required = True
-    cal = vision_sub.add_parser(
-        "calibrate",
-        help="learn a target's colour range (and size) from marked sample frames",
-        description="Learn a target's HSV colour range (robust quantiles of the marked "
-        "pixels, checked against the unmarked ones) and optionally its width per image "
-        "row, from sample frames in which the target is marked; write it as JSON.",
-    )
+    cal = add_command(command_group(sub, __name__), run)
     cal.add_argument("frames", nargs="+", type=Path, metavar="FRAME", help="sample frames")
     marks = cal.add_mutually_exclusive_group(required=True)
     marks.add_argument(
@@ -69,7 +59,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="the horizon's row as a fraction of the image height, if known (implies --size)",
     )
     cal.add_argument("--out", required=True, type=Path, metavar="FILE", help="target file")
-    cal.set_defaults(func=run)
 
 
 def read_image(path: Path, *, grey: bool = False) -> np.ndarray:
@@ -108,7 +97,12 @@ def load_target(path: Path) -> VisionTarget:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``qorl vision calibrate``."""
+    """`qorl vision calibrate`: learn a target's colour range (and size) from marked sample frames.
+
+    Learns a target's HSV colour range (robust quantiles of the marked pixels, checked
+    against the unmarked ones) and optionally its width per image row, from sample frames
+    in which the target is marked; writes it as JSON.
+    """
     from qorl.vision import box_mask, calibrate, write_target
 
     frames = [read_image(p) for p in args.frames]
