@@ -31,15 +31,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from qorl.cli import _experiment as experiment_cli
 from qorl.cli._common import CliError, Subparsers, add_command
-from qorl.cli._experiment import (
-    add_common_options,
-    backend_options,
-    base_config,
-    claim_folder,
-    out_folder,
-    run_with_progress,
-)
 
 _EXPERIMENT_KEYS: tuple[str, ...] = ("tau", "gamma")
 
@@ -168,7 +161,7 @@ def register(sub: Subparsers) -> None:
         help="one axis of the grid (repeatable): tau, gamma, planning_budget or an agent keyword",
     )
     parser.add_argument("--figures", action="store_true", help="also draw figures per point")
-    add_common_options(parser, runs=3, out="sweep")
+    experiment_cli.add_common_options(parser, runs=3, out="sweep")
 
 
 def sweep_rows(points: list[tuple[dict[str, Any], Any]]) -> list[dict[str, Any]]:
@@ -220,24 +213,24 @@ def run(args: argparse.Namespace) -> int:
     """Execute `qorl sweep`."""
     from qorl.experiments.reproduction import ensure_writable, finish, prepare
 
-    folder = out_folder(args.out)
+    folder = experiment_cli.out_folder(args.out)
     axes = parse_grid(args.grid)
-    base = base_config(args)
+    base = experiment_cli.base_config(args)
     keys = [k for k, _ in axes]
     grid = [
         dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(v for _, v in axes))
     ]
     configs = [point_config(base, params) for params in grid]
-    options = backend_options(args, sum(c.runs * len(c.methods) for c in configs))
+    options = experiment_cli.backend_options(args, sum(c.runs * len(c.methods) for c in configs))
     out = ensure_writable(folder)
     for config, params in zip(configs, grid, strict=True):
-        claim_folder(config, out / point_name(params), force=args.force)
+        experiment_cli.claim_folder(config, out / point_name(params), force=args.force)
     prepared = [prepare(c, out / point_name(p)) for c, p in zip(configs, grid, strict=True)]
     jobs = [job for _, point_jobs in prepared for job in point_jobs]
     unique, index = shared_runs(jobs)
     if len(unique) < len(jobs):
         print(describe_sharing(jobs, index, len(grid)), file=sys.stderr, flush=True)
-    unique_results, resumed = run_with_progress(
+    unique_results, resumed = experiment_cli.run_with_progress(
         unique,
         options,
         not args.no_progress,
