@@ -13,7 +13,11 @@ import inspect
 import re
 import sys
 from collections.abc import Callable
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from qorl.vision.target import VisionTarget
 
 Subparsers = argparse._SubParsersAction  # type: ignore[type-arg]
 
@@ -142,3 +146,14 @@ def tensorboard_available() -> None:
         require_writer()
     except MissingExtraError as exc:
         raise CliError(str(exc)) from None
+
+
+def load_target(path: Path) -> VisionTarget:
+    """The :class:`qorl.vision.VisionTarget` in ``path`` (CliError, one line, if unusable):
+    the ``--target`` option of `qorl learn` and `qorl robot serve-sim`."""
+    from qorl.vision import read_target
+
+    try:
+        return read_target(path)
+    except ValueError as exc:
+        raise CliError(f"--target: {exc}") from None

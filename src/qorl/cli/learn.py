@@ -23,8 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from qorl.cli import CliError
-from qorl.cli._common import Subparsers, add_command
+from qorl.cli._common import CliError, Subparsers, add_command, load_target, tensorboard_available
 
 _METHODS = ("q", "dyna", "ps", "ps+de", "ps+de+tr", "ac-lambda")
 
@@ -154,7 +153,6 @@ def register(sub: Subparsers) -> None:
         help="the calibrated vision target the robot detects (qorl vision calibrate): "
         "recorded with the run; a resumed run must keep it",
     )
-    p.set_defaults(func=run)
 
 
 def _agent_settings(method: str, settings: str, meta: dict[str, Any]) -> dict[str, Any]:
@@ -219,7 +217,6 @@ def _vision_target(path: Path | None) -> dict[str, Any] | None:
     """The ``--target`` file's content, checked (recorded in the run's meta)."""
     if path is None:
         return None
-    from qorl.cli.vision import load_target
 
     target = load_target(path).to_dict()
     target.pop("samples", None)  # what calibration saw; not what the states mean
@@ -273,7 +270,6 @@ def _learn(args: argparse.Namespace) -> int:
     if args.retries < 0:
         raise CliError(f"--retries must be >= 0, got {args.retries}")
     if args.tensorboard is not None:
-        from qorl.cli.reproduce import tensorboard_available
         from qorl.tensorboard import TensorBoardCallback
 
         tensorboard_available()

@@ -29,7 +29,7 @@ from qorl.cli._experiment import (
     run_with_progress,
 )
 
-__all__ = ["register", "run", "tensorboard_available"]
+__all__ = ["register", "run"]
 
 
 def register(sub: Subparsers) -> None:

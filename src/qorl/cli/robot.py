@@ -24,7 +24,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from qorl.cli._common import CliError, Subparsers, add_command, command_group
+from qorl.cli._common import CliError, Subparsers, add_command, command_group, load_target
 
 
 def register(sub: Subparsers) -> None:
@@ -141,7 +141,6 @@ def run_keys(args: argparse.Namespace) -> int:
 
 def vision_options(args: argparse.Namespace) -> dict[str, Any]:
     """The env's ``perception`` and ``vision_target`` from ``--perception``/``--target``."""
-    from qorl.cli.vision import load_target
 
     kwargs: dict[str, Any] = {}
     if args.perception is not None:

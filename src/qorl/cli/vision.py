@@ -26,7 +26,6 @@ from pathlib import Path
 import numpy as np
 
 from qorl.cli._common import CliError, Subparsers, add_command, command_group
-from qorl.vision.target import VisionTarget
 
 
 def register(sub: Subparsers) -> None:
@@ -84,16 +83,6 @@ def _parse_box(text: str) -> tuple[int, int, int, int]:
     if len(values) != 4:
         raise CliError(f"--box must be x,y,w,h (four integers), got {text!r}")
     return values  # type: ignore[return-value]
-
-
-def load_target(path: Path) -> VisionTarget:
-    """The :class:`qorl.vision.VisionTarget` in ``path`` (CliError, one line, if unusable)."""
-    from qorl.vision import read_target
-
-    try:
-        return read_target(path)
-    except ValueError as exc:
-        raise CliError(f"--target: {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:
